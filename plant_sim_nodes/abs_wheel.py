@@ -1,0 +1,467 @@
+r"""
+Quarter-car ABS wheel with a slip controller (section VI-C of the paper).
+
+The wheel of the paper's ABS example, eqs. (model), (wheel) and (krsticmu):
+
+.. math::
+
+    m \dot v = -N \mu(\lambda), \qquad
+    I \dot\omega = -B \omega + N R \mu(\lambda) - \tau, \qquad
+    \lambda = \frac{v - R\omega}{v}, \qquad
+    \mu(\lambda) = 2 \mu_{max} \frac{\lambda^* \lambda}{\lambda^{*2} + \lambda^2},
+
+with N = m g the normal force and a third state, the travelled distance, with
+:math:`\dot s = v`.
+
+Sign convention (a sign inconsistency in the paper). The paper writes eq. (model) as
+:math:`m \dot v = N\mu`, :math:`I\dot\omega = -B\omega - NR\mu + \tau` and eq. (wheel)
+as :math:`\lambda = (R\omega - v)/v`: a slip that is negative while braking, so with the
+odd map (krsticmu) μ < 0 and the wheel is slowed only by a negative τ (a traction
+convention), while the slip reference λ* > 0, μ_max > 0 and the braking plots of its
+Fig. "ABS" use positive slip, friction and torque. This module uses the braking convention
+of Ariyur & Krstić and of SPEC §6 throughout: λ = (v − Rω)/v ≥ 0, μ ≥ 0 and τ ≥ 0 while
+braking, with the signs of eq. (model) flipped accordingly (the two are the same physics
+under λ → −λ, μ → −μ, τ → −τ).
+
+Slip controller. The ES parameter θ (length 1) is the slip reference. Like the design of
+Ariyur & Krstić that the paper reuses, the braking torque linearises the slip dynamics by
+feedback. Differentiating eq. (wheel) with eq. (model) gives
+
+.. math::
+
+    \dot\lambda = -\frac{R}{v I}\left(-B\omega + N R \mu - \tau\right)
+                   - (1 - \lambda) \frac{N \mu}{m v},
+
+and the torque
+
+.. math::
+
+    \tau = -B\omega + N R \hat\mu + \frac{I N}{R m} (1 - \lambda) \hat\mu
+            - \frac{v I}{R} c (\lambda - \theta)
+
+gives :math:`\dot\lambda = -c(\lambda - \theta)` when :math:`\hat\mu = \mu`. Here
+:math:`\hat\mu` is the *measured* friction coefficient
+:math:`\hat\mu = -m \dot v_{meas} / N` of the last :meth:`ABSWheel.measure` call, held
+over the sample (zero-order hold), so the acceleration noise enters the braking torque as
+on a real car. Between two samples the slip obeys
+:math:`\dot\lambda = -c(\lambda - \theta) - (R N/(v I) + (1-\lambda) g / v)
+(\mu(\lambda) - \hat\mu)`; the designed rate c is reached when the sample time is short
+against the wheel's own slip dynamics (about 1 ms at highway speed). τ is clipped at 0 (a
+brake cannot drive the wheel), the slip reference at [0, 1], and a friction brake cannot
+reverse the wheel either, so ω is clipped at 0 (wheel locked, λ = 1).
+
+The measured output, the quantity the ES loop maximises, is the friction coefficient
+estimated from the noisy longitudinal acceleration:
+:math:`y = -m(\dot v + \sigma n)/N = \mu(\lambda) - \sigma n / g`, n standard normal.
+
+Road presets (peak μ_max at slip λ*). They are the peaks of Burckhardt's tyre-road
+friction model :math:`\mu_B(\lambda) = c_1 (1 - e^{-c_2 \lambda}) - c_3 \lambda`
+with the coefficients tabulated by Burckhardt (1993) and reproduced in Kiencke & Nielsen,
+*Automotive Control Systems* (Springer, 2005), table "friction curve parameters"; the peak
+is at :math:`\lambda^* = \ln(c_1 c_2 / c_3)/c_2`:
+
+=======  ==========================  =======  =======
+road     (c1, c2, c3)                μ_max    λ*
+=======  ==========================  =======  =======
+dry      (1.2801, 23.99, 0.52)       1.17     0.170
+wet      (0.857, 33.822, 0.347)      0.80     0.131
+snow     (0.1946, 94.129, 0.0646)    0.19     0.060
+=======  ==========================  =======  =======
+
+The wet values (0.80 at 0.131) are the ones fixed for the paper's wet-road scenario.
+"""
+
+import math
+
+import numpy as np
+
+from plant_sim_nodes.plant import Plant, PlantParameterError
+
+__all__ = [
+    'ABSWheel', 'BURCKHARDT', 'G', 'ROAD_PRESETS', 'abs_update', 'braking_torque',
+    'friction', 'ideal_distance', 'slip',
+]
+
+#: gravitational acceleration g in m/s^2 (N = m g)
+G = 9.81
+
+#: Burckhardt coefficients (c1, c2, c3) the road presets are derived from
+BURCKHARDT = {
+    'dry': (1.2801, 23.99, 0.52),
+    'wet': (0.857, 33.822, 0.347),
+    'snow': (0.1946, 94.129, 0.0646),
+}
+
+#: road name -> (mu_max, lambda_star): the rounded Burckhardt peaks (see the module docstring)
+ROAD_PRESETS = {
+    'dry': (1.17, 0.170),
+    'wet': (0.80, 0.131),
+    'snow': (0.19, 0.060),
+}
+
+#: speed floor in m/s below which the slip is evaluated as if v were this value
+V_MIN = 1e-3
+
+
+def friction(slip_ratio, mu_max, lambda_star):
+    """
+    Friction coefficient of the approximation model, eq. (krsticmu).
+
+    Parameters
+    ----------
+    slip_ratio : float or array_like
+        Braking slip λ (odd map: negative slip gives negative μ).
+    mu_max : float
+        Peak friction coefficient μ_max.
+    lambda_star : float
+        Slip λ* at which the peak is reached.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        μ(λ) = 2 μ_max λ* λ / (λ*² + λ²).
+
+    """
+    lam = np.asarray(slip_ratio, dtype=float)
+    # mu = 2 mu_max lambda* lambda / (lambda*^2 + lambda^2)                (krsticmu)
+    mu = 2.0 * mu_max * lambda_star * lam / (lambda_star ** 2 + lam ** 2)
+    return float(mu) if mu.ndim == 0 else mu
+
+
+def slip(v, omega, radius):
+    """
+    Braking slip λ = (v − R ω)/v, eq. (wheel) in the braking convention.
+
+    The speed is floored at ``V_MIN`` so that the slip stays finite as v → 0.
+    """
+    # lambda = (v - R omega) / v                                           (wheel)
+    return (v - radius * omega) / max(v, V_MIN)
+
+
+def _mu_scalar(lam, mu_max, lambda_star):
+    # mu = 2 mu_max lambda* lambda / (lambda*^2 + lambda^2)                (krsticmu)
+    return 2.0 * mu_max * lambda_star * lam / (lambda_star * lambda_star + lam * lam)
+
+
+def _derivatives(v, omega, tau, mass, radius, inertia, bearing, mu_max, lambda_star):
+    """Return (v', omega', s', mu) of the wheel for a braking torque tau (floats)."""
+    normal = mass * G                                                    # N = m g
+    mu = _mu_scalar(slip(v, omega, radius), mu_max, lambda_star)         # (wheel), (krsticmu)
+    dv = -normal * mu / mass                                             # m v' = -N mu (model)
+    domega = (-bearing * omega + normal * radius * mu - tau) / inertia   # I w' = -Bw + NR mu - tau
+    return dv, domega, v, mu                                             # s' = v
+
+
+def abs_update(t, x, u, params):
+    """
+    Right-hand side of the wheel, eq. (model), in the python-control style.
+
+    Parameters
+    ----------
+    t : float
+        Time (unused, the wheel is time invariant).
+    x : array_like
+        State ``[v, omega, distance]`` (m/s, rad/s, m).
+    u : array_like
+        Input ``[tau]``, the braking torque in N m.
+    params : dict
+        ``mass``, ``radius``, ``inertia``, ``bearing_friction``, ``mu_max``,
+        ``lambda_star``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``[v', omega', distance']``.
+
+    """
+    v, omega = float(x[0]), float(x[1])
+    tau = float(np.ravel(u)[0])
+    dv, domega, ds, _ = _derivatives(
+        v, omega, tau, params['mass'], params['radius'], params['inertia'],
+        params['bearing_friction'], params['mu_max'], params['lambda_star'])
+    return np.array([dv, domega, ds])
+
+
+def braking_torque(v, omega, mu_hat, reference, params, slip_gain):
+    """
+    Feedback-linearising slip controller: τ so that λ' = −c (λ − θ) when μ̂ = μ.
+
+    Parameters
+    ----------
+    v, omega : float
+        Vehicle speed (m/s) and wheel speed (rad/s).
+    mu_hat : float
+        Friction coefficient estimate used by the controller (measured, held).
+    reference : float
+        Slip reference θ, clipped to [0, 1] (NaN releases the brake: θ = 0).
+    params : dict
+        ``mass``, ``radius``, ``inertia``, ``bearing_friction``.
+    slip_gain : float
+        Closed-loop rate c in 1/s.
+
+    Returns
+    -------
+    float
+        Braking torque τ ≥ 0 in N m.
+
+    """
+    return _torque(v, omega, mu_hat, _clip_reference(reference), params['mass'],
+                   params['radius'], params['inertia'], params['bearing_friction'], slip_gain)
+
+
+def _clip_reference(reference):
+    ref = float(reference)
+    if math.isnan(ref):
+        return 0.0
+    return min(max(ref, 0.0), 1.0)
+
+
+def _torque(v, omega, mu_hat, ref, mass, radius, inertia, bearing, c):
+    ve = max(v, V_MIN)
+    lam = (v - radius * omega) / ve                                      # (wheel)
+    normal = mass * G
+    # lambda' = -(R/(vI))(-Bw + N R mu - tau) - (1 - lambda) N mu/(m v) := -c (lambda - theta)
+    # => tau = -Bw + N R mu + (I N/(R m))(1 - lambda) mu - (v I/R) c (lambda - theta)
+    tau = (-bearing * omega + normal * radius * mu_hat
+           + inertia * normal / (radius * mass) * (1.0 - lam) * mu_hat
+           - ve * inertia / radius * c * (lam - ref))
+    return max(tau, 0.0)                                                 # a brake cannot drive
+
+
+def ideal_distance(v0, v_stop, mu_max):
+    """Braking distance at constant peak friction: (v0² − v_stop²)/(2 g μ_max)."""
+    return (v0 ** 2 - v_stop ** 2) / (2.0 * G * mu_max)
+
+
+def _positive(name, value):
+    value = _finite(name, value)
+    if value <= 0.0:
+        raise PlantParameterError(f'{name}: {value!r} is out of range: must be > 0')
+    return value
+
+
+def _finite(name, value):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise PlantParameterError(
+            f'{name}: {value!r} is out of range: must be a finite number') from None
+    if not math.isfinite(value):
+        raise PlantParameterError(f'{name}: {value!r} is out of range: must be finite')
+    return value
+
+
+class ABSWheel(Plant):
+    """
+    Quarter-car braking wheel under slip control; θ = [slip reference], y = measured μ.
+
+    Parameters
+    ----------
+    mass : float
+        Quarter-car mass m in kg (> 0).
+    radius : float
+        Wheel radius R in m (> 0).
+    inertia : float
+        Wheel moment of inertia I in kg m^2 (> 0).
+    bearing_friction : float
+        Bearing friction coefficient B in kg m^2/s (>= 0).
+    road : str
+        Road preset, one of ``ROAD_PRESETS`` (dry, wet, snow).
+    mu_max, lambda_star : float or None
+        Peak friction and its slip; None takes the value of the road preset.
+        mu_max > 0, 0 < lambda_star < 1.
+    v0 : float
+        Initial speed in m/s (> 0); the wheel starts free rolling (ω = v0/R, λ = 0).
+    v_stop : float
+        Speed at which the stop is declared and the state frozen (0 < v_stop < v0).
+    noise_sigma : float
+        Standard deviation of the noise on the measured acceleration v' in m/s^2 (>= 0).
+    seed : int
+        Seed of the noise stream.
+    slip_gain : float
+        Closed-loop slip rate c of the slip controller in 1/s (> 0).
+    substeps : int
+        Minimum number of RK4 substeps per sample (>= 1); more are taken automatically
+        when the slip dynamics are stiff (low speed), so that h times the fastest slip rate
+        stays below 1 and the integration cannot diverge.
+    theta0 : list of float
+        Initial slip reference (length 1), reported in :meth:`info` only.
+
+    """
+
+    state_fields = ('v', 'omega', 'slip', 'mu', 'distance', 'torque', 'done')
+
+    def __init__(self, mass=400.0, radius=0.3, inertia=1.7, bearing_friction=0.01,
+                 road='wet', mu_max=None, lambda_star=None, v0=30.0, v_stop=1.0,
+                 noise_sigma=0.1, seed=0, slip_gain=50.0, substeps=20, theta0=(0.05,)):
+        super().__init__(noise_sigma=noise_sigma, seed=seed, dimension=1)
+        if road not in ROAD_PRESETS:
+            raise PlantParameterError(
+                f'road: {road!r} is out of range: must be one of {sorted(ROAD_PRESETS)}')
+        self.road = road
+        preset_mu, preset_lambda = ROAD_PRESETS[road]
+        self.mass = _positive('mass', mass)
+        self.radius = _positive('radius', radius)
+        self.inertia = _positive('inertia', inertia)
+        self.bearing_friction = _finite('bearing_friction', bearing_friction)
+        if self.bearing_friction < 0.0:
+            raise PlantParameterError(
+                f'bearing_friction: {self.bearing_friction!r} is out of range: must be >= 0')
+        self.mu_max = _positive('mu_max', preset_mu if mu_max is None else mu_max)
+        self.lambda_star = _positive(
+            'lambda_star', preset_lambda if lambda_star is None else lambda_star)
+        if self.lambda_star >= 1.0:
+            raise PlantParameterError(
+                f'lambda_star: {self.lambda_star!r} is out of range: must be > 0 and < 1')
+        self.v0 = _positive('v0', v0)
+        self.v_stop = _positive('v_stop', v_stop)
+        if self.v_stop >= self.v0:
+            raise PlantParameterError(
+                f'v_stop: {self.v_stop!r} is out of range: must be > 0 and < v0 ({self.v0!r})')
+        self.slip_gain = _positive('slip_gain', slip_gain)
+        if (isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer))
+                or substeps < 1):
+            raise PlantParameterError(
+                f'substeps: {substeps!r} is out of range: must be an integer >= 1')
+        self.substeps = int(substeps)
+        try:
+            theta0 = [float(value) for value in np.ravel(theta0)]
+        except (TypeError, ValueError):
+            raise PlantParameterError(
+                f'theta0: {theta0!r} is out of range: must be a list of 1 number') from None
+        if len(theta0) != 1 or not all(math.isfinite(value) for value in theta0):
+            raise PlantParameterError(
+                f'theta0: {theta0!r} is out of range: must be a list of 1 finite number')
+        self.theta0 = theta0
+        self.reset()
+
+    # -- parameters ------------------------------------------------------------------------
+    @property
+    def params(self):
+        """Model parameters as the ``params`` dict of :func:`abs_update`."""
+        return {
+            'mass': self.mass, 'radius': self.radius, 'inertia': self.inertia,
+            'bearing_friction': self.bearing_friction, 'mu_max': self.mu_max,
+            'lambda_star': self.lambda_star,
+        }
+
+    def reset(self, seed=None):
+        """Restore the initial state (free rolling at v0) and restart the noise stream."""
+        super().reset(seed)
+        self.x = np.array([self.v0, self.v0 / self.radius, 0.0])  # [v, omega, distance]
+        self.mu_meas = 0.0   # held friction estimate used by the slip controller
+        self.time = None     # time of the state, set by measure()/advance()
+        self._done = False
+
+    @property
+    def done(self):
+        """Whether the wheel has stopped (v <= v_stop); the state is frozen from then on."""
+        return self._done
+
+    # -- lockstep semantics ----------------------------------------------------------------
+    def _measure_true(self, t, theta):
+        v, omega, distance = (float(value) for value in self.x)
+        lam = slip(v, omega, self.radius)
+        mu = _mu_scalar(lam, self.mu_max, self.lambda_star)
+        return {
+            'y_true': mu, 'v': v, 'omega': omega, 'slip': lam, 'mu': mu,
+            'distance': distance, 'torque': 0.0, 'done': 1.0 if self._done else 0.0,
+        }
+
+    def _add_noise(self, truth, noise):
+        # v'_meas = v'_true + sigma n = -g mu + sigma n; y = mu_meas = -m v'_meas / N
+        dv_meas = -G * truth['y_true'] + noise
+        return float(-self.mass * dv_meas / (self.mass * G))
+
+    def measure(self, t, theta):
+        """
+        Return ``(mu_measured, truth)`` at time ``t``; theta is the slip reference.
+
+        The measured μ is held as the controller's friction estimate until the next call.
+        ``truth['torque']`` is the braking torque applied at t (0 once stopped).
+        """
+        theta = self._check_theta(theta)
+        y, truth = super().measure(t, theta)
+        self.mu_meas = y
+        self.time = float(t)
+        if not self._done:
+            truth['torque'] = _torque(
+                truth['v'], truth['omega'], self.mu_meas, _clip_reference(theta[0]),
+                self.mass, self.radius, self.inertia, self.bearing_friction, self.slip_gain)
+        return y, truth
+
+    def advance(self, t, theta, dt):
+        """Integrate from ``t`` to ``t + dt`` (RK4) with θ and the measured μ held."""
+        theta = self._check_theta(theta)
+        dt = float(dt)
+        if not math.isfinite(dt) or dt <= 0.0:
+            raise ValueError(f'dt: {dt!r} is out of range: must be > 0')
+        self.time = float(t) + dt
+        if self._done:
+            return
+        ref = _clip_reference(theta[0])
+        m, r, inertia, b = self.mass, self.radius, self.inertia, self.bearing_friction
+        mu_max, lam_star, c, mu_hat = self.mu_max, self.lambda_star, self.slip_gain, self.mu_meas
+        v, omega, s = (float(value) for value in self.x)
+        h, n = self._step_size(v, dt)
+
+        def rhs(v, omega):
+            tau = _torque(v, omega, mu_hat, ref, m, r, inertia, b, c)
+            dv, domega, ds, _ = _derivatives(v, omega, tau, m, r, inertia, b, mu_max, lam_star)
+            return dv, domega, ds
+
+        for _ in range(n):
+            # classical RK4 on x = [v, omega, s], tau recomputed at every stage
+            k1 = rhs(v, omega)
+            k2 = rhs(v + 0.5 * h * k1[0], omega + 0.5 * h * k1[1])
+            k3 = rhs(v + 0.5 * h * k2[0], omega + 0.5 * h * k2[1])
+            k4 = rhs(v + h * k3[0], omega + h * k3[1])
+            v += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            omega += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+            s += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+            omega = max(omega, 0.0)          # a friction brake cannot reverse the wheel
+            if v <= self.v_stop:
+                self._done = True
+                break
+        self.x = np.array([v, omega, s])
+
+    def _step_size(self, v, dt):
+        """Return (h, n): n >= substeps RK4 steps of size h = dt/n with h * rate <= 1."""
+        # fastest slip rate: c + (R N/(v I) + g/v) max|mu'| + B/I, max|mu'| = 2 mu_max/lambda*
+        ve = max(v - G * self.mu_max * dt, 0.5 * self.v_stop, V_MIN)
+        rate = (self.slip_gain + self.bearing_friction / self.inertia
+                + (self.radius * self.mass * G / (ve * self.inertia) + G / ve)
+                * 2.0 * self.mu_max / self.lambda_star)
+        n = max(self.substeps, min(int(math.ceil(dt * rate)), 100000))
+        return dt / n, n
+
+    def _check_theta(self, theta):
+        theta = np.ravel(np.asarray(theta, dtype=float))
+        if theta.shape != (1,):
+            raise ValueError(f'theta: expected 1 component (slip reference), got {theta.size}')
+        return theta
+
+    # -- reference values ------------------------------------------------------------------
+    def ideal_distance(self):
+        """Stop distance at constant μ_max: (v0² − v_stop²)/(2 g μ_max)."""
+        return ideal_distance(self.v0, self.v_stop, self.mu_max)
+
+    def optimum(self):
+        """Return ``(array([lambda_star]), mu_max)``, the peak of eq. (krsticmu)."""
+        return np.array([self.lambda_star]), self.mu_max
+
+    def info(self):
+        """Return the base info plus road, mu_max, lambda_star, v0, v_stop, g, ideal_distance."""
+        info = super().info()
+        info.update({
+            'road': self.road, 'mu_max': self.mu_max, 'lambda_star': self.lambda_star,
+            'v0': self.v0, 'v_stop': self.v_stop, 'g': G,
+            'ideal_distance': self.ideal_distance(), 'slip_gain': self.slip_gain,
+            'theta0': list(self.theta0),
+        })
+        return info
+
+    def __repr__(self):
+        """Return a short description with the road and the state."""
+        return (f'ABSWheel(road={self.road!r}, mu_max={self.mu_max}, '
+                f'lambda_star={self.lambda_star}, x={self.x.tolist()}, done={self._done})')

@@ -1,0 +1,83 @@
+"""Common plant interface shared by the offline simulator and the plant nodes.
+
+A plant is a pure model (``update(t, x, u, params)`` / ``output(t, x, u, params)`` in the
+style of python-control) wrapped by :class:`Plant`, which holds the state, the seeded noise
+stream and the lockstep step semantics used everywhere in rlses_ros:
+
+1. ``measure(t_k, theta_k)`` returns the measured output y_k (with noise) and the ground
+   truth of step k (a dict whose first key is ``y_true``);
+2. ``advance(t_k, theta_k, dt)`` moves the state from t_k to t_k + dt with theta_k held.
+
+The noise stream is ``numpy.random.default_rng(seed)``, one ``standard_normal()`` draw per
+``measure`` call, so the same seed gives the same sequence in every process.
+"""
+
+import numpy as np
+
+__all__ = ['Plant', 'PlantParameterError']
+
+
+class PlantParameterError(ValueError):
+    """A plant parameter is outside its allowed range."""
+
+
+class Plant:
+    """Base class of the simulated plants.
+
+    Subclasses set :attr:`dimension` (the length of theta they accept) and implement
+    :meth:`_measure_true`, :meth:`advance` and :meth:`optimum`.
+    """
+
+    #: names of the ground-truth fields after ``y_true`` (for ``plant_state`` and export)
+    state_fields = ()
+
+    def __init__(self, noise_sigma=0.0, seed=0, dimension=1):
+        if not np.isfinite(noise_sigma) or noise_sigma < 0.0:
+            raise PlantParameterError(
+                f'noise_sigma: {noise_sigma!r} is out of range: must be >= 0')
+        self.noise_sigma = float(noise_sigma)
+        self.seed = int(seed)
+        self.dimension = int(dimension)
+        self.rng = np.random.default_rng(self.seed)
+
+    def reset(self, seed=None):
+        """Restore the initial state and restart the noise stream."""
+        if seed is not None:
+            self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+
+    # -- lockstep semantics ---------------------------------------------------------------
+    def measure(self, t, theta):
+        """Return ``(y_measured, truth)`` for step time ``t`` with parameter ``theta`` applied."""
+        truth = self._measure_true(t, np.asarray(theta, dtype=float))
+        noise = self.noise_sigma * self.rng.standard_normal()
+        return self._add_noise(truth, noise), truth
+
+    def _add_noise(self, truth, noise):
+        """Measured output from the truth and one standard noise sample (scaled)."""
+        return float(truth['y_true'] + noise)
+
+    def _measure_true(self, t, theta):
+        raise NotImplementedError
+
+    def advance(self, t, theta, dt):
+        """Move the state from ``t`` to ``t + dt`` with ``theta`` held (static maps: no-op)."""
+
+    @property
+    def done(self):
+        """True once the experiment is over (the ABS wheel has stopped)."""
+        return False
+
+    def optimum(self):
+        """Return ``(theta_star, y_star)`` as (numpy array, float), or (None, None)."""
+        raise NotImplementedError
+
+    def info(self):
+        """Return a JSON-able dict describing the plant (published on ``plant_info``)."""
+        theta_star, y_star = self.optimum()
+        return {
+            'kind': type(self).__name__,
+            'theta_star': None if theta_star is None else [float(v) for v in theta_star],
+            'y_star': None if y_star is None else float(y_star),
+            'state_fields': list(self.state_fields),
+        }

@@ -1,0 +1,95 @@
+r"""The ES controller law: :math:`\dot{\hat\theta} = k \hat h_\theta`, :math:`\theta = \hat\theta + S(t)`.
+
+Eqs. siso_static_rls / miso_controllaw and miso (same as MISO, grad2 of the classical
+scheme).  Discretised exactly for a gradient estimate held over the sample:
+:math:`\hat\theta_{k+1} = \hat\theta_k + T k \hat h_k`.  Optional protections: bounds on
+theta_hat and a rate limit on its change, both reported as saturation counts.
+"""
+
+import numpy as np
+
+from .dither import Dither, expand
+from .errors import DimensionError, ParameterRangeError
+from .filters import check_positive
+
+__all__ = ['ESController']
+
+
+class ESController:
+    """Integrator controller with dither, bounds and rate limit.
+
+    Parameters
+    ----------
+    theta0 : list
+        Initial theta_hat (sets N).
+    sample_time : float
+        T in s.
+    gain : float or list
+        k (per component).  Positive k climbs to a maximum.
+    dither_amplitude, dither_frequency, dither_phase : list, optional
+        S(t) (defaults: :func:`rlses_ros.dither.default_frequencies`).
+    theta_min, theta_max : list, optional
+        Bounds on theta_hat (empty: none).
+    rate_limit : float or list, optional
+        Maximum |d theta_hat/dt| per component (0: none).
+    """
+
+    def __init__(self, theta0, sample_time, gain=0.01, dither_amplitude=None,
+                 dither_frequency=None, dither_phase=None, theta_min=None, theta_max=None,
+                 rate_limit=None):
+        th0 = np.atleast_1d(np.asarray(theta0, dtype=float)).reshape(-1)
+        if th0.size < 1:
+            raise DimensionError('theta0: is empty: must have at least 1 entry')
+        if not np.all(np.isfinite(th0)):
+            raise ParameterRangeError(f'theta0: {th0.tolist()} is out of range: must be finite')
+        self.n = th0.size
+        self.theta0 = th0
+        self.sample_time = check_positive('sample_time', sample_time)
+        self.gain = np.array(expand('gain', gain, self.n))
+        self.dither = Dither(self.n, dither_amplitude, dither_frequency, dither_phase)
+        self.theta_min = np.array(expand('theta_min', theta_min, self.n, -np.inf)) \
+            if theta_min is not None and len(np.atleast_1d(theta_min)) else np.full(self.n, -np.inf)
+        self.theta_max = np.array(expand('theta_max', theta_max, self.n, np.inf)) \
+            if theta_max is not None and len(np.atleast_1d(theta_max)) else np.full(self.n, np.inf)
+        if np.any(self.theta_min >= self.theta_max):
+            raise ParameterRangeError(
+                f'theta_min: {self.theta_min.tolist()} must be < theta_max '
+                f'{self.theta_max.tolist()}')
+        rl = 0.0 if rate_limit is None else rate_limit
+        self.rate_limit = np.array(expand('rate_limit', rl, self.n, 0.0, positive=True))
+        self.reset()
+
+    def reset(self, theta_hat=None):
+        """Restore theta_hat (default theta0, clipped into the bounds)."""
+        start = self.theta0 if theta_hat is None else np.asarray(theta_hat, dtype=float)
+        self.theta_hat = np.clip(start, self.theta_min, self.theta_max)
+        self.saturated = np.zeros(self.n, dtype=bool)
+        self.saturation_count = 0
+        self.rate_limited_count = 0
+
+    def theta(self, t):
+        """Applied parameter theta(t) = theta_hat + S(t)  (eq. miso)."""
+        return self.theta_hat + self.dither.value(t)
+
+    def update(self, gradient, dt=None):
+        """Integrate one sample with gradient estimate held; return the new theta_hat."""
+        g = np.asarray(gradient, dtype=float).reshape(self.n)
+        T = self.sample_time if dt is None else dt
+        step = T * self.gain * g                                   # theta_hat' = k h
+        limited = self.rate_limit > 0
+        if np.any(limited):
+            cap = self.rate_limit * T
+            clipped = np.where(limited, np.clip(step, -cap, cap), step)
+            if np.any(clipped != step):
+                self.rate_limited_count += 1
+            step = clipped
+        new = self.theta_hat + step
+        bounded = np.clip(new, self.theta_min, self.theta_max)
+        self.saturated = bounded != new
+        if np.any(self.saturated):
+            self.saturation_count += 1
+        self.theta_hat = bounded
+        return self.theta_hat.copy()
+
+    def __repr__(self):
+        return f'ESController(theta_hat={self.theta_hat.tolist()}, gain={self.gain.tolist()})'

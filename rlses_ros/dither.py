@@ -1,0 +1,62 @@
+r"""Sinusoidal dither S(t) (eq. grad1) and the default amplitudes and frequencies.
+
+.. math:: S(t) = [a_1 \sin(\omega_1 t + \varphi_1), \dots, a_N \sin(\omega_N t + \varphi_N)]^T
+"""
+
+import numpy as np
+
+from .errors import DimensionError, ParameterRangeError
+
+__all__ = ['Dither', 'default_frequencies', 'expand']
+
+#: base frequency (rad/s) and ratio of the derived defaults: 7, 9.1, 11.83, ... rad/s.
+#: The paper's vector example dithers at 7 and 10 rad/s; a geometric ratio of 1.3 keeps every
+#: pair distinct, and no frequency equals another's sum or difference for N <= 5.
+DEFAULT_BASE_FREQUENCY = 7.0
+DEFAULT_FREQUENCY_RATIO = 1.3
+DEFAULT_AMPLITUDE = 0.01
+
+
+def default_frequencies(n, base=DEFAULT_BASE_FREQUENCY, ratio=DEFAULT_FREQUENCY_RATIO):
+    """Return n distinct dither frequencies base * ratio**i (rad/s)."""
+    return [float(base * ratio ** i) for i in range(int(n))]
+
+
+def expand(name, values, n, default=None, positive=False, allow_zero=True):
+    """Return a list of n floats from a scalar, a 1-list or an n-list (empty: default)."""
+    if values is None or (np.ndim(values) > 0 and len(values) == 0):
+        if default is None:
+            raise DimensionError(f'{name}: is empty: must have {n} entries')
+        values = default
+    arr = np.atleast_1d(np.asarray(values, dtype=float))
+    if arr.size == 1:
+        arr = np.full(n, arr[0])
+    if arr.size != n:
+        raise DimensionError(f'{name}: has {arr.size} entries: must have 1 or {n} (the dimension)')
+    if not np.all(np.isfinite(arr)):
+        raise ParameterRangeError(f'{name}: {arr.tolist()} is out of range: must be finite')
+    if positive and (np.any(arr < 0) if allow_zero else np.any(arr <= 0)):
+        rule = '>= 0' if allow_zero else '> 0'
+        raise ParameterRangeError(f'{name}: {arr.tolist()} is out of range: each must be {rule}')
+    return [float(v) for v in arr]
+
+
+class Dither:
+    """Per-component sinusoid; ``value(t)`` returns S(t)."""
+
+    def __init__(self, n, amplitude=None, frequency=None, phase=None):
+        self.n = int(n)
+        self.amplitude = np.array(expand('dither_amplitude', amplitude, self.n,
+                                         DEFAULT_AMPLITUDE, positive=True))
+        self.frequency = np.array(expand('dither_frequency', frequency, self.n,
+                                         default_frequencies(self.n), positive=True,
+                                         allow_zero=False))
+        self.phase = np.array(expand('dither_phase', phase, self.n, 0.0))
+
+    def value(self, t):
+        """S(t) = a sin(w t + phase)."""
+        return self.amplitude * np.sin(self.frequency * t + self.phase)
+
+    def __repr__(self):
+        return (f'Dither(amplitude={self.amplitude.tolist()}, '
+                f'frequency={self.frequency.tolist()})')

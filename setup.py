@@ -1,0 +1,51 @@
+"""Build script of the rlses_ros ament_python package (pip and colcon both use it)."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages
+from setuptools import setup
+
+package_name = 'rlses_ros'
+
+
+def _share(subdir, pattern):
+    """Return a data_files entry installing files matching pattern into share/<pkg>/subdir."""
+    return (os.path.join('share', package_name, subdir), sorted(glob(pattern)))
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'benchmarks', 'benchmarks.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        _share('config', 'config/*.yaml'),
+        _share('config/paper', 'config/paper/*.yaml'),
+    ],
+    # rclpy and the message packages come from ROS (apt on a ROS machine, the ros-jazzy-*
+    # wheels in requirements.txt here), so they are deliberately not listed.
+    install_requires=['numpy', 'pyyaml', 'mcap'],
+    extras_require={'plot': ['matplotlib']},
+    python_requires='>=3.10',
+    zip_safe=True,
+    maintainer='rlses_ros maintainers',
+    maintainer_email='rlses-maintainers@example.com',
+    description='Extremum seeking with recursive least squares as ROS 2 nodes',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'es_controller = rlses_ros.nodes.es_controller:main',
+            'rls_estimator = rlses_ros.nodes.rls_estimator:main',
+            'demod_estimator = rlses_ros.nodes.demod_estimator:main',
+            'static_map_plant = plant_sim_nodes.nodes:static_map_main',
+            'dynamic_plant = plant_sim_nodes.nodes:dynamic_main',
+            'abs_wheel_plant = plant_sim_nodes.nodes:abs_wheel_main',
+            'mcap_recorder = rlses_ros.recorder_node:main',
+            'mcap_player = rlses_ros.player_node:main',
+            'rlses = rlses_ros.cli:main',
+        ],
+    },
+)
