@@ -48,7 +48,12 @@ def make_estimator(kind, p):
         return RLSGradientEstimator(n, p['sample_time'], p['forgetting'],
                                     p['initial_covariance'], p['filter_frequency'],
                                     p['covariance_max'] or None,
-                                    _list_or_none(p['initial_gradient']), p['regressor'])
+                                    _list_or_none(p['initial_gradient']), p['regressor'],
+                                    p['model'], p['output'], p['hessian'], p['trust_radius'],
+                                    _list_or_none(p['dither_amplitude']),
+                                    _list_or_none(p['dither_frequency']),
+                                    _list_or_none(p['dither_phase']),
+                                    p['distance_forgetting'])
     if kind == 'demod_estimator':
         return DemodulationEstimator(n, p['sample_time'], p['highpass_frequency'],
                                      p['lowpass_frequency'], _list_or_none(p['dither_amplitude']),

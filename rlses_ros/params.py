@@ -139,7 +139,7 @@ NODE_PARAMS = {
         _p('wait_for_subscribers', 0, 'lockstep: start once `theta` has this many '
            'subscribers', 'int', low=0, high=100),
     ],
-    'rls_estimator': COMMON + [
+    'rls_estimator': COMMON + _DITHER + [
         _p('forgetting', 0.98, 'forgetting factor beta in 1/s', low=0.0, low_open=True,
            high=1000.0),
         _p('initial_covariance', 1000.0, 'P0: scalar (P0 = p0 I) or diagonal list',
@@ -150,6 +150,18 @@ NODE_PARAMS = {
         _p('initial_gradient', [], 'h_theta(0) (empty: zeros)', 'double_array'),
         _p('regressor', 'filtered', "'filtered' (eq. z,phi) or 'difference' (eq. z_ydot)",
            'string', choices=('filtered', 'difference')),
+        _p('model', 'linear', "'linear': the paper's z = h' phi; 'quadratic': local "
+           'quadratic model y = c + g delta + delta H delta / 2 around theta_hat = theta - S(t) '
+           '(needs the dither under /**)', 'string', choices=('linear', 'quadratic')),
+        _p('output', 'gradient', "'gradient': publish h_theta (the paper); 'newton': publish "
+           "the safeguarded Newton step -H^-1 h_theta (model 'quadratic')", 'string',
+           choices=('gradient', 'newton')),
+        _p('hessian', 'full', "curvature terms of the quadratic model: 'full' or 'diagonal'",
+           'string', choices=('full', 'diagonal')),
+        _p('trust_radius', 10.0, 'cap on the Newton step, in dither amplitudes', low=0.0,
+           low_open=True),
+        _p('distance_forgetting', 0.0, 'quadratic model: extra forgetting per dither amplitude '
+           'that theta_hat moves (data far from theta_hat lose weight)', low=0.0),
     ],
     'demod_estimator': COMMON + _DITHER + [
         _p('highpass_frequency', 0.6, 'omega_h in rad/s', low=0.0, low_open=True),

@@ -25,6 +25,7 @@ Ioannou & Fidan, Adaptive Control Tutorial, sec. 3.7), so P stays bounded.
 import numpy as np
 
 from .errors import DimensionError, ParameterRangeError
+from .dither import Dither
 from .filters import HighPass, check_positive
 
 __all__ = ['RecursiveLeastSquares', 'RLSGradientEstimator']
@@ -122,10 +123,16 @@ class RecursiveLeastSquares:
         self.P = A @ self.P @ A.T                                    # P' = A P A'
         self.P = 0.5 * (self.P + self.P.T)                           # keep P symmetric
 
-    def update(self, z, phi):
-        """Process one sample (z_k, phi_k); return the new estimate."""
+    def update(self, z, phi, extra_forgetting=0.0):
+        r"""Process one sample (z_k, phi_k); return the new estimate.
+
+        ``extra_forgetting`` (>= 0, default 0) discounts the past by a further factor
+        :math:`e^{-\gamma_k}` in this step (time-varying forgetting: the estimate is still
+        the exact weighted least-squares fit, with weights multiplied by that factor).
+        """
         phi = np.asarray(phi, dtype=float).reshape(self.n)
-        P_bar = self.P / self.lam                                    # forgetting: P / lambda
+        lam = self.lam * np.exp(-extra_forgetting) if extra_forgetting else self.lam
+        P_bar = self.P / lam                                         # forgetting: P / lambda
         if self.covariance_max is not None and np.trace(P_bar) > self.covariance_max * self.n:
             P_bar = self.P                                           # wind-up guard: no forgetting
             self.forgetting_suspended += 1
@@ -142,54 +149,259 @@ class RecursiveLeastSquares:
                 f'x={self.x}, trace_P={np.trace(self.P):.4g})')
 
 
+def _quadratic_layout(n, hessian):
+    """Index pairs (i, j) of the curvature terms of the local quadratic model."""
+    if hessian == 'diagonal':
+        return [(i, i) for i in range(n)]
+    return [(i, j) for i in range(n) for j in range(i, n)]
+
+
 class RLSGradientEstimator:
     r"""The paper's RLS gradient estimator :math:`\hat h_\theta` from samples of y and theta.
 
-    Regression (eq. z,phi): :math:`z = \frac{s}{s+\omega_l}[y]`,
+    ``model='linear'`` (the paper's scheme).  Regression (eq. z,phi):
+    :math:`z = \frac{s}{s+\omega_l}[y]`,
     :math:`\phi = \frac{1}{s+\omega_l}[\dot\theta] = \frac{s}{s+\omega_l}[\theta]`, both with
     the same exact ZOH filter (:class:`~rlses_ros.filters.HighPass`), so that
     :math:`z = h_\theta^T\phi` holds exactly for a linear map.  ``regressor='difference'``
     uses eq. z_ydot instead, with backward differences :math:`z=\Delta y/T`,
     :math:`\phi=\Delta\theta/T`.
+
+    ``model='quadratic'`` (the rlses_ros default design, see docs/paper_reproduction.md).
+    The same RLS (eqs. siso_static_rls1-3 / 11-31, sampled exactly) fits a local quadratic
+    model of the map around the current estimate :math:`\hat\theta_k = \theta_k - S(t_k)`,
+
+    .. math:: y \approx c + g^T \delta + \tfrac12 \delta^T H \delta, \qquad
+              \delta_i = (\theta_i - \hat\theta_{k,i}) / a_i ,
+
+    in units of the dither amplitudes :math:`a_i` (so P0 and the bounds are scale free).
+    The linear part g is the paper's :math:`h_\theta` (times a); the curvature H is what the
+    paper's linear model (eq. lpm_filter_staticmap) lacks: without it the gradient estimate
+    of a forgetting window that spans a moving theta is a lagging secant slope, which is what
+    makes the literal scheme overshoot.  When theta_hat moves by d the parameters are
+    re-expressed at the new centre exactly (:meth:`RecursiveLeastSquares.transform`:
+    :math:`c' = c + g^T d + \tfrac12 d^T H d`, :math:`g' = g + H d`), so the RLS stays the
+    exact weighted least-squares fit of all past data.  The constant c replaces the
+    high-pass filter of eq. z,phi (y itself is the regressand; no filter transient or lag).
+
+    ``output='newton'`` publishes the safeguarded Newton step
+    :math:`a \circ (|\hat H|_\lambda^{-1} \hat g)` instead of the gradient: the controller
+    (eq. miso_controllaw, :math:`\dot{\hat\theta} = k\,\cdot`) then moves as
+    :math:`\dot{\hat\theta} = k(\theta^* - \hat\theta)` on a quadratic map whatever its
+    curvature, so one gain k (1/s) suits every map.  Safeguards: the eigenvalues of
+    :math:`\hat H` are replaced by their absolute values, floored at
+    :math:`\|\hat g\|/R` (saddle-free Newton: the step is always uphill,
+    :math:`\hat g^T \text{step} > 0`), and the step is capped at R dither amplitudes
+    (``trust_radius``: the model is trusted only about as far as the data reach).
+
+    Parameters
+    ----------
+    dimension : int
+        N.
+    sample_time : float
+        T in s.
+    forgetting : float
+        beta in 1/s.
+    initial_covariance : float or list
+        P0 (quadratic model: in units of the dither amplitudes, for every coefficient).
+    filter_frequency : float
+        omega_l of eq. z,phi (linear model only).
+    covariance_max : float or None
+        Bound on tr(P)/n_par against wind-up (see :class:`RecursiveLeastSquares`).
+    initial_gradient : list, optional
+        h_theta(0) (linear model; quadratic model: g(0) in y per unit theta).
+    regressor : str
+        'filtered' (eq. z,phi) or 'difference' (eq. z_ydot); linear model only.
+    model : str
+        'linear' (the paper) or 'quadratic'.
+    output : str
+        'gradient' (the paper: publish h_theta) or 'newton' (quadratic model only).
+    hessian : str
+        'full' or 'diagonal' curvature terms of the quadratic model.
+    trust_radius : float
+        R, cap on the Newton step in dither amplitudes.
+    dither_amplitude, dither_frequency, dither_phase : list, optional
+        The controller's dither S(t) (quadratic model: theta_hat = theta - S(t), and the
+        units a_i).
     """
 
     def __init__(self, dimension, sample_time, forgetting=0.98, initial_covariance=1e3,
                  filter_frequency=1.0, covariance_max=None, initial_gradient=None,
-                 regressor='filtered'):
+                 regressor='filtered', model='linear', output='gradient', hessian='full',
+                 trust_radius=10.0, dither_amplitude=None, dither_frequency=None,
+                 dither_phase=None, distance_forgetting=0.0):
         self.n = int(dimension)
         self.sample_time = check_positive('sample_time', sample_time)
         if regressor not in ('filtered', 'difference'):
             raise ParameterRangeError(
                 f"regressor: {regressor!r} is not allowed: must be 'filtered' or 'difference'")
+        if model not in ('linear', 'quadratic'):
+            raise ParameterRangeError(
+                f"model: {model!r} is not allowed: must be 'linear' or 'quadratic'")
+        if output not in ('gradient', 'newton'):
+            raise ParameterRangeError(
+                f"output: {output!r} is not allowed: must be 'gradient' or 'newton'")
+        if output == 'newton' and model != 'quadratic':
+            raise ParameterRangeError(
+                "output: 'newton' needs a curvature estimate: must be used with "
+                "model: 'quadratic'")
+        if hessian not in ('full', 'diagonal'):
+            raise ParameterRangeError(
+                f"hessian: {hessian!r} is not allowed: must be 'full' or 'diagonal'")
         self.regressor = regressor
+        self.model = model
+        self.output = output
+        self.hessian = hessian
+        self.trust_radius = check_positive('trust_radius', trust_radius)
+        self.distance_forgetting = float(distance_forgetting)
+        if not np.isfinite(self.distance_forgetting) or self.distance_forgetting < 0:
+            raise ParameterRangeError(
+                f'distance_forgetting: {distance_forgetting!r} is out of range: must be >= 0')
         self.filter_frequency = check_positive('filter_frequency', filter_frequency)
-        self.rls = RecursiveLeastSquares(self.n, forgetting, initial_covariance, sample_time,
-                                         initial_gradient, covariance_max)
+        self.dither = Dither(self.n, dither_amplitude, dither_frequency, dither_phase)
         self.z_filter = HighPass(self.filter_frequency, sample_time, (), name='filter_frequency')
         self.phi_filter = HighPass(self.filter_frequency, sample_time, (self.n,),
                                    name='filter_frequency')
+        if model == 'linear':
+            self.pairs = []
+            self.rls = RLSGradientEstimator._linear_rls(
+                self.n, forgetting, initial_covariance, sample_time, initial_gradient,
+                covariance_max)
+        else:
+            if np.any(self.dither.amplitude <= 0):
+                raise ParameterRangeError(
+                    "dither_amplitude: every entry must be > 0 with model: 'quadratic' "
+                    '(the dither excites the local model and sets its units)')
+            self.pairs = _quadratic_layout(self.n, hessian)
+            n_par = 1 + self.n + len(self.pairs)
+            p0 = np.atleast_1d(np.asarray(initial_covariance, dtype=float))
+            if p0.size != 1:
+                raise DimensionError("initial_covariance: must be one number with model: "
+                                     "'quadratic'")
+            x0 = np.zeros(n_par)
+            if initial_gradient is not None and len(np.atleast_1d(initial_gradient)):
+                g0 = np.atleast_1d(np.asarray(initial_gradient, dtype=float))
+                x0[1:1 + self.n] = np.broadcast_to(g0, (self.n,)) * self.dither.amplitude
+            self.rls = RecursiveLeastSquares(n_par, forgetting, float(p0[0]), sample_time,
+                                             x0, covariance_max)
         self.reset()
+
+    @staticmethod
+    def _linear_rls(n, forgetting, initial_covariance, sample_time, initial_gradient,
+                    covariance_max):
+        return RecursiveLeastSquares(n, forgetting, initial_covariance, sample_time,
+                                     initial_gradient, covariance_max)
 
     def reset(self):
         """Restore the initial state; the filters start at the first sample (no transient)."""
         self.rls.reset()
         self._started = False
+        self._prev = None
         self.z = 0.0
-        self.phi = np.zeros(self.n)
+        self.phi = np.zeros(self.rls.n)
+        self.centre = None
+        self.step = np.zeros(self.n)
+
+    # -- quadratic model ------------------------------------------------------------------
+    def _unpack(self):
+        """Return (g, H) of the quadratic model in dither units at the current centre."""
+        x = self.rls.x
+        g = x[1:1 + self.n]
+        H = np.zeros((self.n, self.n))
+        for m, (i, j) in enumerate(self.pairs):
+            H[i, j] = H[j, i] = x[1 + self.n + m]
+        return g, H
+
+    def _shift_matrix(self, d):
+        r"""A with h' = A h for the centre moving by d (dither units).
+
+        :math:`c' = c + g^T d + \tfrac12 d^T H d`, :math:`g'_i = g_i + (H d)_i`, H' = H.
+        """
+        n, npar = self.n, self.rls.n
+        A = np.eye(npar)
+        A[0, 1:1 + n] = d                                            # c' += g' d
+        for m, (i, j) in enumerate(self.pairs):
+            col = 1 + n + m
+            if i == j:
+                A[0, col] = 0.5 * d[i] * d[i]                        # c' += H_ii d_i^2 / 2
+                A[1 + i, col] = d[i]                                 # g_i' += H_ii d_i
+            else:
+                A[0, col] = d[i] * d[j]                              # c' += H_ij d_i d_j
+                A[1 + i, col] = d[j]                                 # g_i' += H_ij d_j
+                A[1 + j, col] = d[i]                                 # g_j' += H_ji d_i
+        return A
+
+    def _regressor(self, delta):
+        """phi = [1, delta, delta_i^2/2 | delta_i delta_j] (the model's regressor)."""
+        quad = [0.5 * delta[i] * delta[i] if i == j else delta[i] * delta[j]
+                for i, j in self.pairs]
+        return np.concatenate(([1.0], delta, quad))
+
+    def _newton(self, g, H):
+        r"""Safeguarded Newton step :math:`V\,\mathrm{diag}(1/|\lambda|_f)\,V^T g` (dither units)."""
+        gn = float(np.linalg.norm(g))
+        if gn == 0.0:
+            return np.zeros(self.n)
+        lam, V = np.linalg.eigh(H)                                   # H = V diag(lam) V'
+        floor = gn / self.trust_radius                               # |lam| >= |g| / R
+        mag = np.maximum(np.abs(lam), floor)                         # saddle-free |lam|
+        step = V @ ((V.T @ g) / mag)                                 # |H|^-1 g: uphill
+        norm = float(np.linalg.norm(step))
+        if norm > self.trust_radius:
+            step *= self.trust_radius / norm                         # |step| <= R
+        return step
+
+    @property
+    def curvature(self):
+        """Estimated Hessian of the map in theta units (quadratic model; else None)."""
+        if self.model != 'quadratic':
+            return None
+        _, H = self._unpack()
+        a = self.dither.amplitude
+        return H / np.outer(a, a)                                    # H_theta = H / (a a')
 
     @property
     def gradient(self):
-        """Current gradient estimate (copy)."""
-        return self.rls.x.copy()
+        """Current gradient estimate (copy), in y per unit theta."""
+        if self.model == 'linear':
+            return self.rls.x.copy()
+        g, _ = self._unpack()
+        return g / self.dither.amplitude                             # h_theta = g / a
 
     @property
     def covariance(self):
         """Current RLS covariance P."""
         return self.rls.P
 
+    def _update_quadratic(self, t, y, theta):
+        a = self.dither.amplitude
+        centre = theta - self.dither.value(t)                        # theta_hat_k = theta - S
+        extra = 0.0
+        if self.centre is not None:
+            d = (centre - self.centre) / a
+            if np.any(d != 0.0):
+                self.rls.transform(self._shift_matrix(d))            # re-centre at theta_hat_k
+                extra = self.distance_forgetting * float(np.linalg.norm(d))  # gamma |d|
+        self.centre = centre
+        delta = (theta - centre) / a                                 # delta = S(t_k) / a
+        self.phi = self._regressor(delta)
+        self.z = float(y)
+        self.rls.update(self.z, self.phi, extra)                     # RLS on y = c + g'd + ...
+        g, H = self._unpack()
+        if self.output == 'newton':
+            self.step = self._newton(g, H) * a                       # -H^-1 h_theta (theta units)
+        else:
+            self.step = g / a                                        # h_theta
+        return self.step.copy()
+
     def update(self, t, y, theta):
-        """Process the pair (y_k, theta_k) of step k; return the gradient estimate."""
+        """Process the pair (y_k, theta_k) of step k; return the gradient estimate.
+
+        With ``output='newton'`` the returned vector is the Newton step in theta units.
+        """
         theta = np.asarray(theta, dtype=float).reshape(self.n)
+        if self.model == 'quadratic':
+            return self._update_quadratic(t, float(y), theta)
         if not self._started:
             # start the filters in steady state at the first sample: z_0 = 0, phi_0 = 0
             self.z_filter.reset(y)
@@ -207,4 +419,5 @@ class RLSGradientEstimator:
         return self.rls.update(self.z, self.phi).copy()
 
     def __repr__(self):
-        return f'RLSGradientEstimator(n={self.n}, gradient={self.rls.x}, P={self.rls.P.tolist()})'
+        return (f'RLSGradientEstimator(n={self.n}, model={self.model!r}, '
+                f'gradient={self.gradient}, P_trace={np.trace(self.rls.P):.4g})')

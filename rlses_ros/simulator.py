@@ -34,6 +34,11 @@ class TimeResponse:
     params: dict = field(default_factory=dict)
 
     @property
+    def plant_info(self):
+        """Plant description (same as the ``plant_info`` topic of a ROS run)."""
+        return self.info
+
+    @property
     def theta_star(self):
         """Known maximiser (array) or None."""
         ts = self.info.get('theta_star')

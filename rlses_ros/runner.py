@@ -1,0 +1,298 @@
+"""``rlses run``: every node of a scenario as its own OS process, over real DDS.
+
+The orchestrator starts the plant, the estimator, the controller and (by default) the MCAP
+recorder, each with the scenario as ``--params-file`` plus ``-p`` overrides, watches the
+run through ``plant_state`` / ``theta_hat`` / ``/diagnostics`` (printing a progress line),
+stops every node when the plant reports the last step and the recorder has written every
+step, and prints a metrics summary.  Lockstep mode (default) steps on simulation time as
+fast as the machine allows; ``--realtime`` runs wall-clock timers at the configured rates.
+"""
+
+import argparse
+import json
+import os
+import random
+import signal
+import sys
+import tempfile
+import time
+
+import numpy as np
+import yaml
+
+from .errors import RlsesError
+from .scenario import load_scenario
+from .simulator import build_run
+
+__all__ = ['run_main', 'run_scenario', 'RunResult']
+
+_EXECUTABLES = ('static_map_plant', 'dynamic_plant', 'abs_wheel_plant', 'rls_estimator',
+                'demod_estimator')
+
+
+class RunResult:
+    """What a run produced: the record path, per-step arrays seen live, exit codes."""
+
+    def __init__(self, record, arrays, exit_codes, steps, wall_time, info):
+        self.record = record
+        self.arrays = arrays
+        self.exit_codes = exit_codes
+        self.steps = steps
+        self.wall_time = wall_time
+        self.info = info
+
+
+def _p_args(params):
+    out = []
+    for name, value in params.items():
+        text = yaml.safe_dump(value, default_flow_style=True).strip()
+        if text.endswith('...'):
+            text = text[:-3].strip()
+        out += ['-p', f'{name}:={text}']
+    return out
+
+
+def node_commands(scenario, mode, seed=None, duration=None, record=None):
+    """Return {node name: argv} for the run of ``scenario``."""
+    from .procs import find_executable
+    kinds, params = build_run(scenario, seed, duration)     # validates before any start
+    for node in ('plant', 'estimator'):
+        if kinds[node] not in _EXECUTABLES:
+            raise RlsesError(f'rlses_run.{node}: {kinds[node]!r} is not allowed: must be one '
+                             f'of {list(_EXECUTABLES)}')
+    common = {'mode': mode, 'use_sim_time': mode == 'lockstep'}
+    shared = {p: v for (n, p, v) in scenario.overrides if n == '/**'}
+    cmds = {}
+    for node in ('plant', 'estimator', 'controller') + (('recorder',) if record else ()):
+        exe = kinds.get(node, 'es_controller' if node == 'controller' else 'mcap_recorder')
+        over = dict(common)
+        over.update(shared)
+        over.update({p: v for (n, p, v) in scenario.overrides if n == node})
+        if node == 'plant':
+            over['seed'] = params['plant']['seed']
+            over['duration'] = params['plant']['duration']
+        if node == 'controller' and mode == 'lockstep':
+            over['wait_for_subscribers'] = 3 if record else 2
+        if node == 'recorder':
+            over.update({'output': os.path.abspath(record), 'scenario_file': scenario.path,
+                         'seed': params['plant']['seed']})
+        argv = find_executable(exe) + ['--ros-args', '--params-file', scenario.path,
+                                       '-r', f'__node:={node}'] + _p_args(over)
+        cmds[node] = argv
+    return cmds, kinds, params
+
+
+class _Monitor:
+    """In-process rclpy node that follows the run (progress, completion, recorder counts)."""
+
+    def __init__(self, mode, n, fields):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+        from .qos import es_qos
+        from .timebase import FINAL_FRAME, stamp_ns
+        self.rclpy = rclpy
+        self.node = rclpy.create_node('rlses_run', enable_rosout=False)
+        self.final_frame, self.stamp_ns = FINAL_FRAME, stamp_ns
+        self.state, self.theta_hat, self.recorded = {}, {}, {}
+        self.final_stamp = None
+        qos = es_qos(mode)
+        self.node.create_subscription(JointState, 'plant_state', self._state, qos)
+        self.node.create_subscription(JointState, 'theta_hat', self._theta_hat, qos)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diag, 50)
+
+    def _state(self, msg):
+        ns = self.stamp_ns(msg.header.stamp)
+        self.state.setdefault(ns, list(msg.position))
+        if msg.header.frame_id == self.final_frame:
+            self.final_stamp = ns
+
+    def _theta_hat(self, msg):
+        self.theta_hat.setdefault(self.stamp_ns(msg.header.stamp), list(msg.position))
+
+    def _diag(self, msg):
+        for status in msg.status:
+            if status.name.startswith('recorder'):
+                for kv in status.values:
+                    if kv.key.startswith('count/'):
+                        self.recorded[kv.key[6:]] = int(kv.value)
+
+    def start(self):
+        """Spin the monitor in a background thread (the main thread watches the run)."""
+        import threading
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:   # noqa: BLE001 (shutdown races end the thread quietly)
+            pass
+
+    def close(self):
+        """Stop spinning and destroy the node."""
+        self.executor.shutdown(timeout_sec=1.0)
+        self.thread.join(timeout=2.0)
+        self.node.destroy_node()
+
+
+def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False,
+                 record=True, progress=True, domain_id=None, log_dir=None, timeout=None):
+    """Run ``scenario`` through the node processes; return a :class:`RunResult`."""
+    import rclpy
+    from .procs import NodeGroup, ros_env
+    mode = 'realtime' if realtime else 'lockstep'
+    if record and output is None:
+        os.makedirs('runs', exist_ok=True)
+        output = os.path.join('runs', f'{scenario.name}_{time.strftime("%Y%m%d_%H%M%S")}.mcap')
+    cmds, kinds, params = node_commands(scenario, mode, seed, duration,
+                                        output if record else None)
+    pp = params['plant']
+    dt = pp['sample_time'] if mode == 'lockstep' else 1.0 / pp['rate']
+    total = int(round(pp['duration'] / dt)) if pp['duration'] else None
+    if domain_id is None:
+        domain_id = os.environ.get('ROS_DOMAIN_ID') or random.randint(100, 199)
+    log_dir = log_dir or tempfile.mkdtemp(prefix='rlses_run_')
+    env = ros_env(domain_id=domain_id, log_dir=log_dir)
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)      # the in-process monitor joins the same domain
+    t_start = time.monotonic()
+    codes = {}
+    interrupted = []
+    old_handlers = {s: signal.signal(s, lambda *a: interrupted.append(a[0]))
+                    for s in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=[])
+    monitor = _Monitor(mode, len(params['controller']['theta0']), None)
+    monitor.start()
+    try:
+        with NodeGroup(env=env, log_dir=log_dir) as group:
+            procs = {node: group.start(node, cmds[node])
+                     for node in ('recorder', 'plant', 'estimator', 'controller') if node in cmds}
+            last_print = 0.0
+            limit = timeout if timeout is not None else (
+                (pp['duration'] or 1e9) * (1.5 if realtime else 20) + 60)
+            while not interrupted:
+                time.sleep(0.05)          # polling the monitor's state, not synchronising
+                now = time.monotonic()
+                dead = {n: p.poll() for n, p in procs.items() if p.poll() is not None}
+                if dead:
+                    raise RlsesError('node exited early: ' + '; '.join(
+                        f'{n} (exit {c}): {_tail(procs[n].log_path)}' for n, c in dead.items()))
+                if progress and now - last_print > 0.5:
+                    last_print = now
+                    _progress(monitor, total, dt, now - t_start)
+                done = monitor.final_stamp is not None
+                if done and record:
+                    steps = len(monitor.state)
+                    done = all(monitor.recorded.get(t, 0) >= steps
+                               for t in ('y', 'theta', 'theta_hat', 'gradient', 'plant_state'))
+                if done:
+                    break
+                if now - t_start > limit:
+                    raise RlsesError(f'run did not finish within {limit:.0f} s '
+                                     f'(steps so far: {len(monitor.state)})')
+            nodes = [p for n, p in procs.items() if n != 'recorder']
+            group.stop(nodes)                                 # the recorder finishes last
+            codes = group.stop([procs['recorder']] if 'recorder' in procs else [])
+    finally:
+        monitor.close()
+        rclpy.try_shutdown()
+        for s, h in old_handlers.items():
+            signal.signal(s, h)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    if progress:
+        _progress(monitor, total, dt, time.monotonic() - t_start, end='\n')
+    wall = time.monotonic() - t_start
+    arrays = _live_arrays(monitor, dt)
+    return RunResult(output if record else None, arrays, codes, len(monitor.state), wall,
+                     {'kinds': kinds, 'params': params, 'interrupted': bool(interrupted)})
+
+
+def _tail(path, lines=3):
+    """Last lines of a log file (for error messages)."""
+    try:
+        with open(path, encoding='utf-8', errors='replace') as f:
+            return ' | '.join(f.read().strip().splitlines()[-lines:])
+    except (OSError, TypeError):
+        return '(no log)'
+
+
+def _progress(monitor, total, dt, elapsed, end='\r'):
+    steps = len(monitor.state)
+    th = monitor.theta_hat[max(monitor.theta_hat)] if monitor.theta_hat else []
+    of = f'/{total}' if total else ''
+    rate = steps / elapsed if elapsed > 0 else 0.0
+    sys.stderr.write(f'step {steps}{of}  t={steps * dt:7.2f} s  theta_hat='
+                     f'{np.array2string(np.asarray(th), precision=4)}  '
+                     f'({rate:.0f} steps/s)   {end}')
+    sys.stderr.flush()
+
+
+def _live_arrays(monitor, dt):
+    stamps = sorted(set(monitor.state) & set(monitor.theta_hat))
+    if not stamps:
+        return None
+    return {'t': np.array(stamps) / 1e9,
+            'theta_hat': np.array([monitor.theta_hat[s] for s in stamps]),
+            'plant_state': np.array([monitor.state[s] for s in stamps])}
+
+
+def run_main(argv=None):
+    """``rlses run SCENARIO.yaml [...]``."""
+    ap = argparse.ArgumentParser(prog='rlses run', description=__doc__.split('\n\n')[0])
+    ap.add_argument('scenario', help='scenario YAML file (ROS 2 parameter-file format)')
+    ap.add_argument('-o', '--output', help='MCAP file to record (default runs/<name>_<time>)')
+    ap.add_argument('--seed', type=int, help='noise seed of the plant')
+    ap.add_argument('--duration', type=float, help='simulated seconds')
+    ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                    help='override a parameter (VALUE is YAML), e.g. plant.u_star=[0.5,-1]')
+    ap.add_argument('--realtime', action='store_true', help='wall-clock timers at `rate`')
+    ap.add_argument('--no-record', action='store_true', help='do not record an MCAP file')
+    ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: env or random)')
+    ap.add_argument('--quiet', action='store_true', help='no progress line')
+    ap.add_argument('--json', action='store_true', help='print the metrics as JSON')
+    args = ap.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario).with_overrides(args.set)
+        result = run_scenario(scenario, args.output, args.seed, args.duration, args.realtime,
+                              not args.no_record, not args.quiet, args.domain_id)
+    except RlsesError as exc:
+        print(f'rlses run: error: {exc}', file=sys.stderr)
+        return 2
+    summary = summarize(result)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_summary(summary))
+    return 0
+
+
+def summarize(result):
+    """Metrics of a finished run (from its record when there is one)."""
+    out = {'steps': result.steps, 'wall_time_s': round(result.wall_time, 3),
+           'steps_per_s': round(result.steps / result.wall_time, 1) if result.wall_time else None,
+           'record': result.record, 'exit_codes': result.exit_codes}
+    if result.record and os.path.exists(result.record):
+        from .record import read_run, run_arrays
+        from .metrics import compute_metrics
+        out['metrics'] = compute_metrics(run_arrays(read_run(result.record)))
+    return out
+
+
+def format_summary(summary):
+    """Human-readable summary lines."""
+    lines = [f"steps: {summary['steps']}  wall time: {summary['wall_time_s']} s  "
+             f"({summary['steps_per_s']} steps/s)"]
+    for key, value in (summary.get('metrics') or {}).items():
+        lines.append(f'  {key}: {value}')
+    if summary.get('record'):
+        lines.append(f"record: {summary['record']}")
+    return '\n'.join(lines)
+
