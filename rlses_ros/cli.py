@@ -20,6 +20,7 @@ commands:
   replay RUN.mcap [--rate R] [--estimator rls|demod --params-file S.yaml -o OUT.mcap]
   simulate SCENARIO.yaml [--seed N] [--duration S] [--set ...] [--json]   (offline, no ROS)
   demo [--out DIR] [--offline]     the paper's comparisons, RLS against classical
+  params [EXECUTABLE ...]          the declared parameters (defaults, ranges) as Markdown
 
 `rlses COMMAND -h` shows the options of a command."""
 
@@ -37,10 +38,32 @@ def _command(name):
     if name == 'simulate':
         from .demo import simulate_main
         return simulate_main
+    if name == 'params':
+        return params_main
     if name == 'demo':
         from .demo import demo_main
         return demo_main
     return None
+
+
+def params_main(argv=None):
+    """Print the parameter tables of the executables (all when none is named)."""
+    from .factory import ALL_PARAMS
+    from .params import COMMON
+    names = argv or list(ALL_PARAMS)
+    unknown = [n for n in names if n not in ALL_PARAMS]
+    if unknown:
+        print(f'rlses params: unknown executable {unknown[0]!r}: one of {sorted(ALL_PARAMS)}',
+              file=sys.stderr)
+        return 2
+    common = {s.name for s in COMMON}
+    rows = [('every node (put them under `/**`)', COMMON)]
+    rows += [(f'`{n}`', [s for s in ALL_PARAMS[n] if s.name not in common]) for n in names]
+    for title, specs in rows:
+        print(f'\n{title}:\n\n| parameter | default | allowed | meaning |\n|---|---|---|---|')
+        for s in specs:
+            print(f'| `{s.name}` | `{s.default}` | {s.range_text()} | {s.description} |')
+    return 0
 
 
 def main(argv=None):
