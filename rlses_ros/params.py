@@ -160,6 +160,10 @@ NODE_PARAMS = {
            'string', choices=('full', 'diagonal')),
         _p('trust_radius', 10.0, 'cap on the Newton step, in dither amplitudes', low=0.0,
            low_open=True),
+        _p('significance', 0.0, 'newton: scale the step by q/(q+kappa), q = g Cov(g)^-1 g '
+           '(kappa; 0: off)', low=0.0),
+        _p('curvature_confidence', 0.0, 'newton: floor |curvature| at z standard deviations '
+           'of its estimate (z; 0: off)', low=0.0),
         _p('distance_forgetting', 0.0, 'quadratic model: extra forgetting per dither amplitude '
            'that theta_hat moves (data far from theta_hat lose weight)', low=0.0),
     ],

@@ -33,6 +33,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
@@ -275,8 +276,8 @@ class RecorderNode(Node):
 
     def parameters_snapshot(self) -> Dict[str, Dict[str, Any]]:
         """Return node name -> parameters of the recorder and every fetched node."""
-        nodes = {self.get_name(): {name: parameter.value
-                                   for name, parameter in self._parameters.items()}}
+        own = self.get_parameters_by_prefix('')
+        nodes = {self.get_name(): {name: parameter.value for name, parameter in own.items()}}
         for fetch in self.fetches:
             if fetch.state == 'done':
                 nodes[fetch.node.rsplit('/', 1)[-1]] = fetch.values
@@ -290,18 +291,20 @@ class RecorderNode(Node):
             nodes_missing=missing)
 
     def poll_callback(self) -> None:
-        """Advance the parameter fetches and graph lookups; write the metadata when ready."""
+        """Advance the parameter fetches and graph lookups; write the metadata once ready."""
         for fetch in self.fetches:
             self._advance_fetch(fetch)
         self._resolve_from_graph()
         fetched = all(f.state in ('done', 'failed') for f in self.fetches)
         info_ready = self.plant_info is not None or not any(
             key.endswith('plant_info') for key in self.topics)
-        if (fetched and info_ready) or time.monotonic() >= self.deadline:
+        if self.writer.metadata_written is None and (
+                (fetched and info_ready) or time.monotonic() >= self.deadline):
             self._update_metadata()
             self.writer.write_metadata()
-            if all(t.subscription is not None for t in self.topics.values()):
-                self.poll_timer.cancel()
+        subscribed = all(t.subscription is not None for t in self.topics.values())
+        if self.writer.metadata_written is not None and fetched and subscribed:
+            self.poll_timer.cancel()
 
     def _resolve_from_graph(self) -> None:
         """Subscribe topics of unknown type once a publisher shows their type."""
@@ -354,7 +357,7 @@ def main(args: Optional[List[str]] = None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ParameterRangeError, RecordError, OSError) as err:
+    except (ParameterException, ParameterRangeError, RecordError, OSError) as err:
         print(f'mcap_recorder: {err}', file=sys.stderr)
         status = 2
     finally:

@@ -229,7 +229,8 @@ class RLSGradientEstimator:
                  filter_frequency=1.0, covariance_max=None, initial_gradient=None,
                  regressor='filtered', model='linear', output='gradient', hessian='full',
                  trust_radius=10.0, dither_amplitude=None, dither_frequency=None,
-                 dither_phase=None, distance_forgetting=0.0):
+                 dither_phase=None, distance_forgetting=0.0, significance=0.0,
+                 curvature_confidence=0.0):
         self.n = int(dimension)
         self.sample_time = check_positive('sample_time', sample_time)
         if regressor not in ('filtered', 'difference'):
@@ -254,6 +255,12 @@ class RLSGradientEstimator:
         self.hessian = hessian
         self.trust_radius = check_positive('trust_radius', trust_radius)
         self.distance_forgetting = float(distance_forgetting)
+        self.significance = float(significance)
+        self.curvature_confidence = float(curvature_confidence)
+        for name, v in (('significance', self.significance),
+                        ('curvature_confidence', self.curvature_confidence)):
+            if not np.isfinite(v) or v < 0:
+                raise ParameterRangeError(f'{name}: {v!r} is out of range: must be >= 0')
         if not np.isfinite(self.distance_forgetting) or self.distance_forgetting < 0:
             raise ParameterRangeError(
                 f'distance_forgetting: {distance_forgetting!r} is out of range: must be >= 0')
@@ -301,6 +308,8 @@ class RLSGradientEstimator:
         self.phi = np.zeros(self.rls.n)
         self.centre = None
         self.step = np.zeros(self.n)
+        self.noise_var = None       # EW mean of the squared a-priori residual (sigma^2 estimate)
+        self.shrink = 1.0           # last significance factor of the Newton step
 
     # -- quadratic model ------------------------------------------------------------------
     def _unpack(self):
@@ -338,17 +347,36 @@ class RLSGradientEstimator:
         return np.concatenate(([1.0], delta, quad))
 
     def _newton(self, g, H):
-        r"""Safeguarded Newton step :math:`V\,\mathrm{diag}(1/|\lambda|_f)\,V^T g` (dither units)."""
+        r"""Safeguarded Newton step :math:`V\,\mathrm{diag}(1/|\lambda|_f)\,V^T g` (dither units).
+
+        With ``curvature_confidence`` z > 0 the eigenvalue floor is also
+        :math:`z\,\max_i \mathrm{sd}(\hat H_{ii})` (a curvature not distinguishable from
+        noise is not trusted), and with ``significance`` kappa > 0 the step is multiplied by
+        :math:`q/(q+\kappa)`, :math:`q = \hat g^T \mathrm{Cov}(\hat g)^{-1} \hat g`: a
+        gradient that is not significant against the noise moves theta_hat little.
+        """
         gn = float(np.linalg.norm(g))
         if gn == 0.0:
             return np.zeros(self.n)
+        n = self.n
+        cov = (self.noise_var or 0.0) * self.rls.weight * self.rls.P  # Cov(h) ~ s^2 w P
         lam, V = np.linalg.eigh(H)                                   # H = V diag(lam) V'
         floor = gn / self.trust_radius                               # |lam| >= |g| / R
+        if self.curvature_confidence > 0 and self.noise_var:
+            idx = [1 + n + m for m, (i, j) in enumerate(self.pairs) if i == j]
+            sd_h = np.sqrt(np.max(np.diag(cov)[idx]))                # sd of curvature terms
+            floor = max(floor, self.curvature_confidence * sd_h)     # |lam| >= z sd(H)
         mag = np.maximum(np.abs(lam), floor)                         # saddle-free |lam|
         step = V @ ((V.T @ g) / mag)                                 # |H|^-1 g: uphill
         norm = float(np.linalg.norm(step))
         if norm > self.trust_radius:
             step *= self.trust_radius / norm                         # |step| <= R
+        self.shrink = 1.0
+        if self.significance > 0 and self.noise_var:
+            cg = cov[1:1 + n, 1:1 + n]
+            q = float(g @ np.linalg.solve(cg, g))                    # q = g' Cov(g)^-1 g
+            self.shrink = q / (q + self.significance)                # q / (q + kappa)
+            step *= self.shrink
         return step
 
     @property
@@ -386,6 +414,12 @@ class RLSGradientEstimator:
         delta = (theta - centre) / a                                 # delta = S(t_k) / a
         self.phi = self._regressor(delta)
         self.z = float(y)
+        eps = self.z - float(self.rls.x @ self.phi)                  # a-priori residual
+        lam = self.rls.lam * np.exp(-extra)
+        if self._started:                                            # (no model before sample 1)
+            s2 = eps * eps if self.noise_var is None else self.noise_var
+            self.noise_var = lam * s2 + (1 - lam) * eps * eps        # s^2 <- EW mean eps^2
+        self._started = True
         self.rls.update(self.z, self.phi, extra)                     # RLS on y = c + g'd + ...
         g, H = self._unpack()
         if self.output == 'newton':

@@ -1,0 +1,242 @@
+"""
+``mcap_player``: republish a recorded run on its recorded timeline (node ``player``).
+
+Like ``ros2 bag play``: every recorded message of the chosen topics is published as its
+recorded CDR bytes, in log-time order (file order among equal log times), with the wall
+time between two messages = their log-time difference / ``rate`` (``rate`` 0: as fast as
+possible, order kept).  With ``publish_clock`` the player publishes ``/clock`` = the log
+time before the messages of each new log time (the recorded ``/clock`` is then not
+replayed), so nodes with ``use_sim_time`` follow the recording.
+
+Topics are created under their recorded names made relative (``/y`` -> ``y``; ``/clock``,
+``/diagnostics`` and other ``/rosout``-like names stay absolute), so ``-r y:=y_old`` and
+``__ns:=`` apply.  QoS: the ES topics get :func:`rlses_ros.qos.es_qos` of ``mode``
+(lockstep by default: reliable, transient local, so a subscriber that matches late still
+gets the history), ``plant_info`` the latched QoS.
+
+``wait_subscribers`` > 0 holds the start until each of ``wait_topics`` (default: every
+replayed topic) has that many subscribers, at most ``wait_timeout`` s.  At the end, with
+``exit_when_done``, the player waits until every subscriber has acknowledged every message
+(``wait_for_all_acked``, at most ``ack_timeout`` s per publisher) and exits 0.
+"""
+
+import dataclasses
+import sys
+import time
+from typing import Any, Dict, List, Optional
+
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from .errors import ParameterRangeError
+from .qos import es_qos, latched_qos, LOCKSTEP_DEPTH
+from .record import message_class, read_run, RecordError, RunRecord
+
+__all__ = ['ABSOLUTE_TOPICS', 'PlayerNode', 'main', 'playback_name']
+
+#: recorded names that keep their leading '/' when replayed
+ABSOLUTE_TOPICS = frozenset(('/clock', '/diagnostics', '/rosout', '/parameter_events',
+                             '/tf', '/tf_static'))
+#: messages per publisher between two waits for acknowledgements at rate 0
+_ACK_BATCH = LOCKSTEP_DEPTH // 2
+
+
+def playback_name(recorded: str) -> str:
+    """Return the name a recorded topic is republished under (relative unless system)."""
+    return recorded if recorded in ABSOLUTE_TOPICS else recorded.lstrip('/')
+
+
+def _topic_qos(name: str, mode: str) -> QoSProfile:
+    """Return the publisher QoS of a replayed topic."""
+    last = name.rsplit('/', 1)[-1]
+    if last == 'plant_info':
+        return latched_qos()
+    if last in ('diagnostics', 'rosout'):
+        return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    return es_qos(mode)
+
+
+def _clock_qos() -> QoSProfile:
+    """Return the /clock QoS: reliable (matches best-effort readers too), latest kept."""
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Item:
+    """One message to replay."""
+
+    log_time: int
+    order: int
+    topic: str
+    data: bytes
+
+
+class PlayerNode(Node):
+    """Node ``player``: publishers of the recorded topics and the playback schedule."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('player', **kwargs)
+        self.input = self._declare('input', '', 'MCAP file to replay')
+        self.rate = self._declare('rate', 1.0, 'time factor (0: as fast as possible)')
+        topics = self._declare('topics', [''], "topics to replay ('' = all but /diagnostics)")
+        self.publish_clock = self._declare('publish_clock', True, 'publish /clock')
+        self.mode = self._declare('mode', 'lockstep', "'lockstep' or 'realtime' QoS")
+        self.exit_when_done = self._declare('exit_when_done', True, 'exit after the last')
+        self.wait_subscribers = self._declare('wait_subscribers', 0,
+                                              'subscribers to wait for before playing')
+        wait_topics = self._declare('wait_topics', [''], "topics that wait ('' = all)")
+        self.wait_timeout = self._declare('wait_timeout', 10.0, 's to wait for subscribers')
+        self.ack_timeout = self._declare('ack_timeout', 5.0, 's to wait for acknowledgements')
+        self._validate()
+        record = read_run(self.input, decode=False)
+        if record.truncated:
+            self.get_logger().warning(record.message)
+        chosen = self._choose(record, [t for t in topics if t])
+        self.items = self._schedule(record, chosen)
+        self.publishers_by_topic = {
+            topic: self.create_publisher(message_class(record.types[topic]),
+                                         playback_name(topic),
+                                         _topic_qos(playback_name(topic), self.mode))
+            for topic in chosen}
+        self.clock_pub = (self.create_publisher(Clock, '/clock', _clock_qos())
+                          if self.publish_clock else None)
+        wanted = {t.strip('/') for t in wait_topics if t}
+        self.waiting = [pub for topic, pub in self.publishers_by_topic.items()
+                        if not wanted or topic.strip('/') in wanted]
+        self.get_logger().info(
+            f'{self.input}: {len(self.items)} messages on {len(chosen)} topics, '
+            f'rate {self.rate:g}')
+
+    def _declare(self, name: str, default: Any, description: str) -> Any:
+        """Declare a read-only parameter and return its value."""
+        descriptor = ParameterDescriptor(description=description, read_only=True)
+        return self.declare_parameter(name, default, descriptor).value
+
+    def _validate(self) -> None:
+        """Raise ParameterRangeError for a parameter outside its allowed range."""
+        if not self.input:
+            raise ParameterRangeError("player.input: '' is not allowed: must be an MCAP file")
+        if not self.rate >= 0.0:
+            raise ParameterRangeError(
+                f'player.rate: {self.rate!r} is out of range: must be >= 0')
+        if self.mode not in ('lockstep', 'realtime'):
+            raise ParameterRangeError(
+                f"player.mode: {self.mode!r} is not allowed: must be 'lockstep' or 'realtime'")
+        if self.wait_subscribers < 0:
+            raise ParameterRangeError(
+                f'player.wait_subscribers: {self.wait_subscribers!r} is out of range: '
+                'must be >= 0')
+
+    def _choose(self, record: RunRecord, topics: List[str]) -> List[str]:
+        """Return the recorded topics to replay."""
+        if topics:
+            chosen = []
+            for name in topics:
+                found = record.find_topic(name)
+                if found is None:
+                    self.get_logger().warning(f'{name}: not in {self.input}')
+                elif found not in chosen:
+                    chosen.append(found)
+        else:
+            chosen = [t for t in record.messages if t != '/diagnostics']
+        if self.publish_clock:
+            chosen = [t for t in chosen if t != '/clock']
+        return chosen
+
+    @staticmethod
+    def _schedule(record: RunRecord, topics: List[str]) -> List[_Item]:
+        """Return the messages of the chosen topics in log-time order."""
+        items = []
+        for topic in topics:
+            for data, log_time in zip(record.messages[topic], record.log_times[topic]):
+                items.append(_Item(int(log_time), len(items), topic, data))
+        return sorted(items, key=lambda item: (item.log_time, item.order))
+
+    # -- playback --------------------------------------------------------------------------
+    def wait_for_subscribers(self, executor: SingleThreadedExecutor) -> bool:
+        """Spin until every waiting publisher has enough subscribers; False on timeout."""
+        deadline = time.monotonic() + self.wait_timeout
+        while any(p.get_subscription_count() < self.wait_subscribers for p in self.waiting):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                self.get_logger().warning(
+                    f'played without {self.wait_subscribers} subscribers on every topic '
+                    f'after {self.wait_timeout:g} s')
+                return False
+            executor.spin_once(timeout_sec=min(0.05, remaining))
+        return True
+
+    def play(self, executor: SingleThreadedExecutor) -> int:
+        """Publish every message on its timeline; return the number published."""
+        if self.wait_subscribers:
+            self.wait_for_subscribers(executor)
+        start_wall = time.monotonic()
+        first = self.items[0].log_time if self.items else 0
+        clock_ns = None
+        counts: Dict[str, int] = {}
+        for item in self.items:
+            if self.rate > 0.0:
+                target = start_wall + (item.log_time - first) / 1e9 / self.rate
+                while (remaining := target - time.monotonic()) > 0.0:
+                    executor.spin_once(timeout_sec=remaining)
+            if self.clock_pub is not None and item.log_time != clock_ns:
+                clock_ns = item.log_time
+                clock = Clock()
+                clock.clock.sec, clock.clock.nanosec = divmod(clock_ns, 1_000_000_000)
+                self.clock_pub.publish(clock)
+            publisher = self.publishers_by_topic[item.topic]
+            publisher.publish(item.data)
+            counts[item.topic] = counts.get(item.topic, 0) + 1
+            if self.rate == 0.0 and counts[item.topic] % _ACK_BATCH == 0:
+                # keep a KEEP_LAST history from overwriting what a reader has not acked
+                publisher.wait_for_all_acked(Duration(seconds=self.ack_timeout))
+                executor.spin_once(timeout_sec=0.0)
+        return len(self.items)
+
+    def wait_acknowledged(self) -> bool:
+        """Wait until every subscriber has acknowledged every message (bounded)."""
+        publishers = list(self.publishers_by_topic.values())
+        if self.clock_pub is not None:
+            publishers.append(self.clock_pub)
+        timeout = Duration(seconds=self.ack_timeout)
+        acked = [p.wait_for_all_acked(timeout) for p in publishers]  # wait on each one
+        return all(acked)
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Replay a run; return the exit status (0 when done)."""
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = PlayerNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        count = node.play(executor)
+        if not node.wait_acknowledged():
+            node.get_logger().warning('not every subscriber acknowledged every message')
+        node.get_logger().info(f'played {count} messages')
+        if not node.exit_when_done:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ParameterException, ParameterRangeError, RecordError, OSError) as err:
+        print(f'mcap_player: {err}', file=sys.stderr)
+        status = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,206 @@
+"""
+``rlses replay``: republish a run, optionally through another estimator into a new record.
+
+``rlses replay RUN.mcap [--rate R] [--topics T ...]`` runs ``mcap_player`` (like
+``ros2 bag play``).  With ``--estimator rls|demod --params-file SCENARIO.yaml -o OUT.mcap``
+it runs, each as its own process:
+
+1. ``mcap_recorder`` writing OUT.mcap (topics y, theta, gradient, plant_state, plant_info,
+   /clock; the estimator's parameters and the scenario go into the metadata);
+2. the estimator (``rls_estimator`` / ``demod_estimator``, node ``estimator``) with
+   ``--params-file SCENARIO.yaml -p mode:=lockstep -p use_sim_time:=true``;
+3. ``mcap_player`` replaying y, theta, plant_state and plant_info of RUN.mcap once the
+   recorder and the estimator subscribe y and theta,
+
+so the estimator runs open loop on the recorded y and theta, and OUT.mcap holds its gradient
+beside the replayed data.  The replay ends when every replayed y has a recorded gradient
+(or no new gradient came for ``--idle-timeout`` s); then every process is stopped.
+"""
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from typing import Dict, List, Optional, Sequence
+
+from .procs import find_executable, NodeGroup, ros_env
+from .record import read_run, RecordError
+
+__all__ = ['ESTIMATORS', 'RecorderMonitor', 'replay_main']
+
+#: --estimator choice -> executable
+ESTIMATORS = {'rls': 'rls_estimator', 'demod': 'demod_estimator'}
+#: topics replayed into the estimator
+REPLAYED = ['y', 'theta', 'plant_state', 'plant_info']
+#: topics recorded into the new file
+RECORDED = ['y', 'theta', 'gradient', 'plant_state', 'plant_info', '/clock']
+
+
+class RecorderMonitor:
+    """
+    Follow the ``recorder`` status on ``/diagnostics`` (a small rclpy node of its own).
+
+    Parameters
+    ----------
+    name : str
+        Node name of the monitor.
+
+    Attributes
+    ----------
+    counts : dict
+        ``count/<topic>`` values of the latest recorder status, as ints.
+
+    """
+
+    def __init__(self, name: str = 'rlses_monitor') -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self._rclpy = rclpy
+        self._context = rclpy.context.Context()
+        rclpy.init(context=self._context)
+        self.node = rclpy.create_node(name, context=self._context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self._context)
+        self.executor.add_node(self.node)
+        self.counts: Dict[str, int] = {}
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._callback, 100)
+
+    def _callback(self, msg: object) -> None:
+        """Keep the counts of the latest recorder status."""
+        for status in msg.status:
+            if status.name == 'recorder':
+                self.counts = {kv.key[len('count/'):]: int(kv.value) for kv in status.values
+                               if kv.key.startswith('count/')}
+
+    def spin_once(self, timeout: float) -> None:
+        """Process callbacks for at most ``timeout`` s."""
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def close(self) -> None:
+        """Destroy the node and shut its context down."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self._context)
+
+
+def _ros_args(parameters: Dict[str, object]) -> List[str]:
+    """Return ``-p name:=value`` arguments (lists as YAML flow sequences)."""
+    out = []
+    for name, value in parameters.items():
+        if isinstance(value, bool):
+            text = 'true' if value else 'false'
+        elif isinstance(value, (list, tuple)):
+            text = '[' + ','.join(str(v) for v in value) + ']'
+        else:
+            text = str(value)
+        out += ['-p', f'{name}:={text}']
+    return out
+
+
+def player_command(run: str, rate: float, topics: Optional[Sequence[str]] = None,
+                   extra: Optional[Dict[str, object]] = None) -> List[str]:
+    """Return the argv of an ``mcap_player`` process."""
+    parameters: Dict[str, object] = {'input': run, 'rate': float(rate)}
+    if topics:
+        parameters['topics'] = list(topics)
+    parameters.update(extra or {})
+    return find_executable('mcap_player') + ['--ros-args'] + _ros_args(parameters)
+
+
+def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
+    """Parse and check the ``rlses replay`` arguments."""
+    parser = argparse.ArgumentParser(
+        prog='rlses replay',
+        description='Republish a recorded run; optionally run an estimator on it into a new '
+                    'record.')
+    parser.add_argument('run', metavar='RUN.mcap')
+    parser.add_argument('--rate', type=float, default=1.0,
+                        help='time factor (0: as fast as possible; default 1)')
+    parser.add_argument('--topics', nargs='+', help='topics to replay (default: all)')
+    parser.add_argument('--estimator', choices=sorted(ESTIMATORS))
+    parser.add_argument('--params-file', metavar='SCENARIO.yaml')
+    parser.add_argument('-o', '--output', metavar='OUT.mcap')
+    parser.add_argument('--idle-timeout', type=float, default=10.0,
+                        help='s without a new gradient after the player ended (default 10)')
+    parser.add_argument('--log-dir', help='folder for the process logs')
+    args = parser.parse_args(argv)
+    if args.rate < 0:
+        parser.error(f'--rate: {args.rate!r} is out of range: must be >= 0')
+    if args.estimator and not (args.params_file and args.output):
+        parser.error('--estimator needs --params-file and -o')
+    return args
+
+
+def _play(args: argparse.Namespace, group: NodeGroup) -> int:
+    """Run the player alone until it ends; return its exit code."""
+    player = group.start('player', player_command(args.run, args.rate, args.topics))
+    return player.wait()
+
+
+def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
+    """Run recorder, estimator and player; return 0 when every step got a gradient."""
+    steps = read_run(args.run, decode=False).count('y')
+    recorder = group.start('recorder', find_executable('mcap_recorder') + ['--ros-args'] +
+                           _ros_args({'output': args.output, 'mode': 'lockstep',
+                                      'scenario_file': args.params_file,
+                                      'topics': RECORDED, 'node_names': ['estimator']}))
+    group.start('estimator', find_executable(ESTIMATORS[args.estimator]) + [
+        '--ros-args', '--params-file', args.params_file, '-r', '__node:=estimator',
+        '-p', 'mode:=lockstep', '-p', 'use_sim_time:=true'])
+    player = group.start('player', player_command(args.run, args.rate, REPLAYED, {
+        'wait_subscribers': 2, 'wait_topics': ['y', 'theta']}))
+    monitor = RecorderMonitor()
+    try:
+        last, idle_since = -1, None
+        while True:
+            monitor.spin_once(0.1)
+            gradients = monitor.counts.get('gradient', 0)
+            if gradients >= steps or recorder.poll() is not None:
+                break
+            if player.poll() is None:
+                continue
+            if gradients != last:
+                last, idle_since = gradients, time.monotonic()
+            elif time.monotonic() - idle_since > args.idle_timeout:
+                break
+    finally:
+        monitor.close()
+    codes = group.stop([p for p in group.processes if p is not recorder])
+    codes.update(group.stop([recorder]))
+    gradients = monitor.counts.get('gradient', 0)
+    print(f'{args.output}: {gradients} of {steps} steps have a gradient '
+          f"(exit codes: {', '.join(f'{k} {v}' for k, v in codes.items())})")
+    return 0 if gradients >= steps and codes.get('recorder') == 0 else 1
+
+
+def replay_main(argv: Optional[Sequence[str]] = None) -> int:
+    """
+    Run ``rlses replay``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments after ``replay``.
+
+    Returns
+    -------
+    int
+        0 on success.
+
+    """
+    args = _parse(argv)
+    if not os.path.isfile(args.run):
+        print(f'rlses replay: {args.run}: no such file', file=sys.stderr)
+        return 1
+    log_dir = args.log_dir or os.environ.get('ROS_LOG_DIR') or tempfile.mkdtemp(
+        prefix='rlses_replay_')
+    try:
+        with NodeGroup(ros_env(log_dir=log_dir), log_dir=log_dir) as group:
+            if args.estimator:
+                return _replay_estimator(args, group)
+            return _play(args, group)
+    except (KeyboardInterrupt, RecordError, FileNotFoundError) as err:
+        if not isinstance(err, KeyboardInterrupt):
+            print(f'rlses replay: {err}', file=sys.stderr)
+        return 1
