@@ -148,7 +148,7 @@ def study_table(pool, seeds):
 
 
 def generalisation(pool, seeds):
-    """Default RLS design on quadratic maps: dims 1..5, curvature 0.1..1000."""
+    """Run the default RLS design on quadratic maps: dims 1..5, curvature 0.1..1000."""
     base = scheme_path('scalar', 'rls')
     jobs, keys = [], []
     for n in range(1, 6):

@@ -1,15 +1,21 @@
-# ABS wheel, wet road (paper VI-C): mu_max 0.80 at lambda* 0.131, v0 30 m/s, v_stop 1 m/s,
-# sigma 0.1 m/s^2 on dv/dt; default rlses_ros RLS-ES design.
-# Paper values kept: m 400, R 0.3, I 1.7, B 0.01 (plant defaults).  The paper's beta 0.95 and
-# k = -0.01 belong to its literal scheme (config/paper/abs_rls.yaml); here the same
-# quadratic/Newton design as the static maps is used.
-# Chosen: initial slip reference 0.05 (paper silent; the plant default), dither 0.02 sin 7t
-# (the paper gives a dither only for the classical scheme).
+# ABS wheel, wet road (paper VI-C): quarter car m 400 kg, R 0.3 m, I 1.7 kg m^2, B 0.01;
+# sigma 0.1 m/s^2 on the measured dv/dt (all from the paper). The ES parameter is the slip
+# reference of the slip controller; y is the friction coefficient estimated from noisy dv/dt.
+# Paper silent, chosen: wet asphalt mu_max 0.80 at lambda* 0.131 (Burckhardt's wet-asphalt
+# curve), v0 30 m/s, v_stop 1 m/s, initial slip reference 0.05, slip-controller rate 50 1/s.
+# Paper's k = -0.01 and beta 0.95 belong to its literal scheme (config/paper/abs_rls.yaml;
+# the negative sign comes from its traction-sign slip convention).
+# The default design (scalar_rls.yaml) with two ABS-specific choices:
+# - dither 0.005: the wheel slip must stay within +-5 % of lambda* (+-0.0066), so the dither
+#   on the slip reference must be smaller than that band.
+# - gain 20 1/s: the stop lasts under 4 s, the slip must reach lambda* in about 1 s.
+# Measured (20 seeds): distance_ratio median 1.034; slip estimate within +-5 % of lambda*
+# after 1.13 s (classical: 3.39 s).
 /**:
   ros__parameters:
     sample_time: 0.01
     theta0: [0.05]
-    dither_amplitude: [0.02]
+    dither_amplitude: [0.005]
     dither_frequency: [7.0]
 rlses_run:
   ros__parameters:
@@ -22,19 +28,15 @@ plant:
     v_stop: 1.0
     noise_sigma: 0.1
     seed: 1
-    duration: 20.0
+    duration: 10.0
 estimator:
   ros__parameters:
     model: quadratic
     output: newton
-    hessian: full
     forgetting: 0.2
-    distance_forgetting: 2.0
-    initial_covariance: 1000.0
-    covariance_max: 1000000.0
-    trust_radius: 4.0
-    significance: 1.0
-    curvature_confidence: 2.0
+    distance_forgetting: 0.3
+    initial_covariance: 1000000.0
+    trust_radius: 2.0
 controller:
   ros__parameters:
-    gain: 10.0
+    gain: 20.0

@@ -1,11 +1,14 @@
-# Literal paper reading, classical ES on the dynamic plant: the paper gives no dynamic example;
-# the VI-A numbers are used (k 0.08, wh 0.6, wl 0.8, S = 0.01 sin 3t, M = sin 3t).
+# Classical ES (section III, eqs. MISO, grad1, grad2) tuned for the fairest comparison:
+# M = (2/a) sin(w t) (section III). Tuned by 'benchmarks/monte_carlo.py --tune-classical'
+# (grid over k, a in {0.01, 0.02, 0.04}, w in {3, 7} rad/s, wh in {0.6, 2}, wl in {0.8, 2},
+# 6 seeds, criterion: median settle time (ABS: slip settle); ties: final error).
+# Best: k 0.002, a 0.04, w 7, wh 2, wl 2 (median settle 4.3 s on 6 seeds).
 /**:
   ros__parameters:
     sample_time: 0.01
     theta0: [0.01]
-    dither_amplitude: [0.01]
-    dither_frequency: [3.0]
+    dither_amplitude: [0.04]
+    dither_frequency: [7.0]
 rlses_run:
   ros__parameters:
     plant: dynamic_plant
@@ -19,8 +22,8 @@ plant:
     duration: 20.0
 estimator:
   ros__parameters:
-    highpass_frequency: 0.6
-    lowpass_frequency: 0.8
+    highpass_frequency: 2.0
+    lowpass_frequency: 2.0
 controller:
   ros__parameters:
-    gain: 0.08
+    gain: 0.002

@@ -1,12 +1,20 @@
-# Dynamic plant (paper IV-B / V-B): first-order lag tau = 0.1 s in front of the paper's
-# scalar map; default rlses_ros RLS-ES design, same estimator and gain as scalar_rls.yaml
-# (the paper gives no dynamic example; its scheme is claimed to apply unchanged).
+# Dynamic plant (section II-B / IV-B): the scalar map of VI-A behind a first-order lag,
+# x' = (u - x)/tau, tau = 0.1 s, y = h(x). The paper gives no dynamic example; this one
+# keeps the VI-A map, theta0 and noise so the two studies compare.
+# The default design of scalar_rls.yaml, with two choices for the lag:
+# - input_lag 0.1 s: the estimator regresses y on theta seen through 1/(tau s + 1), the
+#   designer's estimate of the plant's time constant (as a classical ES design uses the
+#   plant's bandwidth to place its dither and filters). Measured sensitivity: with input_lag
+#   0.05 or 0.2 (a 2x error) the median run no longer settles within +-2 % (it stays near the
+#   optimum: y_loss 0.11-0.14 %), see docs/paper_reproduction.md.
+# - dither 3 rad/s (phase lag 17 deg through the plant) instead of 7 rad/s (35 deg).
+# Measured (20 seeds): settle median 1.07 s, worst 2.7 s.
 /**:
   ros__parameters:
     sample_time: 0.01
     theta0: [0.01]
     dither_amplitude: [0.02]
-    dither_frequency: [7.0]
+    dither_frequency: [3.0]
 rlses_run:
   ros__parameters:
     plant: dynamic_plant
@@ -22,14 +30,11 @@ estimator:
   ros__parameters:
     model: quadratic
     output: newton
-    hessian: full
     forgetting: 0.2
-    distance_forgetting: 2.0
-    initial_covariance: 1000.0
-    covariance_max: 1000000.0
-    trust_radius: 4.0
-    significance: 1.0
-    curvature_confidence: 2.0
+    distance_forgetting: 0.3
+    initial_covariance: 1000000.0
+    trust_radius: 2.0
+    input_lag: 0.1
 controller:
   ros__parameters:
     gain: 10.0

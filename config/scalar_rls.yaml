@@ -1,16 +1,24 @@
-# Scalar static map (paper VI-A), default rlses_ros RLS-ES design.
-# Map y = 10 (1.05 (1 - e^{-23 u}) - 0.52 u): maximum at u* = 0.16688, y* = 9.4061 (the
-# paper's "theta* = 0.3, y* = 8.85" is not on this map: y(0.3) = 8.93).
-# Paper values kept: theta0 0.01, noise sigma 0.05, T 0.01 s.
-# Chosen where the paper is silent or its scheme cannot work (docs/paper_reproduction.md):
-# - dither 0.02 sin 7t: the paper's scalar scheme has no dither, and with h(0) = 0 nothing
-#   moves (z = h phi with phi = 0). 0.02 is the smallest amplitude that identifies the
-#   curvature under sigma 0.05 (dither loss 1/4 |h''| a^2 = 0.12 % of y*).
-# - model quadratic + output newton: local quadratic RLS around theta_hat, Newton step with
-#   saddle-free / trust-region / significance safeguards (rlses_ros/rls.py).
-# - forgetting 0.2 1/s plus distance_forgetting 2 per dither amplitude moved: short memory
-#   while theta_hat moves (the local model stays local), long memory at rest (noise).
-# - gain 10 1/s: with the Newton output k is a rate, theta_hat' = k (theta* - theta_hat).
+# Scalar static map (paper VI-A), the rlses_ros default RLS-ES design.
+# Map y = 10 (1.05 (1 - e^{-23 u}) - 0.52 u): maximum at u* = ln(k1 k2/k3)/k2 = 0.16688,
+# y* = 9.4061. The paper's "theta* = 0.3, y* = 8.85" is not on this map (y(0.3) = 8.93).
+# Kept from the paper: theta0 0.01, noise sigma 0.05, the map constants. Sample time 0.01 s
+# (the paper is continuous; 100 Hz resolves the 7 rad/s dither with 90 samples a period).
+# Replaced, because the paper's scalar scheme cannot work as written (docs/paper_reproduction.md):
+# - dither 0.02 sin 7t: the paper's scalar scheme has none, and with h(0) = 0, phi = 0 and
+#   nothing ever moves. 0.02 costs 1/4 |h''| a^2 = 0.13 % of y* (target: y_loss <= 0.5 %).
+# - model quadratic: the same RLS (eqs. siso_static_rls1-3, sampled exactly) fits
+#   y = c + g d + h d^2/2 around theta_hat (d = theta - theta_hat), re-centred exactly as
+#   theta_hat moves. The curvature is learned mostly from the path theta_hat travels.
+# - output newton: the estimator publishes the step -g/h (capped at trust_radius = 2 dither
+#   amplitudes, uphill when h is not clearly negative) in place of the gradient, so the
+#   controller law theta_hat' = k * (estimator output) is unchanged and k is a rate (1/s):
+#   the same k = 10 works for any curvature.
+# - forgetting beta 0.2 1/s (the paper's 0.98 forgets the data of the approach too slowly for
+#   a quadratic fit of this exponential map but too fast to average the noise at rest) plus
+#   distance_forgetting 0.3 per dither amplitude theta_hat moves: memory is short while
+#   moving (the local model stays local) and long at rest (noise is averaged).
+# - P0 = 1e6 I: a vague prior (the paper's p0 = 1e3 belongs to its linear model).
+# Measured (20 seeds, benchmarks/monte_carlo.py): settle (+-2 %) median 0.49 s, y_loss 0.13 %.
 /**:
   ros__parameters:
     sample_time: 0.01
@@ -31,14 +39,10 @@ estimator:
   ros__parameters:
     model: quadratic
     output: newton
-    hessian: full
     forgetting: 0.2
-    distance_forgetting: 2.0
-    initial_covariance: 1000.0
-    covariance_max: 1000000.0
-    trust_radius: 4.0
-    significance: 1.0
-    curvature_confidence: 2.0
+    distance_forgetting: 0.3
+    initial_covariance: 1000000.0
+    trust_radius: 2.0
 controller:
   ros__parameters:
     gain: 10.0

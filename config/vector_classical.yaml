@@ -1,12 +1,15 @@
-# Literal paper reading, classical ES (VI-B): k [0.02, 0.01], wh 0.6, wl 0.8,
-# S = [0.01 sin t, 0.01 sin 2t], M = [4.5 sin 5t, 11 sin 5t]: demodulating at 5 rad/s a
-# dither at 1 and 2 rad/s averages to zero, so this scheme has no gradient information.
+# Classical ES (section III, eqs. MISO, grad1, grad2) tuned for the fairest comparison:
+# M = (2/a) sin(w t) (section III; the paper's VI-A M = sin 3t and VI-B M at 5 rad/s are in
+# config/paper/). Tuned by 'benchmarks/monte_carlo.py --tune-classical' (grid over the gain
+# k, dither amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7} rad/s, wh in {0.6, 2},
+# wl in {0.8, 2}, 6 seeds, criterion: median settle time; ties: final error).
+# Best: k 0.004, a 0.02, w [7, 9.59], wh 2, wl 2 (median settle 5.6 s on 6 seeds).
 /**:
   ros__parameters:
     sample_time: 0.01
     theta0: [0.1, 0.1]
-    dither_amplitude: [0.01, 0.01]
-    dither_frequency: [1.0, 2.0]
+    dither_amplitude: [0.02, 0.02]
+    dither_frequency: [7.0, 9.59]
 rlses_run:
   ros__parameters:
     plant: static_map_plant
@@ -19,8 +22,8 @@ plant:
     duration: 30.0
 estimator:
   ros__parameters:
-    highpass_frequency: 0.6
-    lowpass_frequency: 0.8
+    highpass_frequency: 2.0
+    lowpass_frequency: 2.0
 controller:
   ros__parameters:
-    gain: [0.02, 0.01]
+    gain: [0.004, 0.004]

@@ -1,10 +1,13 @@
-# Vector static map (paper VI-B), default rlses_ros RLS-ES design.
-# y = sum_i 2 m*_i u*_i u_i / (u*_i^2 + u_i^2), u* = [0.2, 0.3], y* = 14.
-# Paper values kept: u0 [0.1, 0.1], dither frequencies 7 and 10 rad/s, sigma 0.05, P0 1e4
-# is not used (the quadratic model's P0 is in dither units, 1e3 as in the scalar case).
-# Chosen: dither amplitude 0.02 (paper 0.01: too small to identify the curvature under the
-# noise), quadratic model + Newton output, forgetting 0.2 + distance forgetting 2, gain 10
-# (a rate, 1/s, see scalar_rls.yaml).
+# Vector static map (paper VI-B), the rlses_ros default RLS-ES design.
+# y = sum_i a 2 m*_i u*_i u_i / (u*_i^2 + u_i^2), m* = [5, 9], u* = [0.2, 0.3]: maximum
+# y* = 14 at u = u*.
+# Kept from the paper: u0 = [0.1, 0.1], sigma 0.05, dither frequencies 7 and 10 rad/s
+# (S(t) = [a sin 7t, a sin 10t]).
+# Replaced (see scalar_rls.yaml for the reasons, the same defaults serve every map): dither
+# amplitude 0.02 (paper 0.01), the quadratic model with a full 2x2 curvature (6 RLS
+# coefficients), the Newton output, beta 0.2 + distance forgetting 0.3, P0 1e6 I, k = 10 1/s
+# (the paper's k = [0.01, 0.01] and P0 = 1e4 belong to its linear model: config/paper/).
+# Measured (20 seeds): settle (+-2 % in every component) median 1.6 s.
 /**:
   ros__parameters:
     sample_time: 0.01
@@ -20,19 +23,16 @@ plant:
     map: paper_vector
     noise_sigma: 0.05
     seed: 1
-    duration: 30.0
+    duration: 20.0
 estimator:
   ros__parameters:
     model: quadratic
     output: newton
     hessian: full
     forgetting: 0.2
-    distance_forgetting: 2.0
-    initial_covariance: 1000.0
-    covariance_max: 1000000.0
-    trust_radius: 4.0
-    significance: 1.0
-    curvature_confidence: 2.0
+    distance_forgetting: 0.3
+    initial_covariance: 1000000.0
+    trust_radius: 2.0
 controller:
   ros__parameters:
     gain: 10.0

@@ -9,7 +9,14 @@ Lockstep: the plant is the clock of the run.  When theta_k arrives it publishes 
 t_k, y_k and plant_state_k, then advances its state to t_{k+1}.  The last step (duration
 reached, or the ABS wheel stopped) carries ``header.frame_id = 'final'``.  A theta with
 non-finite values or the wrong length is counted and dropped and the previous theta is
-applied for that step.  Real-time: a timer at ``rate`` steps the model with the newest theta.
+applied for that step.  Restart: a plant started mid-run adopts the step of the first theta
+it receives; with the transient-local history of ``theta`` that is the oldest step kept
+(step 0 in runs shorter than :data:`~rlses_ros.qos.LOCKSTEP_DEPTH` steps), so it replays
+the run so far with the same noise stream and continues exactly where the old plant was
+(the repeated y are dropped by the estimator as old).
+
+Real-time: a timer at ``rate`` steps the model with the newest theta, from the first theta
+received on (the run's ``duration`` counts from then).
 """
 
 import json
@@ -35,7 +42,7 @@ class PlantNode(ESNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.default_name, **kwargs)
-        self.model = make_plant(self.kind, self._model_params())
+        self.model = self.checked(make_plant, self.kind, self._model_params())
         self.n = self.model.dimension
         if len(self.p['theta0']) != self.n:
             from rlses_ros.errors import DimensionError
@@ -52,7 +59,7 @@ class PlantNode(ESNode):
         self.theta = np.array(self.p['theta0'], dtype=float)   # applied when input is bad
         self.step = None          # next step to process (set by the first theta)
         self.finished = False
-        self.latest = None
+        self.started = False      # real-time: stepping starts with the first theta
         if self.mode == 'lockstep':
             self.dt = self.p['sample_time']
             self.dt_ns = step_ns(self.dt)
@@ -67,7 +74,7 @@ class PlantNode(ESNode):
 
     def check_parameters(self, p):
         """Build a model from ``p`` to prove it is consistent."""
-        make_plant(self.kind, self._model_params(p))
+        self.checked(make_plant, self.kind, self._model_params(p))
 
     def apply_parameters(self, changed):
         """Swap the model parameters keeping its state and its noise stream."""
@@ -110,6 +117,7 @@ class PlantNode(ESNode):
         if self.mode == 'realtime':
             if not reason:
                 self.theta = values
+                self.started = True
             return
         ns = self.stamp_of(msg)
         if self.step is None:
@@ -126,14 +134,16 @@ class PlantNode(ESNode):
         if final:
             self.finished = True
             self.get_logger().info(f'run complete after {self.step + 1} steps')
+            self.diagnostics_callback()                   # final counters right away
             return
         self.model.advance(ns_to_time(ns), self.theta, self.dt)
         self.step += 1
 
     def timer_callback(self):
-        """Real-time step at ``rate`` with the newest theta."""
-        if self.finished:
+        """Real-time step at ``rate`` with the newest theta (once a theta has arrived)."""
+        if self.finished or not self.started:
             return
+        self.count_tick()
         ns = self.get_clock().now().nanoseconds
         if self.t0 is None:
             self.t0 = ns
@@ -141,6 +151,7 @@ class PlantNode(ESNode):
         final = bool(self.p['duration']) and elapsed >= self.p['duration']
         if self.emit(ns, self.theta, final):
             self.finished = True
+            self.diagnostics_callback()
             return
         self.model.advance(elapsed, self.theta, self.dt)
 

@@ -14,7 +14,7 @@ __all__ = ['Dither', 'default_frequencies', 'expand']
 #: pair distinct, and no frequency equals another's sum or difference for N <= 5.
 DEFAULT_BASE_FREQUENCY = 7.0
 DEFAULT_FREQUENCY_RATIO = 1.3
-DEFAULT_AMPLITUDE = 0.01
+DEFAULT_AMPLITUDE = 0.02
 
 
 def default_frequencies(n, base=DEFAULT_BASE_FREQUENCY, ratio=DEFAULT_FREQUENCY_RATIO):

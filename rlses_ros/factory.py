@@ -53,8 +53,7 @@ def make_estimator(kind, p):
                                     _list_or_none(p['dither_amplitude']),
                                     _list_or_none(p['dither_frequency']),
                                     _list_or_none(p['dither_phase']),
-                                    p['distance_forgetting'], p['significance'],
-                                    p['curvature_confidence'])
+                                    p['distance_forgetting'], p['input_lag'])
     if kind == 'demod_estimator':
         return DemodulationEstimator(n, p['sample_time'], p['highpass_frequency'],
                                      p['lowpass_frequency'], _list_or_none(p['dither_amplitude']),

@@ -339,8 +339,12 @@ def _abs_metrics(arrays: Any) -> Dict[str, Optional[float]]:
     slip_settle = None
     if lambda_star is not None and 'slip' in plant:
         slip_settle = slip_settle_time(t, plant['slip'], lambda_star, stop)
+    # the paper's "slip ratio estimation" (Fig. ABS_dry_mu_lambda) is the ES estimate theta_hat
+    estimate_settle = None
+    if lambda_star is not None and np.size(arrays.theta_hat):
+        estimate_settle = slip_settle_time(t, arrays.theta_hat, lambda_star, stop)
     return {'stop_time': stop, 'stop_distance': distance, 'distance_ratio': ratio,
-            'slip_settle_time': slip_settle}
+            'slip_settle_time': slip_settle, 'slip_estimate_settle_time': estimate_settle}
 
 
 def compute_metrics(arrays: Any) -> Dict[str, Any]:

@@ -14,7 +14,16 @@ lives here once:
 - every node counts what it received and dropped (by reason) and publishes it on
   ``/diagnostics`` once per second of wall time, with a throttled log line per fault;
 - :func:`run_node` is the ``main()`` of every executable (Jazzy idiom: ``rclpy.init``,
-  spin, catch KeyboardInterrupt / ExternalShutdownException, destroy, ``try_shutdown``).
+  spin, catch KeyboardInterrupt / ExternalShutdownException, destroy, ``try_shutdown``);
+  SIGINT and SIGTERM end it with exit code 0, also when they arrive in the middle of a
+  callback.
+
+Two parameters belong to the node machinery rather than to a model, so they are declared
+here (:data:`NODE_PARAMS`) and not in the tables: ``diagnostics_period`` (s of wall time
+between /diagnostics messages) and ``executor`` (``'events'``: rclpy's EventsExecutor,
+about twice as fast per message; ``'single_threaded'``: the classic SingleThreadedExecutor).
+Both executors run the callbacks of a node one at a time, so the choice never changes the
+numbers of a run.
 """
 
 import collections
@@ -30,17 +39,29 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from .errors import RlsesError
+from .errors import ParameterRangeError, RlsesError
 from .factory import ALL_PARAMS
-from .params import validate
+from .params import ParamSpec, validate
 from .qos import es_qos
 from .timebase import stamp_ns
 
-__all__ = ['ESNode', 'run_node', 'joint_state', 'read_vector', 'READ_ONLY']
+__all__ = ['ESNode', 'run_node', 'make_executor', 'joint_state', 'read_vector', 'READ_ONLY', 'NODE_PARAMS',
+           'EXECUTORS']
+
+#: executors a node can spin in (parameter ``executor``)
+EXECUTORS = ('events', 'single_threaded')
+
+#: parameters of the node machinery, declared by every node besides its table
+NODE_PARAMS = [
+    ParamSpec('diagnostics_period', 1.0, 'wall-time seconds between /diagnostics messages',
+              low=0.0, low_open=True, high=3600.0),
+    ParamSpec('executor', 'single_threaded', "rclpy executor: 'events' (EventsExecutor, faster) or "
+              "'single_threaded' (SingleThreadedExecutor)", 'string', choices=EXECUTORS),
+]
 
 #: parameters that cannot change while a node runs (they fix the timeline or the dimension)
 READ_ONLY = ('mode', 'sample_time', 'rate', 'theta0', 'use_sim_time', 'map', 'road',
-             'substeps')
+             'substeps', 'executor')
 
 
 def joint_state(ns, names, values, frame_id=''):
@@ -73,7 +94,7 @@ class ESNode(Node):
 
     def __init__(self, node_name, **kwargs):
         super().__init__(node_name, **kwargs)
-        self.specs = {s.name: s for s in ALL_PARAMS[self.kind]}
+        self.specs = {s.name: s for s in ALL_PARAMS[self.kind] + NODE_PARAMS}
         self.p = {}
         for spec in self.specs.values():
             desc = ParameterDescriptor(
@@ -86,10 +107,13 @@ class ESNode(Node):
         self.mode = self.p['mode']
         self.counters = collections.Counter()
         self._last_log = {}
+        self._ticks = 0               # real-time timer ticks (for the achieved rate)
+        self._first_tick = None
         self.qos = es_qos(self.mode)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.diag_timer = self.create_timer(1.0, self.diagnostics_callback, clock=self.steady)
+        self.diag_timer = self.create_timer(self.p['diagnostics_period'],
+                                            self.diagnostics_callback, clock=self.steady)
         self.add_on_set_parameters_callback(self.validate_parameters_callback)
         self.add_post_set_parameters_callback(self.apply_parameters_callback)
         self._warn_unknown_overrides()
@@ -126,9 +150,30 @@ class ESNode(Node):
             if spec is not None:
                 self.p[param.name] = validate(spec, param.value, self.get_name())
                 changed.append(param.name)
+        if 'diagnostics_period' in changed:
+            self.diag_timer.cancel()
+            self.destroy_timer(self.diag_timer)
+            self.diag_timer = self.create_timer(self.p['diagnostics_period'],
+                                                self.diagnostics_callback, clock=self.steady)
+        changed = [c for c in changed if c != 'diagnostics_period']
         if changed:
             self.apply_parameters(changed)
             self.get_logger().info(f'parameters changed: {changed}')
+
+    def checked(self, build, *args):
+        """Return ``build(*args)``; its ValueError becomes one naming this node.
+
+        Core constructors name the parameter (``theta_min: ... must be < theta_max``); the
+        node adds its own name, so the start-up error line and the reason of a rejected
+        run-time change say which node and which parameter.
+        """
+        try:
+            return build(*args)
+        except (RlsesError, ValueError) as exc:
+            msg = str(exc)
+            if not msg.startswith(f'{self.get_name()}.'):
+                msg = f'{self.get_name()}.{msg}'
+            raise ParameterRangeError(msg) from None
 
     def check_parameters(self, p):
         """Raise if the parameter set ``p`` cannot be used (subclasses build their core)."""
@@ -147,6 +192,19 @@ class ESNode(Node):
             self.get_logger().warning(
                 f'dropped a message on {topic}: {reason} ({self.counters[key]} so far)')
 
+    def count_tick(self):
+        """Count a real-time timer tick (for ``achieved_rate_hz`` in /diagnostics)."""
+        self._ticks += 1
+        if self._first_tick is None:
+            self._first_tick = self.steady.now().nanoseconds
+
+    def achieved_rate(self):
+        """Mean timer rate in Hz since the first real-time tick (None before two ticks)."""
+        if self._ticks < 2:
+            return None
+        span = (self.steady.now().nanoseconds - self._first_tick) / 1e9
+        return (self._ticks - 1) / span if span > 0 else None
+
     def diagnostic_values(self):
         """Extra key/values for /diagnostics (subclasses extend)."""
         return {}
@@ -158,6 +216,9 @@ class ESNode(Node):
         status.hardware_id = self.get_fully_qualified_name()
         values = {k: str(v) for k, v in sorted(self.counters.items())}
         values.update({k: str(v) for k, v in self.diagnostic_values().items()})
+        rate = self.achieved_rate()
+        if rate is not None:
+            values['achieved_rate_hz'] = f'{rate:.1f}'
         faults = sum(v for k, v in self.counters.items() if k.startswith(('dropped/', 'stale')))
         status.level = DiagnosticStatus.WARN if faults else DiagnosticStatus.OK
         status.message = f'{faults} faults' if faults else 'ok'
@@ -176,19 +237,39 @@ class ESNode(Node):
         return stamp_ns(msg.header.stamp)
 
 
+def make_executor(name, context=None):
+    """Return the rclpy executor ``name`` (one of :data:`EXECUTORS`)."""
+    if name == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
+
+
 def run_node(node_class, args=None, **kwargs):
-    """``main()`` of an rlses_ros executable; returns the process exit code."""
+    """``main()`` of an rlses_ros executable; returns the process exit code.
+
+    0 after SIGINT / SIGTERM (rclpy's handlers end the spin; a signal that lands inside a
+    callback can make rclpy raise from the interrupted call, which is then a shutdown too),
+    2 with one line ``[<executable>] error: <node>.<parameter>: <value> ...: must be
+    <range>`` on stderr for a parameter that cannot be used, 1 for anything else.
+    """
     rclpy.init(args=args)
     node = None
     code = 0
     try:
         node = node_class(**kwargs)
-        rclpy.spin(node)
+        executor = make_executor(node.p['executor'])
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RlsesError as exc:
-        print(f'[{node_class.default_name}] error: {exc}', file=sys.stderr, flush=True)
+        print(f'[{node_class.kind}] error: {exc}', file=sys.stderr, flush=True)
         code = 2
+    except Exception:  # noqa: BLE001 (a signal inside a callback: rclpy raises from it)
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.shutdown()

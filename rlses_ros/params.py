@@ -122,7 +122,7 @@ COMMON = [
 ]
 
 _DITHER = [
-    _p('dither_amplitude', [], 'dither amplitudes a_i (empty: 0.01 each)', 'double_array',
+    _p('dither_amplitude', [], 'dither amplitudes a_i (empty: 0.02 each)', 'double_array',
        low=0.0),
     _p('dither_frequency', [], 'dither frequencies w_i in rad/s (empty: 7*1.3^i)',
        'double_array', low=0.0, low_open=True),
@@ -131,7 +131,7 @@ _DITHER = [
 
 NODE_PARAMS = {
     'controller': COMMON + _DITHER + [
-        _p('gain', 0.01, 'controller gain k (scalar or one per component)', 'number_or_array'),
+        _p('gain', 10.0, 'controller gain k (scalar or one per component; with the default Newton output a rate in 1/s)', 'number_or_array'),
         _p('theta_min', [], 'lower bounds of theta_hat (empty: none)', 'double_array'),
         _p('theta_max', [], 'upper bounds of theta_hat (empty: none)', 'double_array'),
         _p('rate_limit', 0.0, 'max |d theta_hat/dt| per component (0: none)',
@@ -140,9 +140,9 @@ NODE_PARAMS = {
            'subscribers', 'int', low=0, high=100),
     ],
     'rls_estimator': COMMON + _DITHER + [
-        _p('forgetting', 0.98, 'forgetting factor beta in 1/s', low=0.0, low_open=True,
+        _p('forgetting', 0.2, 'forgetting factor beta in 1/s', low=0.0, low_open=True,
            high=1000.0),
-        _p('initial_covariance', 1000.0, 'P0: scalar (P0 = p0 I) or diagonal list',
+        _p('initial_covariance', 1e6, 'P0: scalar (P0 = p0 I) or diagonal list',
            'number_or_array', low=0.0, low_open=True),
         _p('filter_frequency', 1.0, 'omega_l of the regressor filters s/(s+wl), rad/s',
            low=0.0, low_open=True),
@@ -150,22 +150,21 @@ NODE_PARAMS = {
         _p('initial_gradient', [], 'h_theta(0) (empty: zeros)', 'double_array'),
         _p('regressor', 'filtered', "'filtered' (eq. z,phi) or 'difference' (eq. z_ydot)",
            'string', choices=('filtered', 'difference')),
-        _p('model', 'linear', "'linear': the paper's z = h' phi; 'quadratic': local "
+        _p('model', 'quadratic', "'linear': the paper's z = h' phi; 'quadratic': local "
            'quadratic model y = c + g delta + delta H delta / 2 around theta_hat = theta - S(t) '
            '(needs the dither under /**)', 'string', choices=('linear', 'quadratic')),
-        _p('output', 'gradient', "'gradient': publish h_theta (the paper); 'newton': publish "
+        _p('output', 'newton', "'gradient': publish h_theta (the paper); 'newton': publish "
            "the safeguarded Newton step -H^-1 h_theta (model 'quadratic')", 'string',
            choices=('gradient', 'newton')),
         _p('hessian', 'full', "curvature terms of the quadratic model: 'full' or 'diagonal'",
            'string', choices=('full', 'diagonal')),
-        _p('trust_radius', 10.0, 'cap on the Newton step, in dither amplitudes', low=0.0,
+        _p('trust_radius', 2.0, 'cap on the Newton step, in dither amplitudes', low=0.0,
            low_open=True),
-        _p('significance', 0.0, 'newton: scale the step by q/(q+kappa), q = g Cov(g)^-1 g '
-           '(kappa; 0: off)', low=0.0),
-        _p('curvature_confidence', 0.0, 'newton: floor |curvature| at z standard deviations '
-           'of its estimate (z; 0: off)', low=0.0),
-        _p('distance_forgetting', 0.0, 'quadratic model: extra forgetting per dither amplitude '
+        _p('distance_forgetting', 0.3, 'quadratic model: extra forgetting per dither amplitude '
            'that theta_hat moves (data far from theta_hat lose weight)', low=0.0),
+        _p('input_lag', 0.0, 'quadratic model: time constant (s) of the input lag of a dynamic '
+           'plant; y is regressed on theta seen through 1/(tau s + 1) (0: static map)',
+           low=0.0),
     ],
     'demod_estimator': COMMON + _DITHER + [
         _p('highpass_frequency', 0.6, 'omega_h in rad/s', low=0.0, low_open=True),

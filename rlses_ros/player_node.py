@@ -15,7 +15,8 @@ Topics are created under their recorded names made relative (``/y`` -> ``y``; ``
 gets the history), ``plant_info`` the latched QoS.
 
 ``wait_subscribers`` > 0 holds the start until each of ``wait_topics`` (default: every
-replayed topic) has that many subscribers, at most ``wait_timeout`` s.  At the end, with
+replayed topic and ``/clock``) has that many subscribers, at most ``wait_timeout`` s: a
+subscriber that matches after the player has exited gets nothing.  At the end, with
 ``exit_when_done``, the player waits until every subscriber has acknowledged every message
 (``wait_for_all_acked``, at most ``ack_timeout`` s per publisher) and exits 0.
 """
@@ -25,7 +26,6 @@ import sys
 import time
 from typing import Any, Dict, List, Optional
 
-from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
@@ -35,14 +35,34 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from .errors import ParameterRangeError
+from .params import ParamSpec
 from .qos import es_qos, latched_qos, LOCKSTEP_DEPTH
 from .record import message_class, read_run, RecordError, RunRecord
+from .recorder_node import declare_specs
 
-__all__ = ['ABSOLUTE_TOPICS', 'PlayerNode', 'main', 'playback_name']
+__all__ = ['ABSOLUTE_TOPICS', 'PARAMS', 'PlayerNode', 'main', 'playback_name']
 
 #: recorded names that keep their leading '/' when replayed
 ABSOLUTE_TOPICS = frozenset(('/clock', '/diagnostics', '/rosout', '/parameter_events',
                              '/tf', '/tf_static'))
+#: declared parameters (validated at start: a bad value ends the node with exit code 2)
+PARAMS = [
+    ParamSpec('input', '', 'MCAP file to replay', 'string'),
+    ParamSpec('rate', 1.0, 'time factor of the replay (0: as fast as possible)', low=0.0),
+    ParamSpec('topics', [], 'recorded topics to replay (empty: all but /diagnostics)',
+              'string_array'),
+    ParamSpec('publish_clock', True, 'publish /clock from the log times', 'bool'),
+    ParamSpec('mode', 'lockstep', "QoS of the ES topics: 'lockstep' or 'realtime'", 'string',
+              choices=('lockstep', 'realtime')),
+    ParamSpec('exit_when_done', True, 'exit after the last message is acknowledged', 'bool'),
+    ParamSpec('wait_subscribers', 0, 'subscribers every waiting topic needs before the start',
+              'int', low=0),
+    ParamSpec('wait_topics', [], 'topics that wait for subscribers (empty: all and /clock)',
+              'string_array'),
+    ParamSpec('wait_timeout', 10.0, 's to wait for subscribers at most', low=0.0),
+    ParamSpec('ack_timeout', 5.0, 's to wait for acknowledgements per publisher at most',
+              low=0.0),
+]
 #: messages per publisher between two waits for acknowledgements at rate 0
 _ACK_BATCH = LOCKSTEP_DEPTH // 2
 
@@ -84,22 +104,17 @@ class PlayerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('player', **kwargs)
-        self.input = self._declare('input', '', 'MCAP file to replay')
-        self.rate = self._declare('rate', 1.0, 'time factor (0: as fast as possible)')
-        topics = self._declare('topics', [''], "topics to replay ('' = all but /diagnostics)")
-        self.publish_clock = self._declare('publish_clock', True, 'publish /clock')
-        self.mode = self._declare('mode', 'lockstep', "'lockstep' or 'realtime' QoS")
-        self.exit_when_done = self._declare('exit_when_done', True, 'exit after the last')
-        self.wait_subscribers = self._declare('wait_subscribers', 0,
-                                              'subscribers to wait for before playing')
-        wait_topics = self._declare('wait_topics', [''], "topics that wait ('' = all)")
-        self.wait_timeout = self._declare('wait_timeout', 10.0, 's to wait for subscribers')
-        self.ack_timeout = self._declare('ack_timeout', 5.0, 's to wait for acknowledgements')
-        self._validate()
+        p = declare_specs(self, PARAMS)
+        if not p['input']:
+            raise ParameterRangeError("player.input: '' is not allowed: must be an MCAP file")
+        self.input, self.rate, self.mode = p['input'], p['rate'], p['mode']
+        self.publish_clock, self.exit_when_done = p['publish_clock'], p['exit_when_done']
+        self.wait_subscribers, self.wait_timeout = p['wait_subscribers'], p['wait_timeout']
+        self.ack_timeout = p['ack_timeout']
         record = read_run(self.input, decode=False)
         if record.truncated:
             self.get_logger().warning(record.message)
-        chosen = self._choose(record, [t for t in topics if t])
+        chosen = self._choose(record, p['topics'])
         self.items = self._schedule(record, chosen)
         self.publishers_by_topic = {
             topic: self.create_publisher(message_class(record.types[topic]),
@@ -108,32 +123,15 @@ class PlayerNode(Node):
             for topic in chosen}
         self.clock_pub = (self.create_publisher(Clock, '/clock', _clock_qos())
                           if self.publish_clock else None)
-        wanted = {t.strip('/') for t in wait_topics if t}
-        self.waiting = [pub for topic, pub in self.publishers_by_topic.items()
+        wanted = {t.strip('/') for t in p['wait_topics']}
+        candidates = dict(self.publishers_by_topic)
+        if self.clock_pub is not None:
+            candidates['/clock'] = self.clock_pub
+        self.waiting = [pub for topic, pub in candidates.items()
                         if not wanted or topic.strip('/') in wanted]
         self.get_logger().info(
             f'{self.input}: {len(self.items)} messages on {len(chosen)} topics, '
             f'rate {self.rate:g}')
-
-    def _declare(self, name: str, default: Any, description: str) -> Any:
-        """Declare a read-only parameter and return its value."""
-        descriptor = ParameterDescriptor(description=description, read_only=True)
-        return self.declare_parameter(name, default, descriptor).value
-
-    def _validate(self) -> None:
-        """Raise ParameterRangeError for a parameter outside its allowed range."""
-        if not self.input:
-            raise ParameterRangeError("player.input: '' is not allowed: must be an MCAP file")
-        if not self.rate >= 0.0:
-            raise ParameterRangeError(
-                f'player.rate: {self.rate!r} is out of range: must be >= 0')
-        if self.mode not in ('lockstep', 'realtime'):
-            raise ParameterRangeError(
-                f"player.mode: {self.mode!r} is not allowed: must be 'lockstep' or 'realtime'")
-        if self.wait_subscribers < 0:
-            raise ParameterRangeError(
-                f'player.wait_subscribers: {self.wait_subscribers!r} is out of range: '
-                'must be >= 0')
 
     def _choose(self, record: RunRecord, topics: List[str]) -> List[str]:
         """Return the recorded topics to replay."""
@@ -229,7 +227,7 @@ def main(args: Optional[List[str]] = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterException, ParameterRangeError, RecordError, OSError) as err:
-        print(f'mcap_player: {err}', file=sys.stderr)
+        print(f'[mcap_player] error: {err}', file=sys.stderr, flush=True)
         status = 2
     finally:
         if node is not None:

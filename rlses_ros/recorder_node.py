@@ -8,7 +8,8 @@ Messages are recorded as received (raw CDR of a raw subscription), with
   std_msgs/String) the latest ``/clock`` time seen (else the latest stamp seen, else 0);
 * publish_time = the wall time of reception.
 
-Every 0.5 s (wall time) the node publishes on ``/diagnostics`` one status named
+Every 0.5 s (wall time) the node publishes on ``/diagnostics`` (stamped with the latest
+simulation time recorded, or its clock before the first stamp) one status named
 ``recorder`` with key/values ``count/<topic>`` (messages recorded so far; ``<topic>`` is the
 configured name without a leading ``/``, e.g. ``count/y``, ``count/clock``), ``total``,
 ``output`` and ``metadata`` (``written`` or ``pending``), so an orchestrator can tell when
@@ -42,10 +43,12 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
 from .errors import ParameterRangeError
+from .params import ParamSpec, validate
 from .qos import es_qos, latched_qos, qos_to_yaml, REALTIME_DEPTH
 from .record import cdr_stamp_ns, message_class, RecordError, RunWriter
 
-__all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderNode', 'main', 'topic_key']
+__all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'PARAMS', 'RecorderNode', 'declare_specs', 'main',
+           'topic_key']
 
 #: topics recorded by default
 DEFAULT_TOPICS = ['y', 'theta', 'theta_hat', 'gradient', 'plant_state', 'plant_info',
@@ -61,12 +64,54 @@ KNOWN_TYPES = {
     'clock': 'rosgraph_msgs/msg/Clock',
     'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
 }
+#: declared parameters (validated at start: a bad value ends the node with exit code 2)
+PARAMS = [
+    ParamSpec('output', 'run.mcap', 'MCAP file to write (its folder is created)', 'string'),
+    ParamSpec('topics', DEFAULT_TOPICS, 'topics to record', 'string_array'),
+    ParamSpec('mode', 'lockstep', "QoS of the ES topics: 'lockstep' or 'realtime'", 'string',
+              choices=('lockstep', 'realtime')),
+    ParamSpec('scenario_file', '', "scenario whose text goes into the metadata ('': none)",
+              'string'),
+    ParamSpec('seed', 0, 'seed of the run, stored in the metadata', 'int'),
+    ParamSpec('node_names', ['plant', 'estimator', 'controller'],
+              'nodes whose parameters go into the metadata', 'string_array'),
+    ParamSpec('param_timeout', 10.0, 's to wait for those parameters and plant_info before '
+              'the metadata is written', low=0.0),
+]
 #: types whose CDR starts with a stamp (header or Clock time)
 STAMPED_TYPES = frozenset(('sensor_msgs/msg/JointState', 'rosgraph_msgs/msg/Clock',
                            'diagnostic_msgs/msg/DiagnosticArray'))
 DIAGNOSTICS_PERIOD = 0.5
 FLUSH_PERIOD = 0.25
 POLL_PERIOD = 0.1
+
+
+def declare_specs(node: Node, specs: List[ParamSpec]) -> Dict[str, Any]:
+    """
+    Declare read-only parameters from a table and return their validated values.
+
+    Parameters
+    ----------
+    node : Node
+        Node to declare on.
+    specs : list of ParamSpec
+        Names, defaults, kinds and allowed ranges (:mod:`rlses_ros.params`); an integer
+        is accepted for a float parameter.
+
+    Returns
+    -------
+    dict
+        Name -> value.
+
+    """
+    values = {}
+    for spec in specs:
+        descriptor = ParameterDescriptor(
+            description=spec.description, dynamic_typing=True, read_only=True,
+            additional_constraints=f'allowed: {spec.range_text()}')
+        value = node.declare_parameter(spec.name, spec.default, descriptor).value
+        values[spec.name] = validate(spec, value, node.get_name())
+    return values
 
 
 def topic_key(name: str) -> str:
@@ -133,55 +178,37 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
-        self.output = self._declare('output', 'run.mcap', 'MCAP file to write')
-        topics = self._declare('topics', DEFAULT_TOPICS, 'topics to record')
-        self.mode = self._declare('mode', 'lockstep', "'lockstep' or 'realtime' QoS")
-        scenario_file = self._declare('scenario_file', '', 'scenario whose text is stored')
-        seed = self._declare('seed', 0, 'seed of the run (stored in the metadata)')
-        node_names = self._declare('node_names', ['plant', 'estimator', 'controller'],
-                                   'nodes whose parameters are stored')
-        self.param_timeout = self._declare('param_timeout', 10.0,
-                                           'seconds to wait for parameters and plant_info')
-        if self.mode not in ('lockstep', 'realtime'):
-            raise ParameterRangeError(
-                f"recorder.mode: {self.mode!r} is not allowed: must be 'lockstep' or 'realtime'")
-        if not self.param_timeout >= 0.0:
-            raise ParameterRangeError(
-                f'recorder.param_timeout: {self.param_timeout!r} is out of range: must be >= 0')
+        p = declare_specs(self, PARAMS)
+        self.output, self.mode = p['output'], p['mode']
         scenario = ''
-        if scenario_file:
+        if p['scenario_file']:
             try:
-                with open(scenario_file, encoding='utf-8') as stream:
+                with open(p['scenario_file'], encoding='utf-8') as stream:
                     scenario = stream.read()
             except OSError as err:
-                raise ParameterRangeError(
-                    f'recorder.scenario_file: {scenario_file!r} cannot be read: {err}') from None
+                raise ParameterRangeError(f"recorder.scenario_file: {p['scenario_file']!r} "
+                                          f'cannot be read: {err}') from None
         directory = os.path.dirname(os.path.abspath(self.output))
         os.makedirs(directory, exist_ok=True)
         self.writer = RunWriter(self.output)
-        self.writer.update_metadata(scenario=scenario, seed=seed, mode=self.mode)
+        self.writer.update_metadata(scenario=scenario, seed=p['seed'], mode=self.mode)
         self.latest_ns: Optional[int] = None
         self.latest_clock_ns: Optional[int] = None
         self.plant_info: Optional[str] = None
         self.topics = {topic_key(name): _Topic(name, topic_qos(topic_key(name), self.mode))
-                       for name in topics}
+                       for name in p['topics']}
         for key, topic in self.topics.items():
             topic.type_name = KNOWN_TYPES.get(key.rsplit('/', 1)[-1])
             if topic.type_name:
                 self._subscribe(key, topic)
-        self.fetches = [self._parameter_fetch(name) for name in node_names]
-        self.deadline = time.monotonic() + self.param_timeout
+        self.fetches = [self._parameter_fetch(name) for name in p['node_names']]
+        self.deadline = time.monotonic() + p['param_timeout']
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, '/diagnostics', topic_qos('diagnostics', self.mode))
         self.create_timer(DIAGNOSTICS_PERIOD, self.diagnostics_callback, clock=steady)
         self.create_timer(FLUSH_PERIOD, self.flush_callback, clock=steady)
         self.poll_timer = self.create_timer(POLL_PERIOD, self.poll_callback, clock=steady)
-
-    def _declare(self, name: str, default: Any, description: str) -> Any:
-        """Declare a read-only parameter and return its value."""
-        descriptor = ParameterDescriptor(description=description, read_only=True)
-        return self.declare_parameter(name, default, descriptor).value
 
     # -- recording ------------------------------------------------------------------------
     def _subscribe(self, key: str, topic: _Topic) -> None:
@@ -211,7 +238,8 @@ class RecorderNode(Node):
             except RecordError as err:
                 self.get_logger().warning(f'{topic.name}: dropped a message: {err}')
                 return
-            self.latest_ns = log_ns if self.latest_ns is None else max(self.latest_ns, log_ns)
+            if topic.type_name != 'diagnostic_msgs/msg/DiagnosticArray':
+                self.latest_ns = max(log_ns, self.latest_ns or 0)
             if topic.type_name == 'rosgraph_msgs/msg/Clock':
                 self.latest_clock_ns = log_ns
         else:
@@ -331,7 +359,11 @@ class RecorderNode(Node):
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name='recorder',
                                   message=f'recorded {total} messages', values=values)
         array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
+        if self.latest_ns is None:
+            array.header.stamp = self.get_clock().now().to_msg()
+        else:  # the simulation time recorded so far keeps the file on one timeline
+            array.header.stamp.sec, array.header.stamp.nanosec = divmod(
+                self.latest_ns, 1_000_000_000)
         self.diagnostics_pub.publish(array)
 
     def flush_callback(self) -> None:
@@ -358,7 +390,7 @@ def main(args: Optional[List[str]] = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterException, ParameterRangeError, RecordError, OSError) as err:
-        print(f'mcap_recorder: {err}', file=sys.stderr)
+        print(f'[mcap_recorder] error: {err}', file=sys.stderr, flush=True)
         status = 2
     finally:
         if node is not None:

@@ -1,8 +1,8 @@
 """
 ``rlses replay``: republish a run, optionally through another estimator into a new record.
 
-``rlses replay RUN.mcap [--rate R] [--topics T ...]`` runs ``mcap_player`` (like
-``ros2 bag play``).  With ``--estimator rls|demod --params-file SCENARIO.yaml -o OUT.mcap``
+``rlses replay RUN.mcap [--rate R] [--topics T ...] [--remap FROM:=TO ...]
+[--wait-subscribers N]`` runs ``mcap_player`` (like ``ros2 bag play``).  With ``--estimator rls|demod --params-file SCENARIO.yaml -o OUT.mcap``
 it runs, each as its own process:
 
 1. ``mcap_recorder`` writing OUT.mcap (topics y, theta, gradient, plant_state, plant_info,
@@ -18,6 +18,7 @@ beside the replayed data.  The replay ends when every replayed y has a recorded 
 """
 
 import argparse
+import json
 import os
 import sys
 import tempfile
@@ -27,7 +28,7 @@ from typing import Dict, List, Optional, Sequence
 from .procs import find_executable, NodeGroup, ros_env
 from .record import read_run, RecordError
 
-__all__ = ['ESTIMATORS', 'RecorderMonitor', 'replay_main']
+__all__ = ['ESTIMATORS', 'RecorderMonitor', 'player_command', 'replay_main', 'ros_args']
 
 #: --estimator choice -> executable
 ESTIMATORS = {'rls': 'rls_estimator', 'demod': 'demod_estimator'}
@@ -84,28 +85,48 @@ class RecorderMonitor:
         self._rclpy.try_shutdown(context=self._context)
 
 
-def _ros_args(parameters: Dict[str, object]) -> List[str]:
-    """Return ``-p name:=value`` arguments (lists as YAML flow sequences)."""
+def _yaml_value(value: object) -> str:
+    """Return a parameter value as YAML; strings quoted (``y`` alone is a YAML boolean)."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
+    if isinstance(value, str):
+        return json.dumps(value)
+    return repr(value)
+
+
+def ros_args(parameters: Dict[str, object]) -> List[str]:
+    """
+    Return ``-p name:=value`` arguments for a parameter dict.
+
+    Parameters
+    ----------
+    parameters : dict
+        Name -> bool, int, float, str or list of them.
+
+    Returns
+    -------
+    list of str
+        Arguments to put after ``--ros-args``.
+
+    """
     out = []
     for name, value in parameters.items():
-        if isinstance(value, bool):
-            text = 'true' if value else 'false'
-        elif isinstance(value, (list, tuple)):
-            text = '[' + ','.join(str(v) for v in value) + ']'
-        else:
-            text = str(value)
-        out += ['-p', f'{name}:={text}']
+        out += ['-p', f'{name}:={_yaml_value(value)}']
     return out
 
 
 def player_command(run: str, rate: float, topics: Optional[Sequence[str]] = None,
-                   extra: Optional[Dict[str, object]] = None) -> List[str]:
-    """Return the argv of an ``mcap_player`` process."""
+                   extra: Optional[Dict[str, object]] = None,
+                   remaps: Sequence[str] = ()) -> List[str]:
+    """Return the argv of an ``mcap_player`` process (remaps as ``FROM:=TO`` rules)."""
     parameters: Dict[str, object] = {'input': run, 'rate': float(rate)}
     if topics:
         parameters['topics'] = list(topics)
     parameters.update(extra or {})
-    return find_executable('mcap_player') + ['--ros-args'] + _ros_args(parameters)
+    remap_args = [arg for rule in remaps for arg in ('-r', rule)]
+    return find_executable('mcap_player') + ['--ros-args'] + remap_args + ros_args(parameters)
 
 
 def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
@@ -118,6 +139,10 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     parser.add_argument('--rate', type=float, default=1.0,
                         help='time factor (0: as fast as possible; default 1)')
     parser.add_argument('--topics', nargs='+', help='topics to replay (default: all)')
+    parser.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO',
+                        help="player remap rules, e.g. 'y:=y_old' or '__ns:=/replay'")
+    parser.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
+                        help='start once every replayed topic has N subscribers (at most 10 s)')
     parser.add_argument('--estimator', choices=sorted(ESTIMATORS))
     parser.add_argument('--params-file', metavar='SCENARIO.yaml')
     parser.add_argument('-o', '--output', metavar='OUT.mcap')
@@ -134,7 +159,9 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
 
 def _play(args: argparse.Namespace, group: NodeGroup) -> int:
     """Run the player alone until it ends; return its exit code."""
-    player = group.start('player', player_command(args.run, args.rate, args.topics))
+    extra = {'wait_subscribers': args.wait_subscribers} if args.wait_subscribers else {}
+    player = group.start('player', player_command(args.run, args.rate, args.topics, extra,
+                                                  args.remap))
     return player.wait()
 
 
@@ -142,14 +169,14 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
     """Run recorder, estimator and player; return 0 when every step got a gradient."""
     steps = read_run(args.run, decode=False).count('y')
     recorder = group.start('recorder', find_executable('mcap_recorder') + ['--ros-args'] +
-                           _ros_args({'output': args.output, 'mode': 'lockstep',
+                           ros_args({'output': args.output, 'mode': 'lockstep',
                                       'scenario_file': args.params_file,
                                       'topics': RECORDED, 'node_names': ['estimator']}))
     group.start('estimator', find_executable(ESTIMATORS[args.estimator]) + [
         '--ros-args', '--params-file', args.params_file, '-r', '__node:=estimator',
         '-p', 'mode:=lockstep', '-p', 'use_sim_time:=true'])
     player = group.start('player', player_command(args.run, args.rate, REPLAYED, {
-        'wait_subscribers': 2, 'wait_topics': ['y', 'theta']}))
+        'wait_subscribers': 2, 'wait_topics': ['y', 'theta']}, args.remap))
     monitor = RecorderMonitor()
     try:
         last, idle_since = -1, None

@@ -24,8 +24,8 @@ Ioannou & Fidan, Adaptive Control Tutorial, sec. 3.7), so P stays bounded.
 
 import numpy as np
 
-from .errors import DimensionError, ParameterRangeError
 from .dither import Dither
+from .errors import DimensionError, ParameterRangeError
 from .filters import HighPass, check_positive
 
 __all__ = ['RecursiveLeastSquares', 'RLSGradientEstimator']
@@ -229,8 +229,7 @@ class RLSGradientEstimator:
                  filter_frequency=1.0, covariance_max=None, initial_gradient=None,
                  regressor='filtered', model='linear', output='gradient', hessian='full',
                  trust_radius=10.0, dither_amplitude=None, dither_frequency=None,
-                 dither_phase=None, distance_forgetting=0.0, significance=0.0,
-                 curvature_confidence=0.0):
+                 dither_phase=None, distance_forgetting=0.0, input_lag=0.0):
         self.n = int(dimension)
         self.sample_time = check_positive('sample_time', sample_time)
         if regressor not in ('filtered', 'difference'):
@@ -255,17 +254,17 @@ class RLSGradientEstimator:
         self.hessian = hessian
         self.trust_radius = check_positive('trust_radius', trust_radius)
         self.distance_forgetting = float(distance_forgetting)
-        self.significance = float(significance)
-        self.curvature_confidence = float(curvature_confidence)
-        for name, v in (('significance', self.significance),
-                        ('curvature_confidence', self.curvature_confidence)):
-            if not np.isfinite(v) or v < 0:
-                raise ParameterRangeError(f'{name}: {v!r} is out of range: must be >= 0')
         if not np.isfinite(self.distance_forgetting) or self.distance_forgetting < 0:
             raise ParameterRangeError(
                 f'distance_forgetting: {distance_forgetting!r} is out of range: must be >= 0')
         self.filter_frequency = check_positive('filter_frequency', filter_frequency)
         self.dither = Dither(self.n, dither_amplitude, dither_frequency, dither_phase)
+        lag = float(input_lag)
+        if not np.isfinite(lag) or lag < 0:
+            raise ParameterRangeError(f'input_lag: {input_lag!r} is out of range: must be >= 0')
+        self.input_lag = lag
+        # dynamic plants: regress y on the input seen through the lag 1/(tau s + 1), exact ZOH
+        self.lag_gain = -np.expm1(-sample_time / lag) if lag > 0 else 1.0
         self.z_filter = HighPass(self.filter_frequency, sample_time, (), name='filter_frequency')
         self.phi_filter = HighPass(self.filter_frequency, sample_time, (self.n,),
                                    name='filter_frequency')
@@ -283,12 +282,12 @@ class RLSGradientEstimator:
             n_par = 1 + self.n + len(self.pairs)
             p0 = np.atleast_1d(np.asarray(initial_covariance, dtype=float))
             if p0.size != 1:
-                raise DimensionError("initial_covariance: must be one number with model: "
+                raise DimensionError('initial_covariance: must be one number with model: '
                                      "'quadratic'")
             x0 = np.zeros(n_par)
             if initial_gradient is not None and len(np.atleast_1d(initial_gradient)):
                 g0 = np.atleast_1d(np.asarray(initial_gradient, dtype=float))
-                x0[1:1 + self.n] = np.broadcast_to(g0, (self.n,)) * self.dither.amplitude
+                x0[1:1 + self.n] = np.broadcast_to(g0, (self.n,))
             self.rls = RecursiveLeastSquares(n_par, forgetting, float(p0[0]), sample_time,
                                              x0, covariance_max)
         self.reset()
@@ -308,8 +307,7 @@ class RLSGradientEstimator:
         self.phi = np.zeros(self.rls.n)
         self.centre = None
         self.step = np.zeros(self.n)
-        self.noise_var = None       # EW mean of the squared a-priori residual (sigma^2 estimate)
-        self.shrink = 1.0           # last significance factor of the Newton step
+        self.lagged = None          # (lagged theta, lagged dither) with input_lag > 0
 
     # -- quadratic model ------------------------------------------------------------------
     def _unpack(self):
@@ -322,7 +320,7 @@ class RLSGradientEstimator:
         return g, H
 
     def _shift_matrix(self, d):
-        r"""A with h' = A h for the centre moving by d (dither units).
+        r"""Return A with h' = A h for the centre moving by d (dither units).
 
         :math:`c' = c + g^T d + \tfrac12 d^T H d`, :math:`g'_i = g_i + (H d)_i`, H' = H.
         """
@@ -341,43 +339,31 @@ class RLSGradientEstimator:
         return A
 
     def _regressor(self, delta):
-        """phi = [1, delta, delta_i^2/2 | delta_i delta_j] (the model's regressor)."""
+        """Return the regressor phi = [1, delta, delta_i^2/2 | delta_i delta_j]."""
         quad = [0.5 * delta[i] * delta[i] if i == j else delta[i] * delta[j]
                 for i, j in self.pairs]
         return np.concatenate(([1.0], delta, quad))
 
     def _newton(self, g, H):
-        r"""Safeguarded Newton step :math:`V\,\mathrm{diag}(1/|\lambda|_f)\,V^T g` (dither units).
+        r"""Return the safeguarded Newton step :math:`-\hat H^{-1}\hat g` in theta units.
 
-        With ``curvature_confidence`` z > 0 the eigenvalue floor is also
-        :math:`z\,\max_i \mathrm{sd}(\hat H_{ii})` (a curvature not distinguishable from
-        noise is not trusted), and with ``significance`` kappa > 0 the step is multiplied by
-        :math:`q/(q+\kappa)`, :math:`q = \hat g^T \mathrm{Cov}(\hat g)^{-1} \hat g`: a
-        gradient that is not significant against the noise moves theta_hat little.
+        Computed in dither units (:math:`g_a = a\circ g`, :math:`H_a = H\circ aa^T`, so the
+        step is scale free): along each eigenvector of :math:`H_a` the step is
+        :math:`(V^T g_a)_i / \max(-\lambda_i, \|g_a\|/R)`.  A direction of clear negative
+        curvature gets the Newton step; a direction whose curvature is not negative enough
+        (a saddle, a convex region, or an estimate still unsure) gets a step of at most R
+        dither amplitudes uphill, so the step is always uphill and never longer than
+        R amplitudes (``trust_radius``: the model is trusted about as far as its data reach).
         """
-        gn = float(np.linalg.norm(g))
-        if gn == 0.0:
+        a = self.dither.amplitude
+        ga, Ha = g * a, H * np.outer(a, a)                           # dither units
+        gn = float(np.linalg.norm(ga))
+        if gn == 0.0 or not np.all(np.isfinite(Ha)):
             return np.zeros(self.n)
-        n = self.n
-        cov = (self.noise_var or 0.0) * self.rls.weight * self.rls.P  # Cov(h) ~ s^2 w P
-        lam, V = np.linalg.eigh(H)                                   # H = V diag(lam) V'
-        floor = gn / self.trust_radius                               # |lam| >= |g| / R
-        if self.curvature_confidence > 0 and self.noise_var:
-            idx = [1 + n + m for m, (i, j) in enumerate(self.pairs) if i == j]
-            sd_h = np.sqrt(np.max(np.diag(cov)[idx]))                # sd of curvature terms
-            floor = max(floor, self.curvature_confidence * sd_h)     # |lam| >= z sd(H)
-        mag = np.maximum(np.abs(lam), floor)                         # saddle-free |lam|
-        step = V @ ((V.T @ g) / mag)                                 # |H|^-1 g: uphill
-        norm = float(np.linalg.norm(step))
-        if norm > self.trust_radius:
-            step *= self.trust_radius / norm                         # |step| <= R
-        self.shrink = 1.0
-        if self.significance > 0 and self.noise_var:
-            cg = cov[1:1 + n, 1:1 + n]
-            q = float(g @ np.linalg.solve(cg, g))                    # q = g' Cov(g)^-1 g
-            self.shrink = q / (q + self.significance)                # q / (q + kappa)
-            step *= self.shrink
-        return step
+        lam, V = np.linalg.eigh(Ha)                                  # H_a = V diag(lam) V'
+        mag = np.maximum(-lam, gn / self.trust_radius)               # -lam, floored
+        step = V @ ((V.T @ ga) / mag)                                # uphill, |step| <= R
+        return step * a                                              # theta units
 
     @property
     def curvature(self):
@@ -385,8 +371,7 @@ class RLSGradientEstimator:
         if self.model != 'quadratic':
             return None
         _, H = self._unpack()
-        a = self.dither.amplitude
-        return H / np.outer(a, a)                                    # H_theta = H / (a a')
+        return H
 
     @property
     def gradient(self):
@@ -394,7 +379,7 @@ class RLSGradientEstimator:
         if self.model == 'linear':
             return self.rls.x.copy()
         g, _ = self._unpack()
-        return g / self.dither.amplitude                             # h_theta = g / a
+        return g.copy()
 
     @property
     def covariance(self):
@@ -403,29 +388,29 @@ class RLSGradientEstimator:
 
     def _update_quadratic(self, t, y, theta):
         a = self.dither.amplitude
-        centre = theta - self.dither.value(t)                        # theta_hat_k = theta - S
-        extra = 0.0
+        dither = self.dither.value(t)
+        if self.input_lag > 0:                                       # x_k = lag[theta]_k (state
+            if self.lagged is None:                                  # before theta_k acts)
+                self.lagged = (theta - dither, np.zeros(self.n))     # start at rest
+            x, xs = self.lagged
+            self.lagged = (x + self.lag_gain * (theta - x), xs + self.lag_gain * (dither - xs))
+            theta, dither = x, xs                                    # model y = q(lagged input)
+        centre = theta - dither                                      # theta_hat_k = theta - S
         if self.centre is not None:
-            d = (centre - self.centre) / a
+            d = centre - self.centre
             if np.any(d != 0.0):
                 self.rls.transform(self._shift_matrix(d))            # re-centre at theta_hat_k
-                extra = self.distance_forgetting * float(np.linalg.norm(d))  # gamma |d|
+                if self.distance_forgetting > 0:                     # forget by distance moved:
+                    moved = float(np.linalg.norm(d / a))             # P <- P e^{gamma |d|/a}
+                    self.rls.P = self.rls.P * np.exp(self.distance_forgetting * moved)
         self.centre = centre
-        delta = (theta - centre) / a                                 # delta = S(t_k) / a
+        delta = theta - centre                                       # delta = S(t_k)
         self.phi = self._regressor(delta)
         self.z = float(y)
-        eps = self.z - float(self.rls.x @ self.phi)                  # a-priori residual
-        lam = self.rls.lam * np.exp(-extra)
-        if self._started:                                            # (no model before sample 1)
-            s2 = eps * eps if self.noise_var is None else self.noise_var
-            self.noise_var = lam * s2 + (1 - lam) * eps * eps        # s^2 <- EW mean eps^2
         self._started = True
-        self.rls.update(self.z, self.phi, extra)                     # RLS on y = c + g'd + ...
+        self.rls.update(self.z, self.phi)                            # RLS on y = c + g'd + ...
         g, H = self._unpack()
-        if self.output == 'newton':
-            self.step = self._newton(g, H) * a                       # -H^-1 h_theta (theta units)
-        else:
-            self.step = g / a                                        # h_theta
+        self.step = self._newton(g, H) if self.output == 'newton' else g
         return self.step.copy()
 
     def update(self, t, y, theta):

@@ -1,7 +1,7 @@
 """``rlses run``: every node of a scenario as its own OS process, over real DDS.
 
 The orchestrator starts the plant, the estimator, the controller and (by default) the MCAP
-recorder, each with the scenario as ``--params-file`` plus ``-p`` overrides, watches the
+recorder, each with the scenario as ``--params-file`` plus a file of overrides, watches the
 run through ``plant_state`` / ``theta_hat`` / ``/diagnostics`` (printing a progress line),
 stops every node when the plant reports the last step and the recorder has written every
 step, and prints a metrics summary.  Lockstep mode (default) steps on simulation time as
@@ -42,50 +42,68 @@ class RunResult:
         self.info = info
 
 
-def _p_args(params):
-    out = []
-    for name, value in params.items():
-        text = yaml.safe_dump(value, default_flow_style=True).strip()
-        if text.endswith('...'):
-            text = text[:-3].strip()
-        out += ['-p', f'{name}:={text}']
-    return out
+def _write_overrides(path, node, params):
+    """Write ``params`` as the ``node`` section of a ROS 2 parameter file at ``path``."""
+    with open(path, 'w', encoding='utf-8') as f:
+        yaml.safe_dump({node: {'ros__parameters': params}}, f, default_flow_style=None)
+    return path
 
 
-def node_commands(scenario, mode, seed=None, duration=None, record=None):
-    """Return {node name: argv} for the run of ``scenario``."""
+def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir=None):
+    """Return ({node name: argv}, kinds, params) for the run of ``scenario``.
+
+    Every node gets the scenario file, then a second parameter file (in ``workdir``, default
+    a new temporary folder) with a section for the node that holds what the run sets on
+    top: mode, seed, duration, ``--set`` overrides, and every parameter the scenario gives
+    the node, as resolved for the offline simulator.  A node-specific section of a later
+    file wins over ``/**`` and over the scenario's own section (a ``-p`` argument would
+    not beat a node section of the file), so the nodes run with exactly the values of
+    :func:`rlses_ros.simulator.simulate`.
+    """
     from .procs import find_executable
     kinds, params = build_run(scenario, seed, duration)     # validates before any start
     for node in ('plant', 'estimator'):
         if kinds[node] not in _EXECUTABLES:
             raise RlsesError(f'rlses_run.{node}: {kinds[node]!r} is not allowed: must be one '
                              f'of {list(_EXECUTABLES)}')
+    workdir = workdir or tempfile.mkdtemp(prefix='rlses_params_')
+    os.makedirs(workdir, exist_ok=True)
+    scenario_path = scenario.path
+    if not scenario_path:
+        scenario_path = os.path.join(workdir, f'{scenario.name}.yaml')
+        with open(scenario_path, 'w', encoding='utf-8') as f:
+            f.write(scenario.text)
     common = {'mode': mode, 'use_sim_time': mode == 'lockstep'}
-    shared = {p: v for (n, p, v) in scenario.overrides if n == '/**'}
     cmds = {}
     for node in ('plant', 'estimator', 'controller') + (('recorder',) if record else ()):
         exe = kinds.get(node, 'es_controller' if node == 'controller' else 'mcap_recorder')
-        over = dict(common)
-        over.update(shared)
-        over.update({p: v for (n, p, v) in scenario.overrides if n == node})
+        over = {p: v for (n, p, v) in scenario.overrides if n in ('/**', node)}
+        resolved = params.get(node, {})
+        over.update({k: resolved[k] for k in scenario.params(node) if k in resolved})
+        over.update(common)
         if node == 'plant':
             over['seed'] = params['plant']['seed']
             over['duration'] = params['plant']['duration']
-        if node == 'controller' and mode == 'lockstep':
+        if node == 'controller':
             over['wait_for_subscribers'] = 3 if record else 2
         if node == 'recorder':
             over.update({'output': os.path.abspath(record), 'scenario_file': scenario.path,
                          'seed': params['plant']['seed']})
-        argv = find_executable(exe) + ['--ros-args', '--params-file', scenario.path,
-                                       '-r', f'__node:={node}'] + _p_args(over)
-        cmds[node] = argv
+        extra = _write_overrides(os.path.join(workdir, f'{node}.params.yaml'), node, over)
+        cmds[node] = find_executable(exe) + ['--ros-args', '--params-file', scenario_path,
+                                             '--params-file', extra, '-r', f'__node:={node}']
     return cmds, kinds, params
 
 
 class _Monitor:
-    """In-process rclpy node that follows the run (progress, completion, recorder counts)."""
+    """In-process rclpy node that follows the run (progress, completion, recorder counts).
 
-    def __init__(self, mode, n, fields):
+    It keeps, by stamp, the first message of ``plant_state``, ``theta_hat`` and of the
+    ``extra`` topics (e.g. ``y``, ``theta``, ``gradient``), and the latest key/values of
+    every /diagnostics status (by status name).
+    """
+
+    def __init__(self, mode, extra=()):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
@@ -94,28 +112,31 @@ class _Monitor:
         self.rclpy = rclpy
         self.node = rclpy.create_node('rlses_run', enable_rosout=False)
         self.final_frame, self.stamp_ns = FINAL_FRAME, stamp_ns
-        self.state, self.theta_hat, self.recorded = {}, {}, {}
+        self.live = {t: {} for t in ('plant_state', 'theta_hat') + tuple(extra)}
+        self.state, self.theta_hat = self.live['plant_state'], self.live['theta_hat']
+        self.recorded, self.diagnostics = {}, {}
         self.final_stamp = None
         qos = es_qos(mode)
-        self.node.create_subscription(JointState, 'plant_state', self._state, qos)
-        self.node.create_subscription(JointState, 'theta_hat', self._theta_hat, qos)
+        for topic, store in self.live.items():
+            self.node.create_subscription(JointState, topic, self._keeper(topic, store), qos)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diag, 50)
 
-    def _state(self, msg):
-        ns = self.stamp_ns(msg.header.stamp)
-        self.state.setdefault(ns, list(msg.position))
-        if msg.header.frame_id == self.final_frame:
-            self.final_stamp = ns
-
-    def _theta_hat(self, msg):
-        self.theta_hat.setdefault(self.stamp_ns(msg.header.stamp), list(msg.position))
+    def _keeper(self, topic, store):
+        def keep(msg):
+            ns = self.stamp_ns(msg.header.stamp)
+            store.setdefault(ns, list(msg.position))
+            if topic == 'plant_state' and msg.header.frame_id == self.final_frame:
+                self.final_stamp = ns
+        return keep
 
     def _diag(self, msg):
         for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            self.diagnostics[status.name.split(':')[0]] = values
             if status.name.startswith('recorder'):
-                for kv in status.values:
-                    if kv.key.startswith('count/'):
-                        self.recorded[kv.key[6:]] = int(kv.value)
+                for key, value in values.items():
+                    if key.startswith('count/'):
+                        self.recorded[key[6:]] = int(value)
 
     def start(self):
         """Spin the monitor in a background thread (the main thread watches the run)."""
@@ -140,22 +161,28 @@ class _Monitor:
 
 
 def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False,
-                 record=True, progress=True, domain_id=None, log_dir=None, timeout=None):
-    """Run ``scenario`` through the node processes; return a :class:`RunResult`."""
+                 record=True, progress=True, domain_id=None, log_dir=None, timeout=None,
+                 live_topics=()):
+    """Run ``scenario`` through the node processes; return a :class:`RunResult`.
+
+    ``live_topics``: further JointState topics (``y``, ``theta``, ``gradient``) that the
+    in-process monitor keeps; they appear in ``RunResult.arrays`` beside ``t``,
+    ``theta_hat`` and ``plant_state``.
+    """
     import rclpy
     from .procs import NodeGroup, ros_env
     mode = 'realtime' if realtime else 'lockstep'
     if record and output is None:
         os.makedirs('runs', exist_ok=True)
         output = os.path.join('runs', f'{scenario.name}_{time.strftime("%Y%m%d_%H%M%S")}.mcap')
+    log_dir = log_dir or tempfile.mkdtemp(prefix='rlses_run_')
     cmds, kinds, params = node_commands(scenario, mode, seed, duration,
-                                        output if record else None)
+                                        output if record else None, log_dir)
     pp = params['plant']
     dt = pp['sample_time'] if mode == 'lockstep' else 1.0 / pp['rate']
     total = int(round(pp['duration'] / dt)) if pp['duration'] else None
     if domain_id is None:
         domain_id = os.environ.get('ROS_DOMAIN_ID') or random.randint(100, 199)
-    log_dir = log_dir or tempfile.mkdtemp(prefix='rlses_run_')
     env = ros_env(domain_id=domain_id, log_dir=log_dir)
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)      # the in-process monitor joins the same domain
@@ -164,8 +191,9 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     interrupted = []
     old_handlers = {s: signal.signal(s, lambda *a: interrupted.append(a[0]))
                     for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=[])
-    monitor = _Monitor(mode, len(params['controller']['theta0']), None)
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)   # ours stop the run
+    monitor = _Monitor(mode, live_topics)
     monitor.start()
     try:
         with NodeGroup(env=env, log_dir=log_dir) as group:
@@ -212,7 +240,8 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     wall = time.monotonic() - t_start
     arrays = _live_arrays(monitor, dt)
     return RunResult(output if record else None, arrays, codes, len(monitor.state), wall,
-                     {'kinds': kinds, 'params': params, 'interrupted': bool(interrupted)})
+                     {'kinds': kinds, 'params': params, 'interrupted': bool(interrupted),
+                      'diagnostics': dict(monitor.diagnostics)})
 
 
 def _tail(path, lines=3):
@@ -236,12 +265,20 @@ def _progress(monitor, total, dt, elapsed, end='\r'):
 
 
 def _live_arrays(monitor, dt):
+    """``t``, ``theta_hat``, ``plant_state`` on their common stamps; each extra live topic
+    as ``<topic>`` (values) and ``<topic>_t`` (its own stamps in s)."""
     stamps = sorted(set(monitor.state) & set(monitor.theta_hat))
     if not stamps:
         return None
-    return {'t': np.array(stamps) / 1e9,
-            'theta_hat': np.array([monitor.theta_hat[s] for s in stamps]),
-            'plant_state': np.array([monitor.state[s] for s in stamps])}
+    out = {'t': np.array(stamps) / 1e9,
+           'theta_hat': np.array([monitor.theta_hat[s] for s in stamps]),
+           'plant_state': np.array([monitor.state[s] for s in stamps])}
+    for topic, store in monitor.live.items():
+        if topic not in out:
+            own = sorted(store)
+            out[topic] = np.array([store[s] for s in own])
+            out[f'{topic}_t'] = np.array(own) / 1e9
+    return out
 
 
 def run_main(argv=None):
@@ -275,10 +312,24 @@ def run_main(argv=None):
 
 
 def summarize(result):
-    """Metrics of a finished run (from its record when there is one)."""
+    """Metrics of a finished run (from its record when there is one).
+
+    Always: steps, wall time, steps per second, exit codes, theta_hat at the first and the
+    last step seen, and the ``achieved_rate_hz`` that the nodes report on /diagnostics
+    (their timer rates in real-time mode).
+    """
     out = {'steps': result.steps, 'wall_time_s': round(result.wall_time, 3),
            'steps_per_s': round(result.steps / result.wall_time, 1) if result.wall_time else None,
            'record': result.record, 'exit_codes': result.exit_codes}
+    theta_hat = (result.arrays or {}).get('theta_hat')
+    if isinstance(theta_hat, np.ndarray) and len(theta_hat):
+        out['theta_hat_first'] = theta_hat[0].tolist()
+        out['theta_hat_final'] = theta_hat[-1].tolist()
+    rates = {name: float(values['achieved_rate_hz'])
+             for name, values in result.info.get('diagnostics', {}).items()
+             if 'achieved_rate_hz' in values}
+    if rates:
+        out['achieved_rate_hz'] = rates
     if result.record and os.path.exists(result.record):
         from .record import read_run, run_arrays
         from .metrics import compute_metrics
@@ -290,6 +341,11 @@ def format_summary(summary):
     """Human-readable summary lines."""
     lines = [f"steps: {summary['steps']}  wall time: {summary['wall_time_s']} s  "
              f"({summary['steps_per_s']} steps/s)"]
+    if summary.get('achieved_rate_hz'):
+        lines.append('  achieved rate (Hz): ' + ', '.join(
+            f'{name} {rate:.1f}' for name, rate in sorted(summary['achieved_rate_hz'].items())))
+    if 'theta_hat_final' in summary:
+        lines.append(f"  theta_hat: {summary['theta_hat_first']} -> {summary['theta_hat_final']}")
     for key, value in (summary.get('metrics') or {}).items():
         lines.append(f'  {key}: {value}')
     if summary.get('record'):

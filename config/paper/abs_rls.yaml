@@ -23,6 +23,7 @@ plant:
 estimator:
   ros__parameters:
     model: linear
+    output: gradient
     regressor: filtered
     filter_frequency: 0.8
     forgetting: 0.95

@@ -3,9 +3,12 @@
 Subscribes ``gradient`` (JointState, N values), publishes ``theta`` (applied, with dither)
 and ``theta_hat``.  Lockstep: after the gradient of step k arrives it publishes theta_{k+1};
 it starts with theta_0 once ``wait_for_subscribers`` subscribers matched ``theta``.  A
-gradient that is non-finite or of the wrong length is counted and dropped and theta_hat is
-held for that step.  Real-time: a timer at ``rate`` integrates the newest gradient, holds
-theta_hat while the gradient is older than ``stale_timeout`` and resumes when it returns.
+gradient that is non-finite or of the wrong length, or that would make theta_hat
+non-finite, is counted and dropped and theta_hat is held for that step.  Real-time: a timer
+at ``rate`` (running once ``wait_for_subscribers`` subscribers matched ``theta``) integrates
+the newest gradient while it is fresh; while it is older than ``stale_timeout`` theta_hat is
+held (``gradient_stale: true`` in /diagnostics), and integration resumes with the next
+gradient that arrives (e.g. from a restarted estimator).
 """
 
 import numpy as np
@@ -15,7 +18,21 @@ from ..factory import make_controller
 from ..node_base import ESNode, joint_state, read_vector, run_node
 from ..timebase import FINAL_FRAME, ns_to_time, step_ns
 
-__all__ = ['ControllerNode', 'main']
+__all__ = ['ControllerNode', 'integrate', 'main']
+
+
+def integrate(core, values):
+    """Integrate one validated gradient into ``core``; return None or the reason it was not.
+
+    A gradient so large that theta_hat would overflow (possible only without bounds) is
+    refused and theta_hat keeps its value.
+    """
+    old = core.theta_hat.copy()
+    core.update(values)
+    if not np.all(np.isfinite(core.theta_hat)):
+        core.theta_hat = old
+        return 'overflow'
+    return None
 
 
 class ControllerNode(ESNode):
@@ -26,7 +43,7 @@ class ControllerNode(ESNode):
 
     def __init__(self, **kwargs):
         super().__init__(self.default_name, **kwargs)
-        self.core = make_controller(self._core_params())
+        self.core = self.checked(make_controller, self._core_params())
         self.n = self.core.n
         self.names = [f'theta_{i}' for i in range(self.n)]
         self.theta_pub = self.create_publisher(JointState, 'theta', self.qos)
@@ -36,14 +53,13 @@ class ControllerNode(ESNode):
         self.step = 0
         self.finished = False
         self.latest = None          # real-time: (gradient, receive time ns)
-        self.ticks = 0
+        self.stale = False
         if self.mode == 'lockstep':
             self.dt_ns = step_ns(self.p['sample_time'])
             self.start_timer = self.create_timer(0.01, self.start_callback, clock=self.steady)
         else:
-            self.t0 = self.get_clock().now().nanoseconds
+            self.t0 = None
             self.timer = self.create_timer(1.0 / self.p['rate'], self.timer_callback)
-            self.first_tick = None
 
     def _core_params(self, p=None):
         p = dict(self.p if p is None else p)
@@ -53,7 +69,7 @@ class ControllerNode(ESNode):
 
     def check_parameters(self, p):
         """Build a controller from ``p`` to prove it is consistent."""
-        make_controller(self._core_params(p))
+        self.checked(make_controller, self._core_params(p))
 
     def apply_parameters(self, changed):
         """Rebuild the core keeping theta_hat (clipped into new bounds)."""
@@ -97,12 +113,13 @@ class ControllerNode(ESNode):
         if ns > expected:
             self.drop('gradient', 'unexpected_step')
             return
+        if not reason:
+            reason = integrate(self.core, values)
         if reason:
             self.drop('gradient', reason)           # hold theta_hat for this step
-        else:
-            self.core.update(values)
         if msg.header.frame_id == FINAL_FRAME:
             self.finished = True
+            self.diagnostics_callback()
             return
         self.step += 1
         self.publish(self.step)
@@ -110,34 +127,45 @@ class ControllerNode(ESNode):
     # -- real time ------------------------------------------------------------------------
     def timer_callback(self):
         """Integrate the newest fresh gradient; hold theta_hat while it is stale."""
+        if self.t0 is None:
+            if self.theta_pub.get_subscription_count() < self.p['wait_for_subscribers']:
+                return
+            self.t0 = self.get_clock().now().nanoseconds
+        self.count_tick()
         now = self.steady.now().nanoseconds
-        self.ticks += 1
-        if self.first_tick is None:
-            self.first_tick = now
         fresh = (self.latest is not None and
                  now - self.latest[1] <= self.p['stale_timeout'] * 1e9)
         if fresh:
-            self.core.update(self.latest[0])
+            reason = integrate(self.core, self.latest[0])
+            if reason:
+                self.drop('gradient', reason)
         else:
             self.counters['stale_gradient_ticks'] += 1
+        if fresh == self.stale and self.latest is not None:
+            self.stale = not fresh
+            log = self.get_logger()
+            (log.warning if self.stale else log.info)(
+                'gradient stale: holding theta_hat' if self.stale else
+                'gradient fresh again: integrating')
         ns = self.get_clock().now().nanoseconds
         theta = self.core.theta((ns - self.t0) / 1e9)
         self.theta_pub.publish(joint_state(ns, self.names, theta))
         self.theta_hat_pub.publish(joint_state(ns, self.names, self.core.theta_hat))
 
     def diagnostic_values(self):
-        """Saturation, step and achieved rate."""
+        """Saturation, step, theta_hat and (real time) the freshness of the gradient."""
         out = {'step': self.step, 'saturation_count': self.core.saturation_count,
                'rate_limited_count': self.core.rate_limited_count,
                'saturated': ','.join(str(int(s)) for s in self.core.saturated),
                'theta_hat': np.array2string(self.core.theta_hat, precision=6)}
-        if self.mode == 'realtime' and self.first_tick is not None and self.ticks > 1:
-            span = (self.steady.now().nanoseconds - self.first_tick) / 1e9
-            out['achieved_rate_hz'] = f'{(self.ticks - 1) / span:.1f}' if span > 0 else 'nan'
+        if self.mode == 'realtime':
+            out['gradient_stale'] = str(self.latest is None or self.stale).lower()
+            if self.latest is not None:
+                age = (self.steady.now().nanoseconds - self.latest[1]) / 1e9
+                out['gradient_age_s'] = f'{age:.3f}'
         return out
 
 
 def main(args=None):
     """Entry point of ``es_controller``."""
     raise SystemExit(run_node(ControllerNode, args))
-

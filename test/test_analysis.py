@@ -1,0 +1,185 @@
+"""Tests of rlses report / export / plot on synthetic runs written with RunWriter."""
+
+import csv
+import json
+import math
+import struct
+
+from builtin_interfaces.msg import Time
+import numpy as np
+from rlses_ros import metrics
+from rlses_ros.analysis import (
+    export_main, FIGURE_DPI, FIGURE_SIZE, plot_main, report_main)
+from rlses_ros.record import RunWriter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+import pytest
+
+STEP_NS = 10_000_000
+STEPS = 20
+THETA_STAR = [1.0, -0.5]
+Y_STAR = 2.0
+
+
+def joint_state(k, names, values):
+    """Return a JointState of step k."""
+    msg = JointState(name=list(names), position=[float(v) for v in values])
+    sec, nanosec = divmod(k * STEP_NS, 1_000_000_000)
+    msg.header.stamp = Time(sec=sec, nanosec=nanosec)
+    return msg
+
+
+def theta_hat_of(k):
+    """Return the synthetic estimate of step k (converges onto THETA_STAR)."""
+    return [THETA_STAR[0] * (1 - 0.8 ** k), THETA_STAR[1] * (1 - 0.7 ** k)]
+
+
+def y_true_of(k):
+    """Return the synthetic noise-free output of step k."""
+    return Y_STAR - 0.5 * sum((a - b) ** 2 for a, b in zip(theta_hat_of(k), THETA_STAR))
+
+
+def write_es_run(path, missing_gradient=7):
+    """Write a 2-D ES run of STEPS steps (one gradient sample missing)."""
+    info = {'kind': 'QuadraticMap', 'theta_star': THETA_STAR, 'y_star': Y_STAR,
+            'state_fields': ['u_0', 'u_1']}
+    with RunWriter(str(path)) as writer:
+        writer.write_message('/plant_info', String(data=json.dumps(info)), log_time=0)
+        for k in range(STEPS):
+            hat = theta_hat_of(k)
+            theta = [hat[0] + 0.01, hat[1] - 0.01]
+            writer.write_message('/theta_hat', joint_state(k, ['theta_0', 'theta_1'], hat))
+            writer.write_message('/theta', joint_state(k, ['theta_0', 'theta_1'], theta))
+            writer.write_message('/y', joint_state(k, ['y'], [y_true_of(k) + 0.001 * k]))
+            writer.write_message('/plant_state', joint_state(
+                k, ['y_true', 'u_0', 'u_1'], [y_true_of(k), *theta]))
+            if k != missing_gradient:
+                writer.write_message('/gradient', joint_state(
+                    k, ['theta_0', 'theta_1'], [k, -k]))
+        # the controller's theta of a step the plant never took: not a row
+        writer.write_message('/theta', joint_state(STEPS, ['theta_0', 'theta_1'], [9, 9]))
+        writer.update_metadata(parameters={'estimator': {'forgetting': 0.95}}, seed=1,
+                               mode='lockstep', plant_info=info)
+
+
+def write_abs_run(path, steps=30):
+    """Write an ABS run: slip settles on lambda* = 0.1, the wheel stops at step 25."""
+    info = {'kind': 'ABSWheel', 'theta_star': [0.1], 'y_star': 0.8, 'mu_max': 0.8,
+            'lambda_star': 0.1, 'v0': 10.0, 'v_stop': 1.0, 'g': 9.81}
+    fields = ['y_true', 'v', 'omega', 'slip', 'mu', 'distance', 'torque', 'done']
+    with RunWriter(str(path)) as writer:
+        writer.write_message('/plant_info', String(data=json.dumps(info)), log_time=0)
+        for k in range(steps):
+            slip = 0.1 * (1 - 0.7 ** k)
+            v = 10.0 - 0.35 * k          # > v_stop until `done` at step 25
+            values = [0.8, v, v / 0.3, slip, 0.8, 0.3 * k, 100.0 + k, float(k >= 25)]
+            writer.write_message('/plant_state', joint_state(k, fields, values))
+            writer.write_message('/y', joint_state(k, ['y'], [0.8]))
+            writer.write_message('/theta_hat', joint_state(k, ['theta_0'], [slip]))
+            writer.write_message('/theta', joint_state(k, ['theta_0'], [slip]))
+            writer.write_message('/gradient', joint_state(k, ['theta_0'], [0.0]))
+
+
+@pytest.fixture
+def es_run(tmp_path):
+    """Return the path of a synthetic ES run."""
+    path = tmp_path / 'es_rls.mcap'
+    write_es_run(path)
+    return path
+
+
+def png_size(path):
+    """Return (width, height) from a PNG's IHDR chunk."""
+    data = path.read_bytes()
+    assert data[:8] == b'\x89PNG\r\n\x1a\n'
+    return struct.unpack('>II', data[16:24])
+
+
+# -- export -----------------------------------------------------------------------------------
+def test_export_columns_and_one_row_per_plant_step(es_run, tmp_path):
+    out = tmp_path / 'out.csv'
+    assert export_main([str(es_run), '-o', str(out)]) == 0
+    with open(out, newline='') as stream:
+        rows = list(csv.reader(stream))
+    assert rows[0] == ['t', 'y', 'y_true', 'theta_0', 'theta_1', 'theta_hat_0', 'theta_hat_1',
+                       'gradient_0', 'gradient_1', 'plant_u_0', 'plant_u_1']
+    assert len(rows) == 1 + STEPS
+    table = np.array([[float(v) for v in row] for row in rows[1:]])
+    ks = np.arange(STEPS)
+    assert table[:, 0].tolist() == [k * STEP_NS / 1e9 for k in ks]
+    assert table[:, 2].tolist() == [y_true_of(k) for k in ks]
+    assert table[:, 5].tolist() == [theta_hat_of(k)[0] for k in ks]
+    assert table[:, 3].tolist() == table[:, 9].tolist()       # theta applied == plant input
+    assert math.isnan(table[7, 7]) and table[8, 7] == 8.0    # the missing gradient is NaN
+
+
+def test_export_of_a_truncated_file_says_so(es_run, tmp_path, capsys):
+    cut = tmp_path / 'cut.mcap'
+    data = es_run.read_bytes()
+    cut.write_bytes(data[:len(data) - 200])   # the footer and summary are gone
+    out = tmp_path / 'cut.csv'
+    assert export_main([str(cut), '-o', str(out)]) == 0
+    assert 'truncated' in capsys.readouterr().err
+    with open(out, newline='') as stream:
+        assert len(list(csv.reader(stream))) == 1 + STEPS
+
+
+# -- report -----------------------------------------------------------------------------------
+def test_report_json_values(es_run, tmp_path, capsys):
+    abs_path = tmp_path / 'abs.mcap'
+    write_abs_run(abs_path)
+    assert report_main([str(es_run), str(abs_path), '--json']) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [row['run'] for row in rows] == [str(es_run), str(abs_path)]
+    es, brake = rows
+    t = np.arange(STEPS) * STEP_NS / 1e9
+    theta_hat = np.array([theta_hat_of(k) for k in range(STEPS)])
+    y_true = np.array([y_true_of(k) for k in range(STEPS)])
+    assert es['label'] == 'es_rls (rls)'
+    assert es['truncated'] is False and es['steps'] == STEPS
+    assert es['settle_time'] == metrics.settle_time(t, theta_hat, THETA_STAR)
+    assert es['settle_time'] is not None
+    assert es['final_error'] == pytest.approx(np.linalg.norm(theta_hat[-1] - THETA_STAR))
+    assert es['y_loss'] == pytest.approx(np.mean((Y_STAR - y_true[t >= 0.75 * t[-1]]) / 2.0))
+    assert es['iae'] == pytest.approx(np.sum(np.abs(theta_hat - THETA_STAR).sum(1)[:-1] * 0.01))
+    assert 'stop_time' not in es
+    assert brake['stop_time'] == pytest.approx(0.25)
+    assert brake['stop_distance'] == pytest.approx(0.3 * 25)
+    assert brake['distance_ratio'] == pytest.approx(7.5 / metrics.ideal_distance(10, 1, 0.8))
+    t_abs = np.arange(30) * STEP_NS / 1e9
+    slip = [0.1 * (1 - 0.7 ** k) for k in range(30)]
+    assert brake['slip_settle_time'] == metrics.slip_settle_time(t_abs, slip, 0.1, 0.25)
+    assert brake['slip_settle_time'] == t_abs[9]     # 0.7**8 = 0.058 > 0.05 > 0.7**9 = 0.040
+
+
+def test_report_table_has_a_row_per_run(es_run, capsys):
+    assert report_main([str(es_run), str(es_run)]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].split()[:3] == ['label', 'truncated', 'steps']
+    assert len(lines) == 3 and lines[1].startswith('es_rls (rls)')
+
+
+def test_report_of_a_missing_file_fails(tmp_path, capsys):
+    assert report_main([str(tmp_path / 'missing.mcap')]) == 1
+    assert 'missing.mcap' in capsys.readouterr().err
+
+
+# -- plot -------------------------------------------------------------------------------------
+EXPECTED_PIXELS = (int(FIGURE_SIZE[0] * FIGURE_DPI), int(FIGURE_SIZE[1] * FIGURE_DPI))
+
+
+def test_plot_writes_a_png_of_the_fixed_size(es_run, tmp_path):
+    other = tmp_path / 'es_demod.mcap'
+    write_es_run(other, missing_gradient=3)
+    out = tmp_path / 'fig.png'
+    assert plot_main([str(es_run), str(other), '-o', str(out)]) == 0
+    assert out.stat().st_size > 10_000
+    assert png_size(out) == EXPECTED_PIXELS
+
+
+def test_plot_abs_run(tmp_path):
+    path = tmp_path / 'abs.mcap'
+    write_abs_run(path)
+    out = tmp_path / 'abs.png'
+    assert plot_main([str(path), '-o', str(out)]) == 0
+    assert png_size(out) == EXPECTED_PIXELS
