@@ -1,4 +1,5 @@
-r"""A static map behind first-order input dynamics (section II-B plant).
+r"""
+A static map behind first-order input dynamics (section II-B plant).
 
 .. math:: \dot x = (u - x)/\tau, \qquad y = h(x), \qquad u = \theta
 

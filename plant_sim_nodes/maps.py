@@ -1,4 +1,5 @@
-r"""Static maps of the paper (section VI) and a quadratic map of any dimension.
+r"""
+Static maps of the paper (section VI) and a quadratic map of any dimension.
 
 - ``paper_scalar`` (VI-A): :math:`y = g\,(k_1(1-e^{-k_2 u}) - k_3 u)`, maximum at
   :math:`u^* = \ln(k_1 k_2/k_3)/k_2` (0.16688 with the defaults, y* = 9.4061; the paper's
@@ -26,13 +27,13 @@ def _vec(name, value, n=None, positive=False):
         raise PlantParameterError(f'{name}: has {arr.size} entries: must have {n}')
     if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0)):
         raise PlantParameterError(
-            f'{name}: {arr.tolist()} is out of range: must be finite' + (' and > 0'
-                                                                          if positive else ''))
+            f'{name}: {arr.tolist()} is out of range: must be finite'
+            + (' and > 0' if positive else ''))
     return arr
 
 
 def map_defaults(name):
-    """Default parameters of map ``name``."""
+    """Return the default parameters of map ``name``."""
     if name == 'paper_scalar':
         return {'gain': 10.0, 'k1': 1.05, 'k2': 23.0, 'k3': 0.52}
     if name == 'paper_vector':
@@ -62,7 +63,7 @@ def _check(name, p):
 
 
 def map_value(name, u, p):
-    """y = h(u) for map ``name`` with parameters ``p`` (dict)."""
+    """Return y = h(u) for map ``name`` with parameters ``p`` (dict)."""
     u = np.asarray(u, dtype=float)
     if name == 'paper_scalar':
         uu = u[0]
@@ -129,6 +130,6 @@ class StaticMapPlant(Plant):
     def info(self):
         """Plant description with the map parameters."""
         d = super().info()
-        d.update({'map': self.map, 'params': {k: np.asarray(v).tolist()
-                                             for k, v in self.params.items()}})
+        params = {k: np.asarray(v).tolist() for k, v in self.params.items()}
+        d.update({'map': self.map, 'params': params})
         return d

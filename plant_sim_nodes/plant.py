@@ -1,4 +1,5 @@
-"""Common plant interface shared by the offline simulator and the plant nodes.
+"""
+Common plant interface shared by the offline simulator and the plant nodes.
 
 A plant is a pure model (``update(t, x, u, params)`` / ``output(t, x, u, params)`` in the
 style of python-control) wrapped by :class:`Plant`, which holds the state, the seeded noise
@@ -22,7 +23,8 @@ class PlantParameterError(ValueError):
 
 
 class Plant:
-    """Base class of the simulated plants.
+    """
+    Base class of the simulated plants.
 
     Subclasses set :attr:`dimension` (the length of theta they accept) and implement
     :meth:`_measure_true`, :meth:`advance` and :meth:`optimum`.
@@ -65,7 +67,7 @@ class Plant:
 
     @property
     def done(self):
-        """True once the experiment is over (the ABS wheel has stopped)."""
+        """Return True once the experiment is over (the ABS wheel has stopped)."""
         return False
 
     def optimum(self):

@@ -1,4 +1,5 @@
-"""Parameter tables of the plant nodes and the factory that builds a plant from them.
+"""
+Parameter tables of the plant nodes and the factory that builds a plant from them.
 
 The names are part of the product contract (SPEC section 6).  Empty lists and 0.0 mean
 "the model's default" (for ``u_star``, ``m_star``, ``curvature``: the map's defaults; for

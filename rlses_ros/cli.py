@@ -1,4 +1,5 @@
-"""The ``rlses`` command: run, report, export, plot, replay, simulate, demo.
+"""
+The ``rlses`` command: run, report, export, plot, replay, simulate, demo.
 
 ``rlses run`` starts the nodes of a scenario as processes (see :mod:`rlses_ros.runner`);
 ``report`` / ``export`` / ``plot`` read MCAP records (:mod:`rlses_ros.analysis`);

@@ -1,4 +1,5 @@
-r"""The ES controller law: :math:`\dot{\hat\theta} = k \hat h_\theta`, :math:`\theta = \hat\theta + S(t)`.
+r"""
+The ES controller law: :math:`\dot{\hat\theta} = k \hat h_\theta`, :math:`\theta=\hat\theta+S(t)`.
 
 Eqs. siso_static_rls / miso_controllaw and miso (same as MISO, grad2 of the classical
 scheme).  Discretised exactly for a gradient estimate held over the sample:
@@ -16,7 +17,8 @@ __all__ = ['ESController']
 
 
 class ESController:
-    """Integrator controller with dither, bounds and rate limit.
+    """
+    Integrator controller with dither, bounds and rate limit.
 
     Parameters
     ----------
@@ -32,6 +34,7 @@ class ESController:
         Bounds on theta_hat (empty: none).
     rate_limit : float or list, optional
         Maximum |d theta_hat/dt| per component (0: none).
+
     """
 
     def __init__(self, theta0, sample_time, gain=0.01, dither_amplitude=None,
@@ -47,10 +50,8 @@ class ESController:
         self.sample_time = check_positive('sample_time', sample_time)
         self.gain = np.array(expand('gain', gain, self.n))
         self.dither = Dither(self.n, dither_amplitude, dither_frequency, dither_phase)
-        self.theta_min = np.array(expand('theta_min', theta_min, self.n, -np.inf)) \
-            if theta_min is not None and len(np.atleast_1d(theta_min)) else np.full(self.n, -np.inf)
-        self.theta_max = np.array(expand('theta_max', theta_max, self.n, np.inf)) \
-            if theta_max is not None and len(np.atleast_1d(theta_max)) else np.full(self.n, np.inf)
+        self.theta_min = self._bound('theta_min', theta_min, -np.inf)
+        self.theta_max = self._bound('theta_max', theta_max, np.inf)
         if np.any(self.theta_min >= self.theta_max):
             raise ParameterRangeError(
                 f'theta_min: {self.theta_min.tolist()} must be < theta_max '
@@ -58,6 +59,11 @@ class ESController:
         rl = 0.0 if rate_limit is None else rate_limit
         self.rate_limit = np.array(expand('rate_limit', rl, self.n, 0.0, positive=True))
         self.reset()
+
+    def _bound(self, name, values, unbounded):
+        if values is None or len(np.atleast_1d(values)) == 0:
+            return np.full(self.n, unbounded)                      # empty: no bound
+        return np.array(expand(name, values, self.n))
 
     def reset(self, theta_hat=None):
         """Restore theta_hat (default theta0, clipped into the bounds)."""
@@ -68,7 +74,7 @@ class ESController:
         self.rate_limited_count = 0
 
     def theta(self, t):
-        """Applied parameter theta(t) = theta_hat + S(t)  (eq. miso)."""
+        """Return the applied parameter theta_hat + S(t)  (eq. miso)."""
         return self.theta_hat + self.dither.value(t)
 
     def update(self, gradient, dt=None):

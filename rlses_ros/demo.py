@@ -1,4 +1,5 @@
-"""``rlses demo`` (the paper's comparisons) and ``rlses simulate`` (one offline run).
+"""
+``rlses demo`` (the paper's comparisons) and ``rlses simulate`` (one offline run).
 
 The demo runs, for each study of the paper (scalar map, vector map, dynamic plant, ABS
 wheel), the RLS-ES scenario and the classical-ES scenario of ``config/`` through the node
@@ -27,7 +28,7 @@ STUDIES = (('scalar', 'scalar_rls', 'scalar_classical'),
 
 
 def config_dir():
-    """The scenario folder: the source tree's ``config/`` or the installed share folder."""
+    """Return the scenario folder: the source tree's ``config/`` or the installed share."""
     here = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
     if os.path.isdir(here):
         return here

@@ -1,4 +1,5 @@
-r"""Classical perturbation/demodulation gradient estimator (section III, eqs. MISO-grad2).
+r"""
+Classical perturbation/demodulation gradient estimator (section III, eqs. MISO-grad2).
 
 .. math::
     \dot\eta = \omega_h (y - \eta), \qquad
@@ -13,13 +14,14 @@ low-pass reports :math:`\hat G_{k+1}`, the estimate after the sample of step k.
 import numpy as np
 
 from .dither import Dither, expand
-from .filters import HighPass, LowPass, check_positive
+from .filters import check_positive, HighPass, LowPass
 
 __all__ = ['DemodulationEstimator']
 
 
 class DemodulationEstimator:
-    """High-pass, multiply by M(t), low-pass: the classical ES gradient estimate G_hat.
+    """
+    High-pass, multiply by M(t), low-pass: the classical ES gradient estimate G_hat.
 
     Parameters
     ----------
@@ -34,6 +36,7 @@ class DemodulationEstimator:
     demod_amplitude, demod_frequency, demod_phase : list, optional
         Override M(t) (the paper's vector example uses other values than 2/a at other
         frequencies).
+
     """
 
     def __init__(self, dimension, sample_time, highpass_frequency=0.6, lowpass_frequency=0.8,
@@ -42,8 +45,8 @@ class DemodulationEstimator:
         self.n = int(dimension)
         self.sample_time = check_positive('sample_time', sample_time)
         dither = Dither(self.n, dither_amplitude, dither_frequency, dither_phase)
-        if np.any(dither.amplitude == 0) and (demod_amplitude is None or len(demod_amplitude)
-                                               == 0):
+        no_m = demod_amplitude is None or len(demod_amplitude) == 0
+        if np.any(dither.amplitude == 0) and no_m:
             raise ValueError('dither_amplitude: must be > 0 when demod_amplitude is not given')
         default_m = (2.0 / dither.amplitude).tolist() if np.all(dither.amplitude > 0) else None
         self.demod_amplitude = np.array(expand('demod_amplitude', demod_amplitude, self.n,
@@ -65,7 +68,7 @@ class DemodulationEstimator:
 
     @property
     def gradient(self):
-        """Current estimate G_hat (copy)."""
+        """Return the current estimate G_hat (copy)."""
         return self.lowpass.x.copy()
 
     def demodulation(self, t):

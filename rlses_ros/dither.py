@@ -1,4 +1,5 @@
-r"""Sinusoidal dither S(t) (eq. grad1) and the default amplitudes and frequencies.
+r"""
+Sinusoidal dither S(t) (eq. grad1) and the default amplitudes and frequencies.
 
 .. math:: S(t) = [a_1 \sin(\omega_1 t + \varphi_1), \dots, a_N \sin(\omega_N t + \varphi_N)]^T
 """

@@ -1,11 +1,12 @@
-"""Build controllers, estimators and plants from resolved node parameters.
+"""
+Build controllers, estimators and plants from resolved node parameters.
 
 One place turns parameter dictionaries (from a scenario file, a ROS node's declared
 parameters or the simulator's overrides) into core objects, so the nodes and the offline
 simulator construct exactly the same thing.
 """
 
-from plant_sim_nodes.specs import PLANT_PARAMS, make_plant
+from plant_sim_nodes.specs import make_plant, PLANT_PARAMS
 
 from .controller import ESController
 from .demod import DemodulationEstimator
@@ -21,7 +22,7 @@ ESTIMATOR_KINDS = ('rls_estimator', 'demod_estimator')
 
 
 def resolve_params(kind, overrides, node=''):
-    """Validated parameters of executable ``kind`` with ``overrides`` applied."""
+    """Return the validated parameters of executable ``kind`` with ``overrides`` applied."""
     if kind not in ALL_PARAMS:
         raise ValueError(f'executable: {kind!r} is not allowed: must be one of '
                          f'{sorted(ALL_PARAMS)}')
@@ -33,7 +34,7 @@ def _list_or_none(v):
 
 
 def make_controller(p):
-    """ESController from resolved ``es_controller`` parameters."""
+    """Build the ESController from resolved ``es_controller`` parameters."""
     return ESController(p['theta0'], p['sample_time'], p['gain'],
                         _list_or_none(p['dither_amplitude']),
                         _list_or_none(p['dither_frequency']), _list_or_none(p['dither_phase']),
@@ -42,7 +43,7 @@ def make_controller(p):
 
 
 def make_estimator(kind, p):
-    """Gradient estimator from resolved ``rls_estimator`` / ``demod_estimator`` parameters."""
+    """Build the estimator from resolved ``rls_estimator`` / ``demod_estimator`` parameters."""
     n = len(p['theta0'])
     if kind == 'rls_estimator':
         return RLSGradientEstimator(n, p['sample_time'], p['forgetting'],

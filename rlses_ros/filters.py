@@ -1,4 +1,5 @@
-r"""First-order filters of the paper, discretised exactly for zero-order-hold inputs.
+r"""
+First-order filters of the paper, discretised exactly for zero-order-hold inputs.
 
 The paper's filters are continuous:
 
@@ -41,7 +42,8 @@ def check_positive(name, value, upper=None):
 
 
 class LowPass:
-    r"""First-order low-pass :math:`a/(s+a)`, exact for inputs held over each sample.
+    r"""
+    First-order low-pass :math:`a/(s+a)`, exact for inputs held over each sample.
 
     Parameters
     ----------
@@ -53,6 +55,7 @@ class LowPass:
         Shape of the (vector) signal.
     initial : float or array
         Initial state.
+
     """
 
     def __init__(self, frequency, sample_time, shape=(), initial=0.0, name='frequency'):
@@ -79,7 +82,8 @@ class LowPass:
 
 
 class HighPass:
-    r"""First-order high-pass :math:`s/(s+a)`, exact for inputs held over each sample.
+    r"""
+    First-order high-pass :math:`s/(s+a)`, exact for inputs held over each sample.
 
     The output at step k is :math:`u_k - a\,\xi_k`, where :math:`\xi` is the state of
     :math:`1/(s+a)` (so :math:`a\xi` is the low-pass of u); it equals

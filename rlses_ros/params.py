@@ -1,4 +1,5 @@
-"""Declared parameters of every rlses_ros node: one table for the nodes and the simulator.
+"""
+Declared parameters of every rlses_ros node: one table for the nodes and the simulator.
 
 Each node's parameters are a list of :class:`ParamSpec`.  The ROS nodes declare them with a
 ``ParameterDescriptor`` built from the spec (description, range) and validate every value,
@@ -47,7 +48,8 @@ def _num(x):
 
 
 def validate(spec, value, node=''):
-    """Return ``value`` converted to the spec's type, or raise ParameterRangeError.
+    """
+    Return ``value`` converted to the spec's type, or raise ParameterRangeError.
 
     The message names the node, the parameter, the value and the allowed range.
     """
@@ -131,7 +133,8 @@ _DITHER = [
 
 NODE_PARAMS = {
     'controller': COMMON + _DITHER + [
-        _p('gain', 10.0, 'controller gain k (scalar or one per component; with the default Newton output a rate in 1/s)', 'number_or_array'),
+        _p('gain', 10.0, 'controller gain k (scalar or one per component; with the default '
+           'Newton output a rate in 1/s)', 'number_or_array'),
         _p('theta_min', [], 'lower bounds of theta_hat (empty: none)', 'double_array'),
         _p('theta_max', [], 'upper bounds of theta_hat (empty: none)', 'double_array'),
         _p('rate_limit', 0.0, 'max |d theta_hat/dt| per component (0: none)',

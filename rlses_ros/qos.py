@@ -1,4 +1,5 @@
-"""QoS profiles of the rlses_ros topics, one place for every node.
+"""
+QoS profiles of the rlses_ros topics, one place for every node.
 
 Lockstep (simulation) topics are reliable and transient-local with a deep history: a
 subscriber that matches late (a recorder started last, an estimator restarted mid-run)

@@ -1,4 +1,5 @@
-r"""Recursive least squares with forgetting, and the paper's RLS gradient estimator.
+r"""
+Recursive least squares with forgetting, and the paper's RLS gradient estimator.
 
 Continuous-time RLS of the paper (scalar eqs. siso_static_rls1-3, vector eqs.
 siso_static_rls11-31) for the parametric model :math:`z = h_\theta^T \phi`:
@@ -26,7 +27,7 @@ import numpy as np
 
 from .dither import Dither
 from .errors import DimensionError, ParameterRangeError
-from .filters import HighPass, check_positive
+from .filters import check_positive, HighPass
 
 __all__ = ['RecursiveLeastSquares', 'RLSGradientEstimator']
 
@@ -53,7 +54,8 @@ def _as_covariance(initial_covariance, n):
 
 
 class RecursiveLeastSquares:
-    """Exponentially weighted RLS, the exact sampled form of the paper's continuous RLS.
+    """
+    Exponentially weighted RLS, the exact sampled form of the paper's continuous RLS.
 
     Parameters
     ----------
@@ -76,6 +78,7 @@ class RecursiveLeastSquares:
         Current estimate.
     P : ndarray (n, n)
         Current covariance.
+
     """
 
     def __init__(self, n, forgetting, initial_covariance, sample_time,
@@ -111,7 +114,8 @@ class RecursiveLeastSquares:
         self.forgetting_suspended = 0     # steps in which the wind-up bound acted
 
     def transform(self, A):
-        r"""Change the parameter coordinates to :math:`h' = A h` (A invertible).
+        r"""
+        Change the parameter coordinates to :math:`h' = A h` (A invertible).
 
         The weighted least-squares cost is a quadratic in h, so in the new coordinates its
         minimiser is :math:`A\hat h` and its inverse Hessian :math:`A P A^T`: the estimator
@@ -124,7 +128,8 @@ class RecursiveLeastSquares:
         self.P = 0.5 * (self.P + self.P.T)                           # keep P symmetric
 
     def update(self, z, phi, extra_forgetting=0.0):
-        r"""Process one sample (z_k, phi_k); return the new estimate.
+        r"""
+        Process one sample (z_k, phi_k); return the new estimate.
 
         ``extra_forgetting`` (>= 0, default 0) discounts the past by a further factor
         :math:`e^{-\gamma_k}` in this step (time-varying forgetting: the estimate is still
@@ -137,7 +142,7 @@ class RecursiveLeastSquares:
             P_bar = self.P                                           # wind-up guard: no forgetting
             self.forgetting_suspended += 1
         Pphi = P_bar @ phi
-        gain = Pphi / (1.0 / self.weight + phi @ Pphi)               # K = P phi / (1/w + phi' P phi)
+        gain = Pphi / (1.0 / self.weight + phi @ Pphi)               # K = P phi/(1/w + phi'P phi)
         eps = float(z) - self.x @ phi                                # eps = z - h' phi  (rls3/31)
         self.x = self.x + gain * eps                                 # h += K eps        (rls1/11)
         self.P = P_bar - np.outer(gain, Pphi)                        # P = P - K phi' P  (rls2/21)
@@ -157,7 +162,8 @@ def _quadratic_layout(n, hessian):
 
 
 class RLSGradientEstimator:
-    r"""The paper's RLS gradient estimator :math:`\hat h_\theta` from samples of y and theta.
+    r"""
+    The paper's RLS gradient estimator :math:`\hat h_\theta` from samples of y and theta.
 
     ``model='linear'`` (the paper's scheme).  Regression (eq. z,phi):
     :math:`z = \frac{s}{s+\omega_l}[y]`,
@@ -223,6 +229,7 @@ class RLSGradientEstimator:
     dither_amplitude, dither_frequency, dither_phase : list, optional
         The controller's dither S(t) (quadratic model: theta_hat = theta - S(t), and the
         units a_i).
+
     """
 
     def __init__(self, dimension, sample_time, forgetting=0.98, initial_covariance=1e3,
@@ -320,7 +327,8 @@ class RLSGradientEstimator:
         return g, H
 
     def _shift_matrix(self, d):
-        r"""Return A with h' = A h for the centre moving by d (dither units).
+        r"""
+        Return A with h' = A h for the centre moving by d (dither units).
 
         :math:`c' = c + g^T d + \tfrac12 d^T H d`, :math:`g'_i = g_i + (H d)_i`, H' = H.
         """
@@ -345,7 +353,8 @@ class RLSGradientEstimator:
         return np.concatenate(([1.0], delta, quad))
 
     def _newton(self, g, H):
-        r"""Return the safeguarded Newton step :math:`-\hat H^{-1}\hat g` in theta units.
+        r"""
+        Return the safeguarded Newton step :math:`-\hat H^{-1}\hat g` in theta units.
 
         Computed in dither units (:math:`g_a = a\circ g`, :math:`H_a = H\circ aa^T`, so the
         step is scale free): along each eigenvector of :math:`H_a` the step is
@@ -367,7 +376,7 @@ class RLSGradientEstimator:
 
     @property
     def curvature(self):
-        """Estimated Hessian of the map in theta units (quadratic model; else None)."""
+        """Return the estimated Hessian in theta units (quadratic model; else None)."""
         if self.model != 'quadratic':
             return None
         _, H = self._unpack()
@@ -375,7 +384,7 @@ class RLSGradientEstimator:
 
     @property
     def gradient(self):
-        """Current gradient estimate (copy), in y per unit theta."""
+        """Return the current gradient estimate (copy), in y per unit theta."""
         if self.model == 'linear':
             return self.rls.x.copy()
         g, _ = self._unpack()
@@ -383,7 +392,7 @@ class RLSGradientEstimator:
 
     @property
     def covariance(self):
-        """Current RLS covariance P."""
+        """Return the current RLS covariance P."""
         return self.rls.P
 
     def _update_quadratic(self, t, y, theta):
@@ -414,7 +423,8 @@ class RLSGradientEstimator:
         return self.step.copy()
 
     def update(self, t, y, theta):
-        """Process the pair (y_k, theta_k) of step k; return the gradient estimate.
+        """
+        Process the pair (y_k, theta_k) of step k; return the gradient estimate.
 
         With ``output='newton'`` the returned vector is the Newton step in theta units.
         """

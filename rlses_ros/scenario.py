@@ -1,4 +1,5 @@
-"""Scenario files: one standard ROS 2 parameter file for every node of a run.
+"""
+Scenario files: one standard ROS 2 parameter file for every node of a run.
 
 A scenario holds sections ``/**`` (shared by all nodes), ``plant``, ``estimator``,
 ``controller``, ``recorder`` and ``rlses_run`` (which executables `rlses run` starts), each
@@ -8,8 +9,8 @@ command line (``--set NODE.PARAM=VALUE``) are parsed with ``yaml.safe_load`` (no
 ever evaluated).
 """
 
-from dataclasses import dataclass, field
 import copy
+from dataclasses import dataclass, field
 import os
 
 import yaml
@@ -39,18 +40,18 @@ class Scenario:
 
     @property
     def name(self):
-        """File name without extension."""
+        """Return the file name without extension."""
         return os.path.splitext(os.path.basename(self.path))[0] if self.path else 'scenario'
 
     def params(self, node):
-        """Parameters node ``node`` receives: ``/**`` then its own section (which wins)."""
+        """Return the parameters node ``node`` receives: ``/**``, then its own section."""
         out = {}
         for key in ('/**', node, '/' + node):
             out.update(self.sections.get(key, {}))
         return out
 
     def run_config(self):
-        """The ``rlses_run`` section with defaults (which executables to start)."""
+        """Return the ``rlses_run`` section with defaults (which executables to start)."""
         out = dict(RUN_DEFAULTS)
         out.update(self.sections.get(RUN_SECTION, {}))
         return out

@@ -1,4 +1,5 @@
-"""Offline simulator: a whole scenario (plant + estimator + controller) without ROS.
+"""
+Offline simulator: a whole scenario (plant + estimator + controller) without ROS.
 
 It runs the lockstep sequence of the ROS nodes exactly (see docs/design.md): at step k the
 controller applies theta_k = theta_hat_k + S(t_k); the plant measures y_k and then advances

@@ -1,4 +1,5 @@
-"""Step times: one integer-nanosecond timeline shared by the nodes and the simulator.
+"""
+Step times: one integer-nanosecond timeline shared by the nodes and the simulator.
 
 Step k has the stamp ``k * step_ns(T)`` nanoseconds and the time ``ns_to_time(stamp)``;
 every process computes t_k with the same integer arithmetic and the same division, so the

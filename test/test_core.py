@@ -1,10 +1,9 @@
 """Core library: filters, RLS against batch least squares, maps, controller, validation."""
 
 import numpy as np
-import pytest
-
 from plant_sim_nodes.dynamic import DynamicPlant
 from plant_sim_nodes.maps import map_optimum, StaticMapPlant
+import pytest
 from rlses_ros.controller import ESController
 from rlses_ros.demod import DemodulationEstimator
 from rlses_ros.errors import DimensionError, ParameterRangeError
@@ -64,7 +63,7 @@ def test_filters_reject_bad_frequencies():
 
 # -- RLS -------------------------------------------------------------------------------------
 def _batch_wls(Z, Phi, beta, p0, dt, h0):
-    """argmin sum_i lam^(k-i) w (z_i - h'phi_i)^2 + lam^k (h-h0)' P0^-1 (h-h0)."""
+    """Return argmin sum_i lam^(k-i) w (z_i - h'phi_i)^2 + lam^k (h-h0)' P0^-1 (h-h0)."""
     lam = np.exp(-beta * dt)
     w = (1 - lam) / beta
     k = len(Z)
@@ -104,7 +103,7 @@ def test_scalar_rls_is_the_papers_scalar_law():
 
 
 def test_rls_gradient_estimator_recovers_linear_map_gradient():
-    """z = s/(s+wl)[y], phi = s/(s+wl)[theta] keep z = h' phi exactly for a linear map."""
+    """Check z = s/(s+wl)[y], phi = s/(s+wl)[theta] keep z = h' phi exact (linear map)."""
     g = np.array([2.0, -3.0])
     est = RLSGradientEstimator(2, T, forgetting=0.5, initial_covariance=1e8,
                                filter_frequency=1.0)
