@@ -2,7 +2,7 @@
 ``mcap_player``: republish a recorded run on its recorded timeline (node ``player``).
 
 Like ``ros2 bag play``: every recorded message of the chosen topics is published as its
-recorded CDR bytes, in log-time order (file order among equal log times), with the wall
+recorded CDR bytes, in log-time order (equal log times: topic by topic), with the wall
 time between two messages = their log-time difference / ``rate`` (``rate`` 0: as fast as
 possible, order kept).  With ``publish_clock`` the player publishes ``/clock`` = the log
 time before the messages of each new log time (the recorded ``/clock`` is then not
@@ -14,6 +14,11 @@ Topics are created under their recorded names made relative (``/y`` -> ``y``; ``
 (lockstep by default: reliable, transient local, so a subscriber that matches late still
 gets the history), ``plant_info`` the latched QoS.
 
+With ``pace_topic`` (e.g. ``gradient``) the replay is closed-loop paced like a lockstep run:
+after a step that holds every ``pace_inputs`` topic (y and theta) the player waits until a
+JointState with that step's stamp arrives on ``pace_topic`` (at most ``pace_timeout`` s),
+so a node under test sees step k+1 only after it answered step k, as in the recorded run.
+
 ``wait_subscribers`` > 0 holds the start until each of ``wait_topics`` (default: every
 replayed topic and ``/clock``) has that many subscribers, at most ``wait_timeout`` s: a
 subscriber that matches after the player has exited gets nothing.  At the end, with
@@ -22,6 +27,7 @@ subscriber that matches after the player has exited gets nothing.  At the end, w
 """
 
 import dataclasses
+import itertools
 import sys
 import time
 from typing import Any, Dict, List, Optional
@@ -33,12 +39,14 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 from .errors import ParameterRangeError
 from .params import ParamSpec
 from .qos import es_qos, latched_qos, LOCKSTEP_DEPTH
 from .record import message_class, read_run, RecordError, RunRecord
 from .recorder_node import declare_specs
+from .timebase import stamp_ns
 
 __all__ = ['ABSOLUTE_TOPICS', 'PARAMS', 'PlayerNode', 'main', 'playback_name']
 
@@ -62,6 +70,12 @@ PARAMS = [
     ParamSpec('wait_timeout', 10.0, 's to wait for subscribers at most', low=0.0),
     ParamSpec('ack_timeout', 5.0, 's to wait for acknowledgements per publisher at most',
               low=0.0),
+    ParamSpec('pace_topic', '', 'after each step with every pace_inputs topic, wait for a '
+              'JointState with the stamp of the step on this topic (empty: do not wait)',
+              'string'),
+    ParamSpec('pace_inputs', ['y', 'theta'], 'topics whose step is answered on pace_topic',
+              'string_array'),
+    ParamSpec('pace_timeout', 5.0, 's to wait for one answer on pace_topic at most', low=0.0),
 ]
 #: messages per publisher between two waits for acknowledgements at rate 0
 _ACK_BATCH = LOCKSTEP_DEPTH // 2
@@ -110,7 +124,7 @@ class PlayerNode(Node):
         self.input, self.rate, self.mode = p['input'], p['rate'], p['mode']
         self.publish_clock, self.exit_when_done = p['publish_clock'], p['exit_when_done']
         self.wait_subscribers, self.wait_timeout = p['wait_subscribers'], p['wait_timeout']
-        self.ack_timeout = p['ack_timeout']
+        self.ack_timeout, self.pace_timeout = p['ack_timeout'], p['pace_timeout']
         record = read_run(self.input, decode=False)
         if record.truncated:
             self.get_logger().warning(record.message)
@@ -129,9 +143,21 @@ class PlayerNode(Node):
             candidates['/clock'] = self.clock_pub
         self.waiting = [pub for topic, pub in candidates.items()
                         if not wanted or topic.strip('/') in wanted]
+        self.pace_inputs = {record.find_topic(name) for name in p['pace_inputs']}
+        self.answered_ns = -1
+        if p['pace_topic']:
+            self.create_subscription(JointState, p['pace_topic'], self.pace_callback,
+                                     es_qos(self.mode))
+        self.paced = bool(p['pace_topic']) and None not in self.pace_inputs
+        if p['pace_topic'] and not self.paced:
+            self.get_logger().warning(f"not paced: {p['pace_inputs']} are not all recorded")
         self.get_logger().info(
             f'{self.input}: {len(self.items)} messages on {len(chosen)} topics, '
-            f'rate {self.rate:g}')
+            f'rate {self.rate:g}' + (f", paced by {p['pace_topic']}" if self.paced else ''))
+
+    def pace_callback(self, msg: JointState) -> None:
+        """Note the newest step answered on the pace topic."""
+        self.answered_ns = max(self.answered_ns, stamp_ns(msg.header.stamp))
 
     def _choose(self, record: RunRecord, topics: List[str]) -> List[str]:
         """Return the recorded topics to replay."""
@@ -151,7 +177,7 @@ class PlayerNode(Node):
 
     @staticmethod
     def _schedule(record: RunRecord, topics: List[str]) -> List[_Item]:
-        """Return the messages of the chosen topics in log-time order."""
+        """Return the messages in log-time order (at equal times: by topic, then recorded)."""
         items = []
         for topic in topics:
             for data, log_time in zip(record.messages[topic], record.log_times[topic]):
@@ -161,42 +187,52 @@ class PlayerNode(Node):
     # -- playback --------------------------------------------------------------------------
     def wait_for_subscribers(self, executor: SingleThreadedExecutor) -> bool:
         """Spin until every waiting publisher has enough subscribers; False on timeout."""
-        deadline = time.monotonic() + self.wait_timeout
-        while any(p.get_subscription_count() < self.wait_subscribers for p in self.waiting):
-            remaining = deadline - time.monotonic()
-            if remaining <= 0.0:
-                self.get_logger().warning(
-                    f'played without {self.wait_subscribers} subscribers on every topic '
-                    f'after {self.wait_timeout:g} s')
-                return False
+        def ready() -> bool:
+            return all(p.get_subscription_count() >= self.wait_subscribers
+                       for p in self.waiting)
+
+        if self._wait_until(executor, ready, self.wait_timeout):
+            return True
+        self.get_logger().warning(f'playing without {self.wait_subscribers} subscribers on '
+                                  f'every topic after {self.wait_timeout:g} s')
+        return False
+
+    @staticmethod
+    def _wait_until(executor: SingleThreadedExecutor, done: Any, timeout: float) -> bool:
+        """Spin (checking at least every 50 ms) until ``done()`` or the timeout."""
+        deadline = time.monotonic() + timeout
+        while not done() and (remaining := deadline - time.monotonic()) > 0.0:
             executor.spin_once(timeout_sec=min(0.05, remaining))
-        return True
+        return done()
 
     def play(self, executor: SingleThreadedExecutor) -> int:
-        """Publish every message on its timeline; return the number published."""
+        """Publish every message on its timeline, step by step; return the number published."""
         if self.wait_subscribers:
             self.wait_for_subscribers(executor)
         start_wall = time.monotonic()
         first = self.items[0].log_time if self.items else 0
-        clock_ns = None
         counts: Dict[str, int] = {}
-        for item in self.items:
+        for log_time, step in itertools.groupby(self.items, key=lambda item: item.log_time):
             if self.rate > 0.0:
-                target = start_wall + (item.log_time - first) / 1e9 / self.rate
-                while (remaining := target - time.monotonic()) > 0.0:
-                    executor.spin_once(timeout_sec=remaining)
-            if self.clock_pub is not None and item.log_time != clock_ns:
-                clock_ns = item.log_time
+                target = start_wall + (log_time - first) / 1e9 / self.rate
+                self._wait_until(executor, lambda: False, target - time.monotonic())
+            if self.clock_pub is not None:
                 clock = Clock()
-                clock.clock.sec, clock.clock.nanosec = divmod(clock_ns, 1_000_000_000)
+                clock.clock.sec, clock.clock.nanosec = divmod(log_time, 1_000_000_000)
                 self.clock_pub.publish(clock)
-            publisher = self.publishers_by_topic[item.topic]
-            publisher.publish(item.data)
-            counts[item.topic] = counts.get(item.topic, 0) + 1
-            if self.rate == 0.0 and counts[item.topic] % _ACK_BATCH == 0:
-                # keep a KEEP_LAST history from overwriting what a reader has not acked
-                publisher.wait_for_all_acked(Duration(seconds=self.ack_timeout))
-                executor.spin_once(timeout_sec=0.0)
+            topics = set()
+            for item in step:
+                publisher = self.publishers_by_topic[item.topic]
+                publisher.publish(item.data)
+                topics.add(item.topic)
+                counts[item.topic] = counts.get(item.topic, 0) + 1
+                if self.rate == 0.0 and counts[item.topic] % _ACK_BATCH == 0:
+                    # keep a KEEP_LAST history from overwriting what a reader has not acked
+                    publisher.wait_for_all_acked(Duration(seconds=self.ack_timeout))
+            if self.paced and self.pace_inputs <= topics and not self._wait_until(
+                    executor, lambda t=log_time: self.answered_ns >= t, self.pace_timeout):
+                self.get_logger().warning(
+                    f'no answer for the step at {log_time} ns after {self.pace_timeout:g} s')
         return len(self.items)
 
     def wait_acknowledged(self) -> bool:

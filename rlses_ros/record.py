@@ -382,7 +382,7 @@ class RunWriter:
     --------
     >>> with RunWriter('run.mcap') as writer:                        # doctest: +SKIP
     ...     writer.add_channel('/y', 'sensor_msgs/msg/JointState')
-    ...     writer.write('/y', serialize_message(msg), log_time=stamp_ns)
+    ...     writer.write('/y', serialize(msg), log_time=stamp_ns)
 
     """
 
@@ -401,6 +401,7 @@ class RunWriter:
                               compression=CompressionType.NONE)
         self._writer.start(profile='ros2',
                            library=library or f'{LIBRARY} {package_version()}')
+        self._stream.flush()   # a valid (empty) MCAP from the start
         self._schemas: Dict[str, int] = {}
         self._channels: Dict[str, int] = {}
         self._sequence: Dict[str, int] = {}
@@ -476,8 +477,9 @@ class RunWriter:
         topic : str
             Topic registered with :meth:`add_channel`.
         data : bytes
-            CDR bytes, e.g. from ``rclpy.serialization.serialize_message`` or a raw
-            subscription.
+            CDR bytes of a raw subscription or from :func:`serialize` (bytes straight from
+            ``rclpy.serialization.serialize_message`` may end in padding that rosbags
+            rejects).
         log_time : int
             Nanoseconds; rlses_ros uses the simulation time of the step (header stamp).
         publish_time : int, optional
@@ -648,7 +650,7 @@ class RunRecord:
 
     @property
     def run_info(self) -> Dict[str, Any]:
-        """Return the ``rlses_run`` metadata with its JSON fields (parameters, plant_info) decoded."""
+        """Return the ``rlses_run`` metadata, its JSON (parameters, plant_info) decoded."""
         info: Dict[str, Any] = dict(self.metadata.get(RUN_METADATA_NAME, {}))
         for key in ('parameters', 'plant_info'):
             if key in info:

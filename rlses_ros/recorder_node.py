@@ -45,7 +45,7 @@ from std_msgs.msg import String
 from .errors import ParameterRangeError
 from .params import ParamSpec, validate
 from .qos import es_qos, latched_qos, qos_to_yaml, REALTIME_DEPTH
-from .record import cdr_stamp_ns, message_class, RecordError, RunWriter
+from .record import cdr_stamp_ns, message_class, RecordError, RunWriter, TypeNotFoundError
 
 __all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'PARAMS', 'RecorderNode', 'declare_specs', 'main',
            'topic_key']
@@ -330,7 +330,7 @@ class RecorderNode(Node):
                 (fetched and info_ready) or time.monotonic() >= self.deadline):
             self._update_metadata()
             self.writer.write_metadata()
-        subscribed = all(t.subscription is not None for t in self.topics.values())
+        subscribed = all(t.type_name is not None for t in self.topics.values())
         if self.writer.metadata_written is not None and fetched and subscribed:
             self.poll_timer.cancel()
 
@@ -344,7 +344,11 @@ class RecorderNode(Node):
             types = graph.get(self.resolve_topic_name(topic.name))
             if types:
                 topic.type_name = types[0]
-                self._subscribe(key, topic)
+                try:
+                    self._subscribe(key, topic)
+                except TypeNotFoundError as err:
+                    self.get_logger().error(f'{topic.name}: not recorded: {err}')
+                    topic.type_name = ''     # resolved, but not recordable
 
     # -- health and flushing -----------------------------------------------------------------
     def diagnostics_callback(self) -> None:

@@ -2,15 +2,18 @@
 ``rlses replay``: republish a run, optionally through another estimator into a new record.
 
 ``rlses replay RUN.mcap [--rate R] [--topics T ...] [--remap FROM:=TO ...]
-[--wait-subscribers N]`` runs ``mcap_player`` (like ``ros2 bag play``).  With ``--estimator rls|demod --params-file SCENARIO.yaml -o OUT.mcap``
-it runs, each as its own process:
+[--wait-subscribers N]`` runs ``mcap_player`` (like ``ros2 bag play``).  With
+``--estimator rls|demod --params-file SCENARIO.yaml -o OUT.mcap`` it runs, each as its own
+process:
 
 1. ``mcap_recorder`` writing OUT.mcap (topics y, theta, gradient, plant_state, plant_info,
    /clock; the estimator's parameters and the scenario go into the metadata);
 2. the estimator (``rls_estimator`` / ``demod_estimator``, node ``estimator``) with
    ``--params-file SCENARIO.yaml -p mode:=lockstep -p use_sim_time:=true``;
 3. ``mcap_player`` replaying y, theta, plant_state and plant_info of RUN.mcap once the
-   recorder and the estimator subscribe y and theta,
+   recorder and the estimator subscribe y and theta, paced by the estimator: step k+1 is
+   published once the gradient of step k is out, as in the closed loop (an estimator may
+   skip a step whose next theta is already there, which it takes for a restart catch-up),
 
 so the estimator runs open loop on the recorded y and theta, and OUT.mcap holds its gradient
 beside the replayed data.  The replay ends when every replayed y has a recorded gradient
@@ -20,6 +23,7 @@ beside the replayed data.  The replay ends when every replayed y has a recorded 
 import argparse
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -34,6 +38,8 @@ __all__ = ['ESTIMATORS', 'RecorderMonitor', 'player_command', 'replay_main', 'ro
 ESTIMATORS = {'rls': 'rls_estimator', 'demod': 'demod_estimator'}
 #: topics replayed into the estimator
 REPLAYED = ['y', 'theta', 'plant_state', 'plant_info']
+#: s the player gets to exit by itself after the last gradient was recorded
+PLAYER_EXIT_TIMEOUT = 15.0
 #: topics recorded into the new file
 RECORDED = ['y', 'theta', 'gradient', 'plant_state', 'plant_info', '/clock']
 
@@ -44,6 +50,8 @@ class RecorderMonitor:
 
     Parameters
     ----------
+    output : str, optional
+        Follow only the recorder whose ``output`` value is this path.
     name : str
         Node name of the monitor.
 
@@ -54,7 +62,7 @@ class RecorderMonitor:
 
     """
 
-    def __init__(self, name: str = 'rlses_monitor') -> None:
+    def __init__(self, output: Optional[str] = None, name: str = 'rlses_monitor') -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
 
@@ -64,15 +72,17 @@ class RecorderMonitor:
         self.node = rclpy.create_node(name, context=self._context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self._context)
         self.executor.add_node(self.node)
+        self.output = output
         self.counts: Dict[str, int] = {}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._callback, 100)
 
     def _callback(self, msg: object) -> None:
         """Keep the counts of the latest recorder status."""
         for status in msg.status:
-            if status.name == 'recorder':
-                self.counts = {kv.key[len('count/'):]: int(kv.value) for kv in status.values
-                               if kv.key.startswith('count/')}
+            values = {kv.key: kv.value for kv in status.values}
+            if status.name == 'recorder' and self.output in (None, values.get('output')):
+                self.counts = {key[len('count/'):]: int(value) for key, value in values.items()
+                               if key.startswith('count/')}
 
     def spin_once(self, timeout: float) -> None:
         """Process callbacks for at most ``timeout`` s."""
@@ -140,7 +150,8 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
                         help='time factor (0: as fast as possible; default 1)')
     parser.add_argument('--topics', nargs='+', help='topics to replay (default: all)')
     parser.add_argument('--remap', nargs='+', default=[], metavar='FROM:=TO',
-                        help="player remap rules, e.g. 'y:=y_old' or '__ns:=/replay'")
+                        help='remap rules of the player (with --estimator: of every process), '
+                             'e.g. y:=y_old or __ns:=/replay')
     parser.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
                         help='start once every replayed topic has N subscribers (at most 10 s)')
     parser.add_argument('--estimator', choices=sorted(ESTIMATORS))
@@ -168,16 +179,19 @@ def _play(args: argparse.Namespace, group: NodeGroup) -> int:
 def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
     """Run recorder, estimator and player; return 0 when every step got a gradient."""
     steps = read_run(args.run, decode=False).count('y')
+    remaps = [arg for rule in args.remap for arg in ('-r', rule)]
     recorder = group.start('recorder', find_executable('mcap_recorder') + ['--ros-args'] +
-                           ros_args({'output': args.output, 'mode': 'lockstep',
-                                      'scenario_file': args.params_file,
-                                      'topics': RECORDED, 'node_names': ['estimator']}))
+                           remaps + ros_args({'output': args.output, 'mode': 'lockstep',
+                                              'scenario_file': args.params_file,
+                                              'topics': RECORDED,
+                                              'node_names': ['estimator']}))
     group.start('estimator', find_executable(ESTIMATORS[args.estimator]) + [
-        '--ros-args', '--params-file', args.params_file, '-r', '__node:=estimator',
+        '--ros-args', '--params-file', args.params_file, '-r', '__node:=estimator', *remaps,
         '-p', 'mode:=lockstep', '-p', 'use_sim_time:=true'])
     player = group.start('player', player_command(args.run, args.rate, REPLAYED, {
-        'wait_subscribers': 2, 'wait_topics': ['y', 'theta']}, args.remap))
-    monitor = RecorderMonitor()
+        'wait_subscribers': 2, 'wait_topics': ['y', 'theta'], 'pace_topic': 'gradient'},
+        args.remap))
+    monitor = RecorderMonitor(args.output)
     try:
         last, idle_since = -1, None
         while True:
@@ -193,6 +207,10 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
                 break
     finally:
         monitor.close()
+    try:
+        player.wait(timeout=PLAYER_EXIT_TIMEOUT)   # it exits once its data is acknowledged
+    except subprocess.TimeoutExpired:
+        pass
     codes = group.stop([p for p in group.processes if p is not recorder])
     codes.update(group.stop([recorder]))
     gradients = monitor.counts.get('gradient', 0)

@@ -7,13 +7,13 @@ import struct
 
 from builtin_interfaces.msg import Time
 import numpy as np
+import pytest
 from rlses_ros import metrics
 from rlses_ros.analysis import (
     export_main, FIGURE_DPI, FIGURE_SIZE, plot_main, report_main)
 from rlses_ros.record import RunWriter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-import pytest
 
 STEP_NS = 10_000_000
 STEPS = 20

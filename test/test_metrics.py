@@ -3,11 +3,11 @@
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from rlses_ros import metrics
 from rlses_ros.metrics import (
     compute_metrics, distance_ratio, final_error, iae, ideal_distance, settle_time,
     slip_settle_time, stop_distance, stop_time, y_loss)
-import pytest
 
 T = [0.0, 1.0, 2.0, 3.0, 4.0]
 NAN = float('nan')

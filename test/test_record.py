@@ -11,6 +11,7 @@ import time
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mcap.reader import make_reader
+import pytest
 from rclpy.serialization import deserialize_message
 from rlses_ros import record
 from rlses_ros.qos import es_qos, latched_qos, qos_to_yaml
@@ -21,7 +22,6 @@ from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-import pytest
 
 STEP_NS = 10_000_000
 DELIMITER = '\n' + '=' * 80 + '\n'
@@ -290,7 +290,7 @@ def test_unfinished_file_keeps_everything_flushed(tmp_path):
     writer.finish()
 
 
-WRITER_SCRIPT = '''
+WRITER_SCRIPT = """
 import sys, time
 from rlses_ros.record import RunWriter, serialize
 from sensor_msgs.msg import JointState
@@ -308,7 +308,7 @@ while True:
     out.write(f'{k} {now}\\n')
     k += 1
     time.sleep(max(0.0, start + k / rate - time.monotonic()))
-'''
+"""
 
 
 def test_sigkilled_writer_loses_at_most_the_last_second(tmp_path):

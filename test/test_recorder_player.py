@@ -1,29 +1,31 @@
 """mcap_recorder and mcap_player as real processes, fed and checked from this process."""
 
 import json
+import math
 import os
 from pathlib import Path
 import signal
+import sys
 import time
 from types import SimpleNamespace
 import zlib
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rlses_ros.analysis import export_main
-from rlses_ros.procs import find_executable, NodeGroup, ros_env
+from rlses_ros.procs import find_executable, NodeGroup, ros_env, spawn, stop_all
 from rlses_ros.qos import es_qos, latched_qos
 from rlses_ros.record import read_run, RunWriter
 from rlses_ros.replay import replay_main
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
-import rclpy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-import pytest
 
 pytestmark = pytest.mark.ros
 
@@ -167,15 +169,15 @@ def start_recorder(ros, output, **parameters):
     return ros.group.start('recorder', argv)
 
 
-def record_steps(ros, output):
+def record_steps(ros, output, **parameters):
     """Start a recorder, feed it STEPS steps and wait until it counted them all."""
     status = RecorderStatus(ros.node, output)
     feed = Feed(ros.node)
-    recorder = start_recorder(ros, output)
+    recorder = start_recorder(ros, output, **parameters)
     feed.publish_all()
     spin_until(ros, lambda: status.counted(STEPS, metadata=True), 'the recorder counts',
                alive=[recorder])
-    return recorder
+    return recorder, status
 
 
 def assert_recorded(run):
@@ -189,7 +191,13 @@ def assert_recorded(run):
 # -- recorder -------------------------------------------------------------------------------
 def test_recorder_records_every_message_with_its_stamp(ros):
     output = ros.tmp / 'rec.mcap'
-    recorder = record_steps(ros, output)
+    # 'extra' is no known topic: its type comes from the graph once it has a publisher
+    extra = ros.node.create_publisher(String, 'extra', es_qos('lockstep'))
+    extra.publish(String(data='from the graph'))
+    topics = '["y", "theta", "plant_info", "/clock", "/diagnostics", "extra"]'
+    recorder, status = record_steps(ros, output, topics=topics)
+    spin_until(ros, lambda: status.values.get('count/extra') == '1', 'the extra topic',
+               alive=[recorder])
     codes = ros.group.stop([recorder])
     assert codes['recorder'] == 0, logs(ros)
     run = read_run(str(output))
@@ -205,6 +213,8 @@ def test_recorder_records_every_message_with_its_stamp(ros):
     assert info['parameters']['tester']['gain'] == 0.25
     assert info['parameters']['recorder']['output'] == str(output)
     assert info['plant_info'] == json.loads(PLANT_INFO)
+    assert run.types[f'{ros.ns}/extra'] == 'std_msgs/msg/String'
+    assert [m.data for m in run.messages[f'{ros.ns}/extra']] == ['from the graph']
     with AnyReader([output]) as reader:
         counts = {}
         for connection, _, raw in reader.messages():
@@ -215,7 +225,7 @@ def test_recorder_records_every_message_with_its_stamp(ros):
 
 def test_sigkilled_recorder_leaves_a_readable_file(ros):
     output = ros.tmp / 'killed.mcap'
-    recorder = record_steps(ros, output)
+    recorder, _ = record_steps(ros, output)
     deadline = time.monotonic() + TIMEOUT
     while read_run(str(output), decode=False).count('theta') < STEPS:  # flushed by a timer
         assert time.monotonic() < deadline, logs(ros)
@@ -299,3 +309,67 @@ def test_replay_cli_runs_the_player(ros):
     assert status == 0, logs(ros)
     spin_until(ros, sink.complete, 'the replayed messages')
     assert_replayed(sink, {'y': 'y', 'theta': 'theta'})
+
+
+def test_replay_through_an_estimator_records_its_gradient(ros):
+    path, output = ros.tmp / 'closed_loop.mcap', ros.tmp / 'open_loop.mcap'
+    with RunWriter(str(path)) as writer:
+        writer.write_message('/plant_info', String(data=PLANT_INFO), log_time=0)
+        for k in range(STEPS):
+            theta = 0.01 + 0.02 * math.sin(7.0 * k * STEP_NS / 1e9)
+            y = 9.0 - 50.0 * (theta - 0.17) ** 2
+            for topic, names, value in (('/theta', ['theta_0'], theta), ('/y', ['y'], y)):
+                msg = JointState(name=names, position=[value])
+                msg.header.stamp = stamp(k * STEP_NS)
+                writer.write_message(topic, msg)
+    status = replay_main([str(path), '--rate', '0', '--estimator', 'rls', '--params-file',
+                          str(REPO / 'config' / 'scalar_rls.yaml'), '-o', str(output),
+                          '--log-dir', str(ros.log_dir), '--remap', *ros.remaps[1::2]])
+    assert status == 0, logs(ros)
+    run = read_run(str(output))
+    assert not run.truncated
+    gradient = run.find_topic('gradient')
+    stamps = [k * STEP_NS for k in range(STEPS)]
+    assert sorted(run.log_times[gradient].tolist()) == stamps
+    assert all(math.isfinite(m.position[0]) for m in run.messages[gradient])
+    assert run.count('y') == run.count('theta') == STEPS
+    assert 'forgetting' in run.run_info['parameters']['estimator']
+
+
+# -- process helpers ------------------------------------------------------------------------
+STUBBORN = """
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+print('ready', flush=True)
+while True:
+    time.sleep(1)
+"""
+
+
+def test_stop_all_escalates_to_sigkill(tmp_path):
+    stubborn = spawn('stubborn', [sys.executable, '-c', STUBBORN], ros_env())
+    polite = spawn('polite', ['sleep', '600'], ros_env(), log_path=str(tmp_path / 'polite.log'))
+    try:
+        assert stubborn.stdout.readline() == b'ready\n'
+    finally:
+        codes = stop_all([stubborn, polite], timeout=0.5)
+    assert codes == [-signal.SIGKILL, -signal.SIGINT]
+    assert stop_all([stubborn, polite]) == codes        # stopping twice is harmless
+
+
+def test_find_executable_falls_back_to_the_module(monkeypatch):
+    monkeypatch.setenv('PATH', '')
+    assert find_executable('no_such_exe_rlses', module='json.tool') == [
+        sys.executable, '-m', 'json.tool']
+    with pytest.raises(FileNotFoundError):
+        find_executable('no_such_exe_rlses')
+
+
+def test_node_group_stops_what_it_started_on_an_exception(tmp_path):
+    with pytest.raises(RuntimeError):
+        with NodeGroup(ros_env(), log_dir=str(tmp_path)) as group:
+            sleeper = group.start('sleeper', ['sleep', '600'])
+            raise RuntimeError('a failing run')
+    assert sleeper.poll() is not None
+    assert group.exit_codes == {'sleeper': -signal.SIGINT}
