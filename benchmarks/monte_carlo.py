@@ -1,26 +1,48 @@
 #!/usr/bin/env python3
-"""Monte-Carlo study of RLS-ES against classical ES (issue 5: the key numbers).
+"""
+Monte-Carlo study of RLS-ES against classical ES (issue 5: the key numbers).
 
 Usage::
 
     .venv/bin/python benchmarks/monte_carlo.py [--seeds 20] [--json out.json]
-    .venv/bin/python benchmarks/monte_carlo.py --tune-classical     # the classical grid
+        [--markdown out.md] [--studies scalar ...] [--processes 2]
+    .venv/bin/python benchmarks/monte_carlo.py --generalisation [--gen-seeds 10]
+        [--hessian full|diagonal]                    # also the quadratic-map sweep
+    .venv/bin/python benchmarks/monte_carlo.py --lag-sensitivity   # also input_lag 0..0.2 s
+    .venv/bin/python benchmarks/monte_carlo.py --tune-classical --seeds 6   # classical grid
+        [--abs-criterion slip_settle_time|slip_estimate_settle_time]
 
-For every study (scalar, vector, dynamic, ABS) four schemes run on the same noise seeds:
-``paper-rls`` (config/paper/<study>_rls.yaml, the literal paper reading), ``rls``
-(config/<study>_rls.yaml, the default design), ``paper-classical`` and ``classical``
-(config/<study>_classical.yaml, tuned by ``--tune-classical``).  Metrics (own helpers,
-independent of rlses_ros.metrics):
+For every study (scalar, vector, dynamic, abs) four schemes run offline on the same noise
+seeds 1..--seeds: ``paper-rls`` (config/paper/<study>_rls.yaml, the literal paper reading),
+``rls`` (config/<study>_rls.yaml, the default design), ``paper-classical``
+(config/paper/<study>_classical.yaml) and ``classical`` (config/<study>_classical.yaml,
+tuned by ``--tune-classical``).  The offline simulator equals the node run bit for bit
+(benchmarks/node_study.py checks it).  Metrics are those of :mod:`rlses_ros.metrics`
+(``rlses report`` computes the same from a record):
 
-- settle: first time after which every component of theta_hat stays within +-2 % of
-  theta* (relative, per component) until the end of the run (inf: never);
-- final_error: max_i |theta_hat_i - theta*_i| / |theta*_i| at the end;
-- y_loss: mean (y* - y_true) / |y*| over the last 25 % of the run;
-- ABS: distance_ratio = stop distance / ((v0^2 - v_stop^2) / (2 g mu_max)) and slip_settle,
-  the first time after which the slip stays within +-5 % of lambda* until the stop.
+- settle_time: first time after which every component of theta_hat stays within +-2 % of
+  theta* until the end of the run (never: inf);
+- final_error: ||theta_hat - theta*|| at the last step;
+- y_loss: mean (y* - y_true)/|y*| over the last 25 % of the run;
+- ABS: distance_ratio = stop distance / ((v0^2 - v_stop^2) / (2 g mu_max)),
+  slip_estimate_settle_time (theta_hat, the paper's "slip ratio estimation", within +-5 % of
+  lambda* until the stop) and slip_settle_time (the wheel slip, dither included); and,
+  benchmark only, slip_in_band: the fraction of steps from 1.5 s to the stop with the
+  wheel slip within +-5 % of lambda* (worst: the smallest).
 
-A generalisation check runs the default RLS design (config/scalar_rls.yaml estimator and
-controller, unchanged) on quadratic maps of dimension 1..5 and curvature 0.1..100.
+The table gives median and worst over the seeds and the speed-up classical / rls of the
+median settle time (ABS: also of the median slip_estimate_settle_time).
+
+``--generalisation`` runs the declared defaults of the rls_estimator and es_controller
+(the default design, unchanged) on quadratic maps y = 5 - sum_i c (u_i - u*_i)^2 / 2 of
+dimension 1..5 and curvature c in {1, 10, 100, 1000}, sigma 0.05, 30 s, with u* drawn
+uniformly in [-1, 1] and theta0 = u* +- 0.3 per component (seeds 0..--gen-seeds - 1), once
+with the default dither amplitude 0.02 and once with the dither scaled to
+a = sqrt(2 sigma / c) (the dither's y signal c a^2 / 2 equal to sigma).  Settling there is
+absolute: every component within +-0.02 of u* (u* may be near 0).
+
+``--lag-sensitivity`` runs config/dynamic_rls.yaml (plant tau = 0.1 s) with the estimator's
+input_lag 0, 0.05, 0.1 (the default) and 0.2 s.
 """
 
 import argparse
@@ -36,11 +58,22 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from rlses_ros.scenario import load_scenario  # noqa: E402,I100
+from rlses_ros.metrics import compute_metrics, settle_time, SLIP_TOL  # noqa: E402,I100
+from rlses_ros.scenario import load_scenario  # noqa: E402
 from rlses_ros.simulator import simulate  # noqa: E402
 
 STUDIES = ('scalar', 'vector', 'dynamic', 'abs')
 SCHEMES = ('paper-rls', 'rls', 'paper-classical', 'classical')
+#: metrics of every study, then those of the ABS study only
+KEYS = ('settle_time', 'final_error', 'y_loss')
+ABS_KEYS = ('distance_ratio', 'slip_estimate_settle_time', 'slip_settle_time', 'stop_time',
+            'slip_in_band')
+#: start of the window of ``slip_in_band`` (s)
+IN_BAND_FROM = 1.5
+#: metrics whose worst value is the smallest
+HIGHER_IS_BETTER = ('slip_in_band',)
+#: metrics that are times: None (never) counts as inf
+TIME_KEYS = ('settle_time', 'slip_estimate_settle_time', 'slip_settle_time', 'stop_time')
 
 #: classical tuning grid (same seeds as the study; see --tune-classical)
 CLASSICAL_GRID = {
@@ -53,126 +86,231 @@ CLASSICAL_GRID = {
 #: classical gain of the tuning grid at gain_scale 1 (k of the scheme with M = 2/a)
 CLASSICAL_BASE_GAIN = {'scalar': 0.002, 'vector': 0.002, 'dynamic': 0.002, 'abs': 0.02}
 
-QUAD_U_STAR = [0.3, -0.2, 0.5, 0.25, -0.4]
-QUAD_CURVATURES = [0.1, 1.0, 10.0, 100.0, 1000.0]
+#: generalisation sweep
+GEN_DIMS = (1, 2, 3, 4, 5)
+GEN_CURVATURES = (1.0, 10.0, 100.0, 1000.0)
+GEN_SIGMA = 0.05
+GEN_DURATION = 30.0
+GEN_Y_STAR = 5.0
+GEN_OFFSET = 0.3
+GEN_TOL = 0.02
+GEN_DEFAULT_AMPLITUDE = 0.02
+GEN_TEMPLATE = """
+/**:
+  ros__parameters:
+    theta0: {theta0}
+    dither_amplitude: {amplitude}
+plant:
+  ros__parameters:
+    map: quadratic
+    u_star: {u_star}
+    curvature: {curvature}
+    y_star: {y_star}
+    noise_sigma: {sigma}
+    duration: {duration}
+estimator:
+  ros__parameters:
+    hessian: {hessian}
+"""
 
 
 def scheme_path(study, scheme):
-    """Scenario file of ``scheme`` in ``study``."""
+    """Return the scenario file of ``scheme`` in ``study``."""
     kind = 'rls' if scheme.endswith('rls') else 'classical'
     sub = 'paper' if scheme.startswith('paper') else ''
     return os.path.join(ROOT, 'config', sub, f'{study}_{kind}.yaml')
 
 
-# -- metrics -------------------------------------------------------------------------------
-def settle_time(t, x, target, tol):
-    """First time after which |x - target| <= tol (per column) holds until the end."""
-    x = np.atleast_2d(np.asarray(x, dtype=float).T).T
-    bad = np.any(~(np.abs(x - target) <= tol), axis=1)
-    if bad[-1]:
-        return float('inf')
-    idx = np.nonzero(bad)[0]
-    return 0.0 if idx.size == 0 else float(t[idx[-1] + 1])
-
-
+# -- one run ------------------------------------------------------------------------------------
 def evaluate(r):
-    """Metrics of one TimeResponse."""
-    ts = r.theta_star
-    out = {
-        'settle': settle_time(r.t, r.theta_hat, ts, 0.02 * np.abs(ts)),
-        'final_error': float(np.max(np.abs(r.theta_hat[-1] - ts) / np.abs(ts))),
-    }
-    n = len(r.t)
-    tail = slice(int(0.75 * n), None)
-    ys = r.y_star
-    if 'slip' in r.plant:
-        info = r.info
-        out['distance_ratio'] = float(r.plant['distance'][-1] / info['ideal_distance'])
-        out['slip_settle'] = settle_time(r.t, r.plant['slip'][:, None], ts,
-                                         0.05 * np.abs(ts))
-        out['stopped'] = bool(r.plant['done'][-1] > 0 or r.plant['v'][-1] <= info['v_stop']
-                              + 0.5)
-        out['y_loss'] = float(np.mean(ys - r.y_true) / abs(ys))      # whole stop
-    elif ys:
-        out['y_loss'] = float(np.mean(ys - r.y_true[tail]) / abs(ys))
-    else:
-        out['y_loss'] = float('nan')
+    """
+    Return the metrics of one run (rlses_ros.metrics), None replaced by inf / nan.
+
+    A time that never happens (None) is inf; a run whose theta_hat is not finite is marked
+    ``diverged`` and never settles.
+    """
+    m = compute_metrics(r)
+    if 'distance_ratio' in m:
+        m['slip_in_band'] = slip_in_band(r, m['stop_time'])
+    out = {}
+    for key in KEYS + (ABS_KEYS if 'distance_ratio' in m else ()):
+        v = m.get(key)
+        if v is None:
+            v = np.inf if key in TIME_KEYS or key == 'distance_ratio' else np.nan
+        out[key] = float(v)
+    out['diverged'] = float(not np.all(np.isfinite(r.theta_hat)))
+    if out['diverged']:
+        out['settle_time'] = np.inf
     return out
+
+
+def slip_in_band(r, stop):
+    """
+    Return the fraction of steps from 1.5 s to the stop with the wheel slip within +-5 %.
+
+    A benchmark-only statistic (not in rlses_ros.metrics): the wheel slip carries the
+    dither and the slip controller's noise, so it rarely stays in the band without a break
+    and slip_settle_time is then the last step or never.
+    """
+    t, slip = np.asarray(r.t), np.asarray(r.plant['slip'])
+    lam = float(r.info['lambda_star'])
+    end = t[-1] if stop is None else stop
+    window = (t >= IN_BAND_FROM) & (t <= end)
+    if not np.any(window):
+        return float('nan')
+    return float(np.mean(np.abs(slip[window] - lam) <= SLIP_TOL * lam))
 
 
 def _run(job):
     path, seed, overrides = job
     with np.errstate(all='ignore'):
         r = simulate(path, seed=seed, overrides=list(overrides))
-    m = evaluate(r)
-    if not np.all(np.isfinite(r.theta_hat)):
-        m['settle'] = float('inf')
-    return m
+    return evaluate(r)
 
 
 def summarise(results):
-    """Median and worst of every metric over seeds."""
+    """Return {metric: {'median', 'worst'}} over seeds (diverged: 'worst' is the count)."""
     out = {}
     for key in results[0]:
         v = np.array([r[key] for r in results], dtype=float)
-        if key in ('settle', 'slip_settle', 'final_error', 'distance_ratio', 'y_loss'):
-            worst = np.nanmax(v) if np.any(np.isfinite(v)) or np.all(np.isinf(v)) else np.nan
+        if key == 'diverged':
+            out[key] = {'median': float(np.median(v)), 'worst': float(np.sum(v))}
+            continue
+        finite = v[~np.isnan(v)]
+        if finite.size == 0:
+            out[key] = {'median': float('nan'), 'worst': float('nan')}
         else:
-            worst = np.nanmin(v)
-        out[key] = {'median': float(np.nanmedian(v)), 'worst': float(worst)}
+            worst = np.min(finite) if key in HIGHER_IS_BETTER else np.max(finite)
+            out[key] = {'median': float(np.median(finite)), 'worst': float(worst)}
     return out
 
 
-def run_jobs(pool, jobs):
-    """Map :func:`_run` over jobs."""
-    return pool.map(_run, jobs, chunksize=1)
+#: CPU seconds of the simulations run so far (summed over worker processes)
+CPU_SECONDS = [0.0]
 
 
-# -- studies -------------------------------------------------------------------------------
-def study_table(pool, seeds):
+def _timed(item):
+    func, job = item
+    start = time.process_time()
+    return func(job), time.process_time() - start
+
+
+def run_jobs(pool, jobs, func=_run):
+    """Map ``func`` over jobs in the pool (one job per task); add up their CPU time."""
+    out = pool.map(_timed, [(func, job) for job in jobs], chunksize=1)
+    CPU_SECONDS[0] += sum(cpu for _, cpu in out)
+    return [res for res, _ in out]
+
+
+# -- studies --------------------------------------------------------------------------------------
+def study_table(pool, seeds, studies=STUDIES, schemes=SCHEMES):
     """Run every scheme of every study; return {study: {scheme: summary}}."""
     jobs, keys = [], []
-    for study in STUDIES:
-        for scheme in SCHEMES:
+    for study in studies:
+        for scheme in schemes:
             for s in seeds:
                 jobs.append((scheme_path(study, scheme), s, ()))
                 keys.append((study, scheme))
     res = run_jobs(pool, jobs)
     table = {}
-    for study in STUDIES:
+    for study in studies:
         table[study] = {}
-        for scheme in SCHEMES:
+        for scheme in schemes:
             rs = [m for k, m in zip(keys, res) if k == (study, scheme)]
             table[study][scheme] = summarise(rs)
     return table
 
 
-def generalisation(pool, seeds):
-    """Run the default RLS design on quadratic maps: dims 1..5, curvature 0.1..1000."""
-    base = scheme_path('scalar', 'rls')
-    jobs, keys = [], []
-    for n in range(1, 6):
-        for c in QUAD_CURVATURES:
-            us = QUAD_U_STAR[:n]
-            ov = ('plant.map=quadratic', f'plant.u_star={us}', f'plant.curvature={[c] * n}',
-                  'plant.y_star=1.0', f'/**.theta0={[0.0] * n}',
-                  f'/**.dither_amplitude={[0.02] * n}', '/**.dither_frequency=[]',
-                  'plant.duration=30.0')
-            for s in seeds:
-                jobs.append((base, s, ov))
-                keys.append((n, c))
-    res = run_jobs(pool, jobs)
+def speedups(table):
+    """Return {study: {metric: classical / rls of the medians}} (inf: classical never)."""
     out = {}
-    for key in sorted(set(keys)):
-        rs = [m for k, m in zip(keys, res) if k == key]
-        out[f'n={key[0]} c={key[1]:g}'] = summarise(rs)
+    for study, rows in table.items():
+        if 'rls' not in rows or 'classical' not in rows:
+            continue
+        out[study] = {}
+        keys = ('settle_time', 'slip_estimate_settle_time') if study == 'abs' else (
+            'settle_time',)
+        for key in keys:
+            c, r = rows['classical'][key]['median'], rows['rls'][key]['median']
+            out[study][key] = float(c / r) if r > 0 else float('inf')
     return out
 
 
-def tune_classical(pool, seeds):
-    """Grid search of classical ES (M = 2/a) per study; print and return the best."""
+# -- generalisation ----------------------------------------------------------------------------
+def gen_case(n, seed):
+    """Return (u_star, theta0) of sweep case (n, seed): u* in [-1, 1], 0.3 away per component."""
+    rng = np.random.default_rng(1000 + seed + 17 * n)
+    u_star = rng.uniform(-1.0, 1.0, n).round(3)
+    theta0 = (u_star + rng.choice([-1.0, 1.0], n) * GEN_OFFSET).round(3)
+    return u_star.tolist(), theta0.tolist()
+
+
+def gen_amplitude(c, dither):
+    """Return the dither amplitude: 0.02 ('default') or sqrt(2 sigma / c) ('scaled')."""
+    if dither == 'default':
+        return GEN_DEFAULT_AMPLITUDE
+    return round(float(np.sqrt(2.0 * GEN_SIGMA / c)), 4)
+
+
+def _gen_run(job):
+    n, c, seed, dither, hessian = job
+    u_star, theta0 = gen_case(n, seed)
+    text = GEN_TEMPLATE.format(theta0=theta0, amplitude=[gen_amplitude(c, dither)] * n,
+                               u_star=u_star, curvature=[c] * n, y_star=GEN_Y_STAR,
+                               sigma=GEN_SIGMA, duration=GEN_DURATION, hessian=hessian)
+    with np.errstate(all='ignore'):
+        r = simulate(load_scenario(text, text=True), seed=seed)
+    m = compute_metrics(r)
+    err = r.theta_hat - np.asarray(u_star)
+    st = settle_time(r.t, err, np.zeros(n), tol=GEN_TOL)   # absolute band +-0.02
+    finite = bool(np.all(np.isfinite(r.theta_hat)))
+    return {'settle_time': np.inf if st is None or not finite else float(st),
+            'final_error': float(m['final_error']) if finite else np.inf,
+            'y_loss': float(m['y_loss']) if finite else np.inf,
+            'diverged': float(not finite)}
+
+
+def generalisation(pool, seeds, hessian='full', dithers=('scaled', 'default')):
+    """Run the default design on quadratic maps; return {dither: {'n=.. c=..': summary}}."""
+    jobs = [(n, c, s, d, hessian) for d in dithers for n in GEN_DIMS for c in GEN_CURVATURES
+            for s in seeds]
+    res = run_jobs(pool, jobs, _gen_run)
+    out = {}
+    for d in dithers:
+        out[d] = {}
+        for n in GEN_DIMS:
+            for c in GEN_CURVATURES:
+                rs = [m for j, m in zip(jobs, res) if j[:2] == (n, c) and j[3] == d]
+                out[d][f'n={n} c={c:g}'] = summarise(rs)
+    return out
+
+
+# -- input-lag sensitivity -----------------------------------------------------------------------
+LAGS = (0.0, 0.05, 0.1, 0.2)
+
+
+def lag_sensitivity(pool, seeds, lags=LAGS):
+    """Run config/dynamic_rls.yaml (plant tau 0.1 s) with input_lag in ``lags``."""
+    path = scheme_path('dynamic', 'rls')
+    jobs = [(path, s, (f'estimator.input_lag={lag}',)) for lag in lags for s in seeds]
+    res = run_jobs(pool, jobs)
+    out = {}
+    for lag in lags:
+        rs = [m for j, m in zip(jobs, res) if j[2] == (f'estimator.input_lag={lag}',)]
+        out[f'input_lag={lag:g}'] = summarise(rs)
+    return out
+
+
+# -- classical tuning ---------------------------------------------------------------------------
+def tune_classical(pool, seeds, studies=STUDIES, abs_criterion='slip_settle_time'):
+    """
+    Grid search of classical ES (M = 2/a) per study; print and return the best.
+
+    Criterion: the median settle_time (ABS: ``abs_criterion``, by default the wheel's
+    slip_settle_time, with which config/abs_classical.yaml was tuned); ties: final_error.
+    """
     best = {}
-    for study in STUDIES:
+    for study in studies:
         base = scheme_path(study, 'paper-classical')
         sc = load_scenario(base)
         n = len(sc.params('controller').get('theta0', [0.0]))
@@ -189,61 +327,170 @@ def tune_classical(pool, seeds):
                 jobs.append((base, s, ov))
                 keys.append(combo)
         res = run_jobs(pool, jobs)
+        crit = abs_criterion if study == 'abs' else 'settle_time'
         scored = []
         for combo in combos:
             rs = [m for k, m in zip(keys, res) if k == combo]
-            crit = 'slip_settle' if study == 'abs' else 'settle'
             med = float(np.median([m[crit] for m in rs]))
             fe = float(np.median([m['final_error'] for m in rs]))
             scored.append((med, fe, combo))
         scored.sort(key=lambda x: (x[0], x[1]))
         best[study] = scored[0]
-        print(f'{study:8s} best classical: settle median {scored[0][0]:.2f} s, final_error '
-              f'{scored[0][1]:.3f}, (gain_scale, a, w, wh, wl) = {scored[0][2]}')
+        print(f'{study:8s} best classical: {crit} median {scored[0][0]:.2f} s, final_error '
+              f'{scored[0][1]:.4f}, (gain_scale, a, w, wh, wl) = {scored[0][2]} '
+              f'(k = {CLASSICAL_BASE_GAIN[study] * scored[0][2][0]:g})', flush=True)
     return best
 
 
+# -- output -----------------------------------------------------------------------------------
+def _num(v, key):
+    if np.isnan(v):
+        return '-'
+    if np.isinf(v):
+        return 'never' if key in TIME_KEYS else 'inf'
+    if key in ('y_loss', 'slip_in_band'):
+        return f'{100.0 * v:.3g} %'
+    if key in TIME_KEYS:
+        return f'{v:.2f}'
+    if key == 'distance_ratio':
+        return f'{v:.4g}'
+    return f'{v:.3g}' if key != 'final_error' else f'{v:.2g}'
+
+
 def fmt(s, key):
-    """'median/worst' text of a metric summary."""
+    """Return the 'median / worst' text of a metric summary."""
     if key not in s:
         return '-'
-    return f"{s[key]['median']:.3g}/{s[key]['worst']:.3g}"
+    return f"{_num(s[key]['median'], key)} / {_num(s[key]['worst'], key)}"
+
+
+def _ratio(v):
+    return 'inf (classical never)' if np.isinf(v) else f'{v:.1f}x'
+
+
+def study_rows(table):
+    """Return (header, rows) of the study table: one row per study and scheme."""
+    header = ['study', 'scheme', 'settle_time s', 'final_error', 'y_loss',
+              'distance_ratio', 'slip_estimate_settle s', 'slip_settle s', 'slip_in_band']
+    rows = []
+    for study, schemes in table.items():
+        for scheme, s in schemes.items():
+            rows.append([study, scheme] + [fmt(s, k) for k in (
+                'settle_time', 'final_error', 'y_loss', 'distance_ratio',
+                'slip_estimate_settle_time', 'slip_settle_time', 'slip_in_band')])
+    return header, rows
+
+
+def gen_rows(gen):
+    """Return (header, rows) of the generalisation table."""
+    header = ['N', 'c', 'dither', 'settle s', 'final_error', 'y_loss']
+    rows = []
+    for dither, cases in gen.items():
+        for case, s in cases.items():
+            n, c = (part.split('=')[1] for part in case.split())
+            a = gen_amplitude(float(c), dither)
+            rows.append([n, c, f'{dither} {a:g}', fmt(s, 'settle_time'),
+                         fmt(s, 'final_error'), fmt(s, 'y_loss')])
+    return header, rows
+
+
+def text_table(header, rows):
+    """Return a fixed-width text table."""
+    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
+    line = '  '.join(f'{{:{w}s}}' for w in widths)
+    return '\n'.join([line.format(*header), line.format(*['-' * w for w in widths])]
+                     + [line.format(*r) for r in rows])
+
+
+def markdown_table(header, rows):
+    """Return a Markdown table."""
+    out = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    out += ['| ' + ' | '.join(str(x) for x in r) + ' |' for r in rows]
+    return '\n'.join(out)
+
+
+def speedup_lines(table):
+    """Return the speed-up lines (classical / rls of the median)."""
+    lines = []
+    for study, ratios in speedups(table).items():
+        text = ', '.join(f'{k} {_ratio(v)}' for k, v in ratios.items())
+        lines.append(f'{study}: classical / rls median {text}')
+    return lines
 
 
 def main(argv=None):
-    """Command-line entry point."""
-    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--seeds', type=int, default=20)
-    ap.add_argument('--json', default='')
-    ap.add_argument('--tune-classical', action='store_true')
-    ap.add_argument('--no-generalisation', action='store_true')
+    """Run the command line (see the module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
+    ap.add_argument('--seeds', type=int, default=20, help='noise seeds 1..N (default 20)')
+    ap.add_argument('--json', default='', help='write all summaries to this JSON file')
+    ap.add_argument('--markdown', default='', help='write the tables as Markdown to this file')
+    ap.add_argument('--studies', nargs='*', default=list(STUDIES), choices=STUDIES)
+    ap.add_argument('--schemes', nargs='*', default=list(SCHEMES), choices=SCHEMES)
+    ap.add_argument('--processes', type=int, default=2, help='worker processes (default 2)')
+    ap.add_argument('--tune-classical', action='store_true',
+                    help='grid search of the classical scheme instead of the study')
+    ap.add_argument('--abs-criterion', default='slip_settle_time',
+                    choices=('slip_settle_time', 'slip_estimate_settle_time'),
+                    help='ABS criterion of --tune-classical (default slip_settle_time)')
+    ap.add_argument('--generalisation', action='store_true',
+                    help='also run the quadratic-map sweep (dims 1..5, curvature 1..1000)')
+    ap.add_argument('--gen-seeds', type=int, default=10,
+                    help='seeds 0..N-1 of the generalisation sweep (default 10)')
+    ap.add_argument('--hessian', default='full', choices=('full', 'diagonal'),
+                    help='curvature terms of the estimator in the sweep (default full)')
+    ap.add_argument('--lag-sensitivity', action='store_true',
+                    help='also run the dynamic study with input_lag 0, 0.05, 0.1, 0.2 s')
+    ap.add_argument('--no-generalisation', action='store_true',
+                    help='skip the sweep (the default; kept for old command lines)')
     args = ap.parse_args(argv)
     seeds = list(range(1, args.seeds + 1))
     t0 = time.time()
-    with Pool(2) as pool:
+    with Pool(args.processes) as pool:
         if args.tune_classical:
-            tune_classical(pool, seeds)
+            tune_classical(pool, seeds, args.studies, args.abs_criterion)
+            print(f'({time.time() - t0:.1f} s)')
             return 0
-        table = study_table(pool, seeds)
-        gen = {} if args.no_generalisation else generalisation(pool, seeds[:10])
-    print(f'Monte Carlo over {len(seeds)} seeds (median/worst), {time.time() - t0:.1f} s')
-    head = f"{'study':8s} {'scheme':16s} {'settle s':>14s} {'final_error':>16s} " \
-           f"{'y_loss':>16s} {'distance_ratio':>15s} {'slip_settle s':>14s}"
-    print(head)
-    for study, rows in table.items():
-        for scheme, s in rows.items():
-            print(f'{study:8s} {scheme:16s} {fmt(s, "settle"):>14s} '
-                  f'{fmt(s, "final_error"):>16s} {fmt(s, "y_loss"):>16s} '
-                  f'{fmt(s, "distance_ratio"):>15s} {fmt(s, "slip_settle"):>14s}')
+        table = study_table(pool, seeds, args.studies, args.schemes)
+        t_study, cpu_study = time.time() - t0, CPU_SECONDS[0]
+        gen = {}
+        if args.generalisation and not args.no_generalisation:
+            gen = generalisation(pool, list(range(args.gen_seeds)), args.hessian)
+        t_gen, cpu_gen = time.time() - t0 - t_study, CPU_SECONDS[0] - cpu_study
+        lags = lag_sensitivity(pool, seeds) if args.lag_sensitivity else {}
+    header, rows = study_rows(table)
+    print(f'Monte Carlo, offline, seeds 1..{len(seeds)}, median / worst '
+          f'({t_study:.1f} s wall on {args.processes} processes, {cpu_study:.1f} s CPU)')
+    print(text_table(header, rows))
+    lines = speedup_lines(table)
+    print('\n'.join(['Speed-up:'] + lines))
+    md = [markdown_table(header, rows), '', 'Speed-up: ' + '; '.join(lines)]
     if gen:
-        print('\nGeneralisation: default RLS design on y = 1 - sum c (u - u*)^2 / 2, '
-              f'u* = {QUAD_U_STAR}[:n], theta0 = 0, sigma 0.05, 30 s, 10 seeds')
-        for key, s in gen.items():
-            print(f'  {key:14s} settle {fmt(s, "settle"):>14s}  final_error '
-                  f'{fmt(s, "final_error"):>14s}')
+        gheader, grows = gen_rows(gen)
+        title = (f'Generalisation: default design on y = {GEN_Y_STAR:g} - sum c (u - u*)^2 / 2, '
+                 f'u* in [-1, 1], theta0 = u* +- {GEN_OFFSET}, sigma {GEN_SIGMA}, '
+                 f'{GEN_DURATION:g} s, hessian {args.hessian}, seeds 0..{args.gen_seeds - 1}, '
+                 f'settle: every component within +-{GEN_TOL} '
+                 f'({t_gen:.1f} s wall, {cpu_gen:.1f} s CPU)')
+        print('\n' + title)
+        print(text_table(gheader, grows))
+        md += ['', title, '', markdown_table(gheader, grows)]
+    if lags:
+        lheader = ['dynamic rls', 'settle_time s', 'final_error', 'y_loss']
+        lrows = [[case] + [fmt(s, k) for k in KEYS] for case, s in lags.items()]
+        title = f'Input-lag sensitivity (plant tau 0.1 s), seeds 1..{len(seeds)}'
+        print('\n' + title)
+        print(text_table(lheader, lrows))
+        md += ['', title, '', markdown_table(lheader, lrows)]
+    if args.markdown:
+        with open(args.markdown, 'w', encoding='utf-8') as f:
+            f.write('\n'.join(md) + '\n')
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as f:
-            json.dump({'seeds': seeds, 'studies': table, 'generalisation': gen}, f, indent=1)
+            seconds = {'study': t_study, 'sweep': t_gen, 'study_cpu': cpu_study,
+                       'sweep_cpu': cpu_gen}
+            json.dump({'seeds': seeds, 'studies': table, 'speedup': speedups(table),
+                       'generalisation': gen, 'input_lag': lags, 'seconds': seconds},
+                      f, indent=1)
     return 0
 
 

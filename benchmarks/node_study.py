@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The issue-5 targets measured through the node processes (lockstep over real DDS).
+"""
+The issue-5 targets measured through the node processes (lockstep over real DDS).
 
 Usage::
 

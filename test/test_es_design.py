@@ -4,25 +4,53 @@ import os
 
 import numpy as np
 import pytest
+from rlses_ros.factory import make_estimator
+from rlses_ros.metrics import compute_metrics, settle_time
 from rlses_ros.rls import RecursiveLeastSquares, RLSGradientEstimator
-from rlses_ros.simulator import simulate
+from rlses_ros.scenario import load_scenario
+from rlses_ros.simulator import build_run, simulate
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 
+#: a quadratic map y = y* - c (u - u*)^2 / 2 with the declared defaults of the rest
+QUADRATIC = """
+/**:
+  ros__parameters:
+    theta0: {theta0}
+    dither_amplitude: {amplitude}
+rlses_run:
+  ros__parameters:
+    plant: {plant}
+plant:
+  ros__parameters:
+    map: quadratic
+    u_star: {u_star}
+    curvature: {curvature}
+    y_star: 1.0
+    noise_sigma: 0.0
+    duration: {duration}
+    tau: 0.1
+estimator:
+  ros__parameters:
+    initial_covariance: {p0}
+    input_lag: {lag}
+"""
+
 
 def cfg(name):
-    """Path of a scenario in config/."""
+    """Return the path of a scenario in config/."""
     return os.path.join(CONFIG, name)
 
 
-def settle_time(r, tol=0.02):
-    """First time after which theta_hat stays within +-tol (relative) of theta*."""
-    ts = r.theta_star
-    bad = np.any(np.abs(r.theta_hat - ts) > tol * np.abs(ts), axis=1)
-    if bad[-1]:
-        return np.inf
-    idx = np.nonzero(bad)[0]
-    return 0.0 if idx.size == 0 else r.t[idx[-1] + 1]
+def quadratic(n=1, u_star=(0.3,), curvature=100.0, theta0=None, amplitude=0.02,
+              duration=3.0, p0=1e6, lag=0.0, plant='static_map_plant', extra=()):
+    """Return a noise-free quadratic-map scenario (defaults of every other parameter)."""
+    theta0 = [0.0] * n if theta0 is None else list(theta0)
+    text = QUADRATIC.format(theta0=theta0, amplitude=[amplitude] * n, u_star=list(u_star),
+                            curvature=[curvature] * n, duration=duration, p0=p0, lag=lag,
+                            plant=plant)
+    sc = load_scenario(text, text=True)
+    return sc.with_overrides(list(extra)) if extra else sc
 
 
 # -- estimator core -------------------------------------------------------------------------
@@ -88,45 +116,108 @@ def test_covariance_max_bounds_windup():
 
 # -- literal paper ----------------------------------------------------------------------
 def test_literal_paper_scalar_rls_without_dither_does_not_move():
+    """Section IV without dither and h(0) = 0: phi = 0, so theta never moves."""
     r = simulate(cfg('paper/scalar_rls.yaml'), seed=1, duration=5.0)
     assert np.all(r.theta_hat == 0.01)
     assert np.all(r.gradient == 0.0)
 
 
-# -- default design ---------------------------------------------------------------------
+# -- default design on the paper's studies ----------------------------------------------------
 @pytest.mark.parametrize('seed', [1, 2, 3])
 def test_default_rls_settles_on_scalar_map(seed):
-    r = simulate(cfg('scalar_rls.yaml'), seed=seed, duration=12.0)
-    assert settle_time(r) <= 8.0
-    assert abs(r.theta_hat[-1, 0] - 0.16688) < 0.0033
-    loss = np.mean(r.y_star - r.y_true[int(0.75 * len(r.t)):]) / r.y_star
-    assert 0.0 < loss < 0.005
+    """VI-A map: settles (+-2 %) in under 1.5 s and loses < 0.5 % of y* (target a)."""
+    m = compute_metrics(simulate(cfg('scalar_rls.yaml'), seed=seed))
+    assert m['settle_time'] is not None and m['settle_time'] < 1.5
+    assert 0.0 < m['y_loss'] < 0.005
+
+
+@pytest.mark.parametrize('seed', [1, 2])
+def test_default_rls_settles_on_vector_map(seed):
+    """VI-B map: every component settles (+-2 %) in under 4 s."""
+    m = compute_metrics(simulate(cfg('vector_rls.yaml'), seed=seed))
+    assert m['settle_time'] is not None and m['settle_time'] < 4.0
+    assert m['y_loss'] < 0.005
+
+
+def test_default_rls_abs_brakes_near_peak_friction():
+    """ABS, wet road: stop distance within 5 % of the ideal; slip estimate in band < 1.5 s."""
+    m = compute_metrics(simulate(cfg('abs_rls.yaml'), seed=1))
+    assert m['distance_ratio'] < 1.05
+    assert m['slip_estimate_settle_time'] is not None
+    assert m['slip_estimate_settle_time'] < 1.5
 
 
 def test_default_rls_first_move_is_uphill_and_bounded():
-    """One-step check: the first published step points to theta* and respects R."""
+    """The first published steps point to theta*, respect R and integrate without delay."""
     r = simulate(cfg('scalar_rls.yaml'), seed=1, duration=0.3)
     assert np.all(r.gradient[5:, 0] > 0)                 # u < u*: uphill is +
-    assert np.max(np.abs(r.gradient)) <= 4.0 * 0.02 + 1e-12   # trust radius R a
+    assert np.max(np.abs(r.gradient)) <= 2.0 * 0.02 + 1e-12   # trust radius R = 2 a
     # theta_hat_{k+1} = theta_hat_k + T k step_k (no extra delay, gain 10)
     np.testing.assert_allclose(np.diff(r.theta_hat[:, 0]), 0.01 * 10.0 * r.gradient[:-1, 0],
                                rtol=1e-12, atol=1e-15)
 
 
+def test_newton_step_is_the_distance_to_the_optimum():
+    """
+    Noise-free quadratic: the published step_k equals theta* - theta_hat_k.
+
+    Pins the sign, the factor (no curvature left in it) and the centre (theta_hat_k of the
+    same step, not of the one before: that would be off by the factor 1 - k T = 0.9).  The
+    prior is made vague (P0 1e12): the default P0 1e6 acts on coefficients in theta units
+    and biases the curvature by ~0.5 % here (see docs/paper_reproduction.md).
+    """
+    r = simulate(quadratic(p0=1e12), seed=1)
+    err = 0.3 - r.theta_hat[:, 0]
+    inside = (np.abs(err) > 1e-5) & (np.abs(err) < 2 * 0.02) & (r.t > 0.3)
+    assert inside.sum() > 50
+    np.testing.assert_allclose(r.gradient[inside, 0], err[inside], rtol=1e-3)
+    assert abs(r.theta_hat[-1, 0] - 0.3) < 1e-6
+
+
 @pytest.mark.parametrize('n', [1, 2, 3, 4, 5])
-def test_default_rls_approaches_optimum_on_quadratic_maps(n):
-    """Dims 1..5: the error shrinks to < 35 % of its start in 15 s (n = 1: < 10 %)."""
-    us = [0.3, -0.2, 0.5, 0.25, -0.4][:n]
-    r = simulate(cfg('scalar_rls.yaml'), seed=1, duration=15.0, overrides=[
-        'plant.map=quadratic', f'plant.u_star={us}', f'plant.curvature={[100.0] * n}',
-        'plant.y_star=1.0', f'/**.theta0={[0.0] * n}', f'/**.dither_amplitude={[0.02] * n}',
-        '/**.dither_frequency=[]'])
-    err = np.abs(r.theta_hat[-1] - us) / np.abs(us)
-    assert np.all(err < (0.1 if n == 1 else 0.35))
+def test_default_rls_converges_on_quadratic_maps(n):
+    """Dims 1..5, dither scaled to a = sqrt(2 sigma / c): every component settles."""
+    c = 100.0
+    u_star = [0.3, -0.2, 0.5, 0.25, -0.4][:n]
+    theta0 = [u - 0.3 for u in u_star]
+    amplitude = round(float(np.sqrt(2 * 0.05 / c)), 4)                   # 0.0316
+    r = simulate(quadratic(n, u_star, c, theta0, amplitude, 6.0), seed=1)
+    st = settle_time(r.t, r.theta_hat - u_star, np.zeros(n), tol=0.02)     # +-0.02 absolute
+    assert st is not None and st < 3.0
+    assert np.max(np.abs(r.theta_hat[-1] - u_star)) < 1e-3
+
+
+def _replay(scenario, r, **override):
+    """Feed a run's (t, y, theta) to a fresh estimator; return it and its residuals."""
+    _, params = build_run(scenario, seed=1)
+    params['estimator'].update(override)
+    est = make_estimator('rls_estimator', params['estimator'])
+    res = []
+    for t, y, th in zip(r.t, r.y, r.theta):
+        est.update(t, y, th)
+        res.append(y - est.rls.x @ est.phi)
+    return est, np.abs(np.array(res))
+
+
+def test_input_lag_model_is_exact_on_a_dynamic_quadratic_plant():
+    """Lag plant x' = (theta - x)/tau, y = h(x) quadratic: input_lag = tau is exact."""
+    sc = quadratic(duration=3.0, p0=1e12, lag=0.1, plant='dynamic_plant',
+                   extra=['/**.dither_frequency=[3.0]'])
+    r = simulate(sc, seed=1)
+    est, res = _replay(sc, r)
+    assert np.max(res[100:]) < 1e-6                      # the data fit the lagged model
+    np.testing.assert_allclose(est.curvature, [[-100.0]], rtol=1e-6)
+    x_hat = est.centre[0]                                # lag[theta_hat]: the plant's view
+    np.testing.assert_allclose(est.gradient, [-100.0 * (x_hat - 0.3)], atol=1e-6)
+    assert abs(r.theta_hat[-1, 0] - 0.3) < 1e-4
+    # the static model (input_lag 0) on the same data is biased: it does not fit
+    _, res0 = _replay(sc, r, input_lag=0.0)
+    assert np.max(res0[100:]) > 1e-3
 
 
 # -- classical ------------------------------------------------------------------------------
 def test_classical_converges_on_noise_free_quadratic():
+    """Section III with M = 2/a: the averaged law theta_hat' = k c (theta* - theta_hat)."""
     r = simulate(cfg('scalar_classical.yaml'), seed=1, duration=40.0, overrides=[
         'plant.map=quadratic', 'plant.u_star=[0.3]', 'plant.curvature=[100.0]',
         'plant.noise_sigma=0.0', '/**.theta0=[0.0]', 'controller.gain=0.001',
