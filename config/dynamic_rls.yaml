@@ -4,9 +4,9 @@
 # The default design of scalar_rls.yaml, with two choices for the lag:
 # - input_lag 0.1 s: the estimator regresses y on theta seen through 1/(tau s + 1), the
 #   designer's estimate of the plant's time constant (as a classical ES design uses the
-#   plant's bandwidth to place its dither and filters). Measured sensitivity: with input_lag
-#   0.05 or 0.2 (a 2x error) the median run no longer settles within +-2 % (it stays near the
-#   optimum: y_loss 0.11-0.14 %), see docs/paper_reproduction.md.
+#   plant's bandwidth to place its dither and filters). Measured sensitivity (20 seeds): with
+#   input_lag 0.05 the median run never settles within +-2 %, with 0.2 it settles slowly
+#   (median 8.9 s); both stay near the optimum (y_loss 0.12-0.14 %). docs/paper_reproduction.md.
 # - dither 3 rad/s (phase lag 17 deg through the plant) instead of 7 rad/s (35 deg).
 # Measured (20 seeds): settle median 1.07 s, worst 2.7 s.
 /**:

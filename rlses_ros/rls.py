@@ -178,27 +178,28 @@ class RLSGradientEstimator:
     model of the map around the current estimate :math:`\hat\theta_k = \theta_k - S(t_k)`,
 
     .. math:: y \approx c + g^T \delta + \tfrac12 \delta^T H \delta, \qquad
-              \delta_i = (\theta_i - \hat\theta_{k,i}) / a_i ,
+              \delta = \theta - \hat\theta_k = S(t_k),
 
-    in units of the dither amplitudes :math:`a_i` (so P0 and the bounds are scale free).
-    The linear part g is the paper's :math:`h_\theta` (times a); the curvature H is what the
-    paper's linear model (eq. lpm_filter_staticmap) lacks: without it the gradient estimate
-    of a forgetting window that spans a moving theta is a lagging secant slope, which is what
-    makes the literal scheme overshoot.  When theta_hat moves by d the parameters are
-    re-expressed at the new centre exactly (:meth:`RecursiveLeastSquares.transform`:
-    :math:`c' = c + g^T d + \tfrac12 d^T H d`, :math:`g' = g + H d`), so the RLS stays the
-    exact weighted least-squares fit of all past data.  The constant c replaces the
-    high-pass filter of eq. z,phi (y itself is the regressand; no filter transient or lag).
+    in theta units (g is the paper's :math:`h_\theta`; P0 is in the units of c, g and H).
+    The curvature H is what the paper's linear model (eq. lpm_filter_staticmap) lacks:
+    without it the gradient estimate of a forgetting window that spans a moving theta is a
+    lagging secant slope, which is what makes the literal scheme overshoot.  When theta_hat
+    moves by d the parameters are re-expressed at the new centre exactly
+    (:meth:`RecursiveLeastSquares.transform`: :math:`c' = c + g^T d + \tfrac12 d^T H d`,
+    :math:`g' = g + H d`), so the RLS stays the exact weighted least-squares fit of all past
+    data; the old samples, far from the new centre, carry the curvature that the path of
+    theta_hat revealed.  ``distance_forgetting`` gamma inflates P by :math:`e^{\gamma |d/a|}`
+    per move (forgetting by distance, not only by time), so that the fit stays local on a
+    map that is not quadratic.  The constant c replaces the high-pass filter of eq. z,phi
+    (y itself is the regressand; no filter transient or lag).  ``input_lag`` tau > 0
+    regresses y on theta seen through :math:`1/(\tau s + 1)` (dynamic plants).
 
-    ``output='newton'`` publishes the safeguarded Newton step
-    :math:`a \circ (|\hat H|_\lambda^{-1} \hat g)` instead of the gradient: the controller
-    (eq. miso_controllaw, :math:`\dot{\hat\theta} = k\,\cdot`) then moves as
+    ``output='newton'`` publishes the safeguarded Newton step :math:`-\hat H^{-1}\hat g`
+    (:meth:`_newton`) instead of the gradient: the controller (eq. miso_controllaw,
+    :math:`\dot{\hat\theta} = k\,\cdot`) then moves as
     :math:`\dot{\hat\theta} = k(\theta^* - \hat\theta)` on a quadratic map whatever its
-    curvature, so one gain k (1/s) suits every map.  Safeguards: the eigenvalues of
-    :math:`\hat H` are replaced by their absolute values, floored at
-    :math:`\|\hat g\|/R` (saddle-free Newton: the step is always uphill,
-    :math:`\hat g^T \text{step} > 0`), and the step is capped at R dither amplitudes
-    (``trust_radius``: the model is trusted only about as far as the data reach).
+    curvature, so one gain k (1/s) suits every map.  The step is computed in dither units,
+    floored and capped at R = ``trust_radius`` dither amplitudes and always uphill.
 
     Parameters
     ----------
@@ -209,7 +210,7 @@ class RLSGradientEstimator:
     forgetting : float
         beta in 1/s.
     initial_covariance : float or list
-        P0 (quadratic model: in units of the dither amplitudes, for every coefficient).
+        P0 (quadratic model: one number for every coefficient, in theta units).
     filter_frequency : float
         omega_l of eq. z,phi (linear model only).
     covariance_max : float or None
@@ -318,7 +319,7 @@ class RLSGradientEstimator:
 
     # -- quadratic model ------------------------------------------------------------------
     def _unpack(self):
-        """Return (g, H) of the quadratic model in dither units at the current centre."""
+        """Return (g, H) of the quadratic model (theta units) at the current centre."""
         x = self.rls.x
         g = x[1:1 + self.n]
         H = np.zeros((self.n, self.n))
@@ -328,7 +329,7 @@ class RLSGradientEstimator:
 
     def _shift_matrix(self, d):
         r"""
-        Return A with h' = A h for the centre moving by d (dither units).
+        Return A with h' = A h for the centre moving by d (theta units).
 
         :math:`c' = c + g^T d + \tfrac12 d^T H d`, :math:`g'_i = g_i + (H d)_i`, H' = H.
         """
