@@ -230,9 +230,10 @@ def _plot_es(axes: Any, arrays: RunArrays, label: str, color: Any, first: bool) 
     info = arrays.plant_info
     theta_star = info.get('theta_star') or []
     for i in range(arrays.dimension):
-        name = f'{label} θ{i}' if arrays.dimension > 1 else f'{label} θ'
-        axes[0].plot(arrays.t, arrays.theta[:, i], color=color, linewidth=1.0,
-                     alpha=1.0 - 0.35 * (i % 2), label=name)
+        name = f'{label} θ̂{i}' if arrays.dimension > 1 else f'{label} θ̂'
+        axes[0].plot(arrays.t, arrays.theta[:, i], color=color, linewidth=0.5, alpha=0.3)
+        axes[0].plot(arrays.t, arrays.theta_hat[:, i], color=color, linewidth=1.4,
+                     linestyle='-' if i % 2 == 0 else '--', label=name)
         if i < len(theta_star):
             _hline(axes[0], theta_star[i], color, f'{label} θ*' if i == 0 else None)
         axes[2].plot(arrays.t, arrays.gradient[:, i], color=color, linewidth=1.0,
@@ -242,7 +243,8 @@ def _plot_es(axes: Any, arrays: RunArrays, label: str, color: Any, first: bool) 
     axes[1].plot(arrays.t, arrays.y_true, color=color, linewidth=1.2,
                  label=f'{label} y (noise-free)')
     _hline(axes[1], info.get('y_star'), color, 'y*' if first else None)
-    for axis, ylabel in zip(axes, ('θ', 'y', 'ĥθ (gradient)')):
+    for axis, ylabel in zip(axes, ('θ̂ (thin: θ = θ̂ + S)', 'y',
+                                   'estimator output\n(ĥθ, or Newton step)')):
         axis.set_ylabel(ylabel)
 
 
