@@ -157,7 +157,8 @@ class PlantNode(ESNode):
 
     def diagnostic_values(self):
         """Step counter and the model state."""
-        return {'step': self.step, 'done': self.model.done}
+        return {'step': self.step, 'done': self.model.done,
+                'finished': str(self.finished).lower()}
 
 
 class StaticMapPlantNode(PlantNode):

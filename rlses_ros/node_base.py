@@ -26,8 +26,10 @@ Both executors run the callbacks of a node one at a time, so the choice never ch
 numbers of a run.
 """
 
+import array
 import collections
 import math
+import signal
 import sys
 
 import numpy as np
@@ -37,6 +39,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from .errors import ParameterRangeError, RlsesError
@@ -47,6 +50,9 @@ from .timebase import stamp_ns
 
 __all__ = ['ESNode', 'run_node', 'make_executor', 'joint_state', 'read_vector', 'READ_ONLY', 'NODE_PARAMS',
            'EXECUTORS']
+
+#: longest time (s) the spin loop waits before it looks at the stop flag again
+SPIN_PERIOD = 0.1
 
 #: executors a node can spin in (parameter ``executor``)
 EXECUTORS = ('events', 'single_threaded')
@@ -73,6 +79,13 @@ def joint_state(ns, names, values, frame_id=''):
     msg.name = list(names)
     msg.position = [float(v) for v in values]
     return msg
+
+
+def plain(value):
+    """Return a parameter value as plain Python (rclpy gives arrays as ``array.array``)."""
+    if isinstance(value, array.array):
+        return value.tolist()
+    return value
 
 
 def read_vector(msg, n):
@@ -103,7 +116,7 @@ class ESNode(Node):
                 read_only=spec.name in READ_ONLY)
             self.declare_parameter(spec.name, spec.default, desc)
             value = self.get_parameter(spec.name).value
-            self.p[spec.name] = validate(spec, value, self.get_name())   # raises at start
+            self.p[spec.name] = validate(spec, plain(value), self.get_name())  # raises
         self.mode = self.p['mode']
         self.counters = collections.Counter()
         self._last_log = {}
@@ -133,7 +146,7 @@ class ESNode(Node):
             if spec is None:
                 continue
             try:
-                new[param.name] = validate(spec, param.value, self.get_name())
+                new[param.name] = validate(spec, plain(param.value), self.get_name())
             except RlsesError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         try:
@@ -148,7 +161,7 @@ class ESNode(Node):
         for param in params:
             spec = self.specs.get(param.name)
             if spec is not None:
-                self.p[param.name] = validate(spec, param.value, self.get_name())
+                self.p[param.name] = validate(spec, plain(param.value), self.get_name())
                 changed.append(param.name)
         if 'diagnostics_period' in changed:
             self.diag_timer.cancel()
@@ -249,32 +262,38 @@ def make_executor(name, context=None):
 def run_node(node_class, args=None, **kwargs):
     """``main()`` of an rlses_ros executable; returns the process exit code.
 
-    0 after SIGINT / SIGTERM (rclpy's handlers end the spin; a signal that lands inside a
-    callback can make rclpy raise from the interrupted call, which is then a shutdown too),
-    2 with one line ``[<executable>] error: <node>.<parameter>: <value> ...: must be
-    <range>`` on stderr for a parameter that cannot be used, 1 for anything else.
+    0 after SIGINT or SIGTERM, 2 with one line ``[<executable>] error: <node>.<parameter>:
+    <value> ...: must be <range>`` on stderr for a parameter that cannot be used, 1 (with a
+    traceback) for anything else.  The signal handlers only set a flag that the spin loop
+    checks at least every :data:`SPIN_PERIOD` s: no exception is ever raised inside a
+    callback or inside rclpy (which can leave rclpy in a broken state), and the node stops
+    within that period plus the callback that is running.  (EventsExecutor.spin() of
+    Jazzy ignores signals altogether, which is a second reason for the loop.)
     """
-    rclpy.init(args=args)
+    stop = []
+    handlers = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
         node = node_class(**kwargs)
         executor = make_executor(node.p['executor'])
         executor.add_node(node)
-        executor.spin()
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RlsesError as exc:
         print(f'[{node_class.kind}] error: {exc}', file=sys.stderr, flush=True)
         code = 2
-    except Exception:  # noqa: BLE001 (a signal inside a callback: rclpy raises from it)
-        if rclpy.ok():
-            raise
     finally:
         if node is not None:
             node.shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
     return code
 
 

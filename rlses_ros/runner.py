@@ -26,6 +26,10 @@ from .simulator import build_run
 
 __all__ = ['run_main', 'run_scenario', 'RunResult']
 
+#: s to wait after the last step for the monitor's topics to be complete (a late DDS match
+#: gets them from the transient-local history)
+_GRACE = 10.0
+
 _EXECUTABLES = ('static_map_plant', 'dynamic_plant', 'abs_wheel_plant', 'rls_estimator',
                 'demod_estimator')
 
@@ -49,7 +53,8 @@ def _write_overrides(path, node, params):
     return path
 
 
-def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir=None):
+def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir=None,
+                  watchers=0):
     """Return ({node name: argv}, kinds, params) for the run of ``scenario``.
 
     Every node gets the scenario file, then a second parameter file (in ``workdir``, default
@@ -58,7 +63,9 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
     the node, as resolved for the offline simulator.  A node-specific section of a later
     file wins over ``/**`` and over the scenario's own section (a ``-p`` argument would
     not beat a node section of the file), so the nodes run with exactly the values of
-    :func:`rlses_ros.simulator.simulate`.
+    :func:`rlses_ros.simulator.simulate`.  The controller starts once the plant, the
+    estimator, the recorder (with ``record``) and ``watchers`` more subscribers of ``theta``
+    (the in-process monitor of :func:`run_scenario`) have matched its ``theta``.
     """
     from .procs import find_executable
     kinds, params = build_run(scenario, seed, duration)     # validates before any start
@@ -85,7 +92,7 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
             over['seed'] = params['plant']['seed']
             over['duration'] = params['plant']['duration']
         if node == 'controller':
-            over['wait_for_subscribers'] = 3 if record else 2
+            over['wait_for_subscribers'] = 2 + bool(record) + watchers
         if node == 'recorder':
             over.update({'output': os.path.abspath(record), 'scenario_file': scenario.path,
                          'seed': params['plant']['seed']})
@@ -112,7 +119,8 @@ class _Monitor:
         self.rclpy = rclpy
         self.node = rclpy.create_node('rlses_run', enable_rosout=False)
         self.final_frame, self.stamp_ns = FINAL_FRAME, stamp_ns
-        self.live = {t: {} for t in ('plant_state', 'theta_hat') + tuple(extra)}
+        topics = ('plant_state', 'theta_hat', 'theta') + tuple(extra)
+        self.live = {t: {} for t in dict.fromkeys(topics)}    # theta: the controller waits
         self.state, self.theta_hat = self.live['plant_state'], self.live['theta_hat']
         self.recorded, self.diagnostics = {}, {}
         self.final_stamp = None
@@ -177,7 +185,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
         output = os.path.join('runs', f'{scenario.name}_{time.strftime("%Y%m%d_%H%M%S")}.mcap')
     log_dir = log_dir or tempfile.mkdtemp(prefix='rlses_run_')
     cmds, kinds, params = node_commands(scenario, mode, seed, duration,
-                                        output if record else None, log_dir)
+                                        output if record else None, log_dir, watchers=1)
     pp = params['plant']
     dt = pp['sample_time'] if mode == 'lockstep' else 1.0 / pp['rate']
     total = int(round(pp['duration'] / dt)) if pp['duration'] else None
@@ -200,6 +208,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
             procs = {node: group.start(node, cmds[node])
                      for node in ('recorder', 'plant', 'estimator', 'controller') if node in cmds}
             last_print = 0.0
+            final_seen = None
             limit = timeout if timeout is not None else (
                 (pp['duration'] or 1e9) * (1.5 if realtime else 20) + 60)
             while not interrupted:
@@ -212,7 +221,14 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
                 if progress and now - last_print > 0.5:
                     last_print = now
                     _progress(monitor, total, dt, now - t_start)
-                done = monitor.final_stamp is not None
+                done = monitor.final_stamp is not None or (realtime and monitor.diagnostics.get(
+                    'plant', {}).get('finished') == 'true')     # (volatile: may be missed)
+                if done and not realtime:                 # the monitor's topics complete
+                    if final_seen is None:
+                        final_seen = now
+                    steps = len(monitor.state)
+                    done = now - final_seen > _GRACE or all(
+                        len(store) >= steps for store in monitor.live.values())
                 if done and record:
                     steps = len(monitor.state)
                     done = all(monitor.recorded.get(t, 0) >= steps
@@ -265,19 +281,29 @@ def _progress(monitor, total, dt, elapsed, end='\r'):
 
 
 def _live_arrays(monitor, dt):
-    """``t``, ``theta_hat``, ``plant_state`` on their common stamps; each extra live topic
-    as ``<topic>`` (values) and ``<topic>_t`` (its own stamps in s)."""
-    stamps = sorted(set(monitor.state) & set(monitor.theta_hat))
-    if not stamps:
-        return None
-    out = {'t': np.array(stamps) / 1e9,
-           'theta_hat': np.array([monitor.theta_hat[s] for s in stamps]),
-           'plant_state': np.array([monitor.state[s] for s in stamps])}
+    """
+    Return what the monitor saw as arrays (None if nothing).
+
+    Every live topic as ``<topic>`` (values by stamp) and ``<topic>_t`` (its stamps in s).
+    ``t``: the steps that have both ``plant_state`` and ``theta_hat`` (lockstep: every
+    step), to which ``theta_hat`` and ``plant_state`` are then aligned; in real-time mode
+    the nodes stamp with their own clocks, and ``t`` is ``theta_hat_t``.
+    """
+    out = {}
     for topic, store in monitor.live.items():
-        if topic not in out:
-            own = sorted(store)
+        own = sorted(store)
+        if own:
             out[topic] = np.array([store[s] for s in own])
             out[f'{topic}_t'] = np.array(own) / 1e9
+    if 'theta_hat' not in out:
+        return None
+    stamps = sorted(set(monitor.state) & set(monitor.theta_hat))
+    if stamps:
+        out['t'] = np.array(stamps) / 1e9
+        out['theta_hat'] = np.array([monitor.theta_hat[s] for s in stamps])
+        out['plant_state'] = np.array([monitor.state[s] for s in stamps])
+    else:
+        out['t'] = out['theta_hat_t']
     return out
 
 

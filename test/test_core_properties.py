@@ -1,7 +1,7 @@
 """Property tests: arbitrary floats, lengths and orders never make theta non-finite."""
 
-import numpy as np
 from hypothesis import given, HealthCheck, settings, strategies as st
+import numpy as np
 from rlses_ros.controller import ESController
 from rlses_ros.demod import DemodulationEstimator
 from rlses_ros.node_base import read_vector
