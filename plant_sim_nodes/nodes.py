@@ -1,4 +1,5 @@
-"""Plant nodes: ``static_map_plant``, ``dynamic_plant``, ``abs_wheel_plant``.
+"""
+Plant nodes: ``static_map_plant``, ``dynamic_plant``, ``abs_wheel_plant``.
 
 One node class serves every plant model (the models share the
 :class:`~plant_sim_nodes.plant.Plant` interface).  Subscribes ``theta``; publishes
@@ -22,13 +23,12 @@ received on (the run's ``duration`` counts from then).
 import json
 
 import numpy as np
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import String
-
 from rlses_ros.node_base import ESNode, joint_state, read_vector, run_node
 from rlses_ros.qos import latched_qos
 from rlses_ros.timebase import FINAL_FRAME, ns_to_time, step_ns
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from .specs import make_plant
 
@@ -60,6 +60,7 @@ class PlantNode(ESNode):
         self.step = None          # next step to process (set by the first theta)
         self.finished = False
         self.started = False      # real-time: stepping starts with the first theta
+        self.emitted_ns = None    # stamp of the last step published
         if self.mode == 'lockstep':
             self.dt = self.p['sample_time']
             self.dt_ns = step_ns(self.dt)
@@ -95,17 +96,23 @@ class PlantNode(ESNode):
         self.info_pub.publish(String(data=json.dumps(info)))
 
     def emit(self, ns, theta, final):
-        """Measure at step time ``ns`` and publish /clock, y and plant_state."""
-        clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = int(ns // 10 ** 9), int(ns % 10 ** 9)
-        self.clock_pub.publish(clock)
+        """
+        Measure at step time ``ns`` and publish y, plant_state and /clock.
+
+        y first: it is the one the loop waits for (the estimator can work on it while this
+        node publishes the others).
+        """
         y, truth = self.model.measure(ns_to_time(ns), theta)
         final = final or self.model.done
         frame = FINAL_FRAME if final else ''
         self.y_pub.publish(joint_state(ns, ['y'], [y], frame))
         self.state_pub.publish(joint_state(ns, self.fields, [truth[f] for f in self.fields],
                                            frame))
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = int(ns // 10 ** 9), int(ns % 10 ** 9)
+        self.clock_pub.publish(clock)
         self.counters['steps'] += 1
+        self.emitted_ns = ns
         return final
 
     def theta_callback(self, msg):
@@ -121,6 +128,8 @@ class PlantNode(ESNode):
             return
         ns = self.stamp_of(msg)
         if self.step is None:
+            if reason:
+                return                            # a bad theta cannot set the step
             self.step = ns // self.dt_ns          # first theta (or restart): adopt its step
         if self.finished or ns < self.step * self.dt_ns:
             self.drop('theta', 'old_or_repeated')
@@ -154,6 +163,12 @@ class PlantNode(ESNode):
             self.diagnostics_callback()
             return
         self.model.advance(elapsed, self.theta, self.dt)
+
+    def diagnostics_stamp_ns(self):
+        """Lockstep: the time of the last step published (the node's clock before it)."""
+        if self.mode == 'lockstep' and self.emitted_ns is not None:
+            return self.emitted_ns
+        return super().diagnostics_stamp_ns()
 
     def diagnostic_values(self):
         """Step counter and the model state."""

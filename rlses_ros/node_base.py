@@ -1,4 +1,5 @@
-"""Shared machinery of the rlses_ros nodes: parameters, messages, diagnostics, main().
+"""
+Shared machinery of the rlses_ros nodes: parameters, messages, diagnostics, main().
 
 Every node is a thin adapter: message -> array -> core call -> message.  What they share
 lives here once:
@@ -12,18 +13,20 @@ lives here once:
 - ES signals are ``sensor_msgs/JointState`` stamped with the step time
   (:mod:`rlses_ros.timebase`); :func:`read_vector` checks length and finiteness;
 - every node counts what it received and dropped (by reason) and publishes it on
-  ``/diagnostics`` once per second of wall time, with a throttled log line per fault;
-- :func:`run_node` is the ``main()`` of every executable (Jazzy idiom: ``rclpy.init``,
-  spin, catch KeyboardInterrupt / ExternalShutdownException, destroy, ``try_shutdown``);
-  SIGINT and SIGTERM end it with exit code 0, also when they arrive in the middle of a
-  callback.
+  ``/diagnostics`` every ``diagnostics_period`` s of wall time (stamped with the node's
+  current step in lockstep, with its clock in real time), with a throttled log line per
+  fault;
+- :func:`run_node` is the ``main()`` of every executable: ``rclpy.init``, spin, destroy,
+  ``try_shutdown``; SIGINT and SIGTERM only set a flag that the spin loop checks, so they
+  end the node within :data:`SPIN_PERIOD` s with exit code 0, also in the middle of a busy
+  lockstep run.
 
 Two parameters belong to the node machinery rather than to a model, so they are declared
-here (:data:`NODE_PARAMS`) and not in the tables: ``diagnostics_period`` (s of wall time
-between /diagnostics messages) and ``executor`` (``'events'``: rclpy's EventsExecutor,
-about twice as fast per message; ``'single_threaded'``: the classic SingleThreadedExecutor).
-Both executors run the callbacks of a node one at a time, so the choice never changes the
-numbers of a run.
+here (:data:`NODE_PARAMS`) and not in the tables: ``diagnostics_period`` and ``executor``:
+``'events'`` (default), rclpy's EventsExecutor, which takes about a third of the CPU per
+message of ``'single_threaded'``, the classic SingleThreadedExecutor (measured with
+``benchmarks/lockstep_benchmark.py``).  Both run the callbacks of a node one at a time,
+in the order the messages arrive, so the choice never changes the numbers of a run.
 """
 
 import array
@@ -32,10 +35,10 @@ import math
 import signal
 import sys
 
-import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -48,8 +51,8 @@ from .params import ParamSpec, validate
 from .qos import es_qos
 from .timebase import stamp_ns
 
-__all__ = ['ESNode', 'run_node', 'make_executor', 'joint_state', 'read_vector', 'READ_ONLY', 'NODE_PARAMS',
-           'EXECUTORS']
+__all__ = ['ESNode', 'run_node', 'make_executor', 'joint_state', 'read_vector', 'plain',
+           'READ_ONLY', 'NODE_PARAMS', 'EXECUTORS', 'SPIN_PERIOD']
 
 #: longest time (s) the spin loop waits before it looks at the stop flag again
 SPIN_PERIOD = 0.1
@@ -61,7 +64,7 @@ EXECUTORS = ('events', 'single_threaded')
 NODE_PARAMS = [
     ParamSpec('diagnostics_period', 1.0, 'wall-time seconds between /diagnostics messages',
               low=0.0, low_open=True, high=3600.0),
-    ParamSpec('executor', 'single_threaded', "rclpy executor: 'events' (EventsExecutor, faster) or "
+    ParamSpec('executor', 'events', "rclpy executor: 'events' (EventsExecutor, faster) or "
               "'single_threaded' (SingleThreadedExecutor)", 'string', choices=EXECUTORS),
 ]
 
@@ -71,7 +74,7 @@ READ_ONLY = ('mode', 'sample_time', 'rate', 'theta0', 'use_sim_time', 'map', 'ro
 
 
 def joint_state(ns, names, values, frame_id=''):
-    """A JointState stamped with integer nanoseconds ``ns``."""
+    """Return a JointState stamped with integer nanoseconds ``ns``."""
     msg = JointState()
     msg.header.stamp.sec = int(ns // 1_000_000_000)
     msg.header.stamp.nanosec = int(ns % 1_000_000_000)
@@ -93,10 +96,9 @@ def read_vector(msg, n):
     values = msg.position
     if len(values) != n:
         return None, 'wrong_length'
-    arr = np.array(values, dtype=float)
-    if not np.all(np.isfinite(arr)):
+    if not all(map(math.isfinite, values)):      # (faster than numpy for a few values)
         return None, 'non_finite'
-    return arr, None
+    return np.array(values, dtype=float), None
 
 
 class ESNode(Node):
@@ -174,7 +176,8 @@ class ESNode(Node):
             self.get_logger().info(f'parameters changed: {changed}')
 
     def checked(self, build, *args):
-        """Return ``build(*args)``; its ValueError becomes one naming this node.
+        """
+        Return ``build(*args)``; its ValueError becomes one naming this node.
 
         Core constructors name the parameter (``theta_min: ... must be < theta_max``); the
         node adds its own name, so the start-up error line and the reason of a rejected
@@ -237,9 +240,14 @@ class ESNode(Node):
         status.message = f'{faults} faults' if faults else 'ok'
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        ns = self.diagnostics_stamp_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
         msg.status = [status]
         self.diag_pub.publish(msg)
+
+    def diagnostics_stamp_ns(self):
+        """Stamp of /diagnostics: the node's clock (lockstep nodes: their current step)."""
+        return self.get_clock().now().nanoseconds
 
     def shutdown(self):
         """Release resources before the node is destroyed (subclasses)."""
@@ -260,7 +268,8 @@ def make_executor(name, context=None):
 
 
 def run_node(node_class, args=None, **kwargs):
-    """``main()`` of an rlses_ros executable; returns the process exit code.
+    """
+    Run a node class as the ``main()`` of an executable; return the process exit code.
 
     0 after SIGINT or SIGTERM, 2 with one line ``[<executable>] error: <node>.<parameter>:
     <value> ...: must be <range>`` on stderr for a parameter that cannot be used, 1 (with a
@@ -304,4 +313,3 @@ def finite_or(value, default=math.nan):
     except (TypeError, ValueError):
         return default
     return v if math.isfinite(v) else default
-

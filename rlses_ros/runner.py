@@ -1,4 +1,5 @@
-"""``rlses run``: every node of a scenario as its own OS process, over real DDS.
+"""
+``rlses run``: every node of a scenario as its own OS process, over real DDS.
 
 The orchestrator starts the plant, the estimator, the controller and (by default) the MCAP
 recorder, each with the scenario as ``--params-file`` plus a file of overrides, watches the
@@ -24,7 +25,40 @@ from .errors import RlsesError
 from .scenario import load_scenario
 from .simulator import build_run
 
-__all__ = ['run_main', 'run_scenario', 'RunResult']
+__all__ = ['run_main', 'run_scenario', 'RunResult', 'node_commands', 'discovery_env',
+           'DISCOVERY_PROFILE']
+
+#: Fast DDS profile of the processes of a run (unless the user gives one): participants
+#: announce themselves every 0.25 s instead of every 3 s.  With discovery on localhost only
+#: (unicast), a participant that starts before another learns of it at its next periodic
+#: announcement: 1 to 3.5 s by default, 0.1 s with this profile (the in-process monitor
+#: starts before the nodes, and the controller waits for it).
+DISCOVERY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="rlses_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseDuration><sec>10</sec></leaseDuration>
+          <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
+"""
+_PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def discovery_env(env, directory):
+    """Add :data:`DISCOVERY_PROFILE` (written to ``directory``) to ``env`` unless it has one."""
+    if not any(env.get(v) for v in _PROFILE_VARS):
+        path = os.path.join(directory, 'fastdds_profile.xml')
+        with open(path, 'w', encoding='utf-8') as f:
+            f.write(DISCOVERY_PROFILE)
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = path
+    return env
+
 
 #: s to wait after the last step for the monitor's topics to be complete (a late DDS match
 #: gets them from the transient-local history)
@@ -55,7 +89,8 @@ def _write_overrides(path, node, params):
 
 def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir=None,
                   watchers=0):
-    """Return ({node name: argv}, kinds, params) for the run of ``scenario``.
+    """
+    Return ({node name: argv}, kinds, params) for the run of ``scenario``.
 
     Every node gets the scenario file, then a second parameter file (in ``workdir``, default
     a new temporary folder) with a section for the node that holds what the run sets on
@@ -80,7 +115,10 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
         scenario_path = os.path.join(workdir, f'{scenario.name}.yaml')
         with open(scenario_path, 'w', encoding='utf-8') as f:
             f.write(scenario.text)
-    common = {'mode': mode, 'use_sim_time': mode == 'lockstep'}
+    # The lockstep nodes work on the step stamps of the messages and stamp /diagnostics with
+    # their step, so they do not need the ROS clock: without use_sim_time they do not each
+    # take every /clock message (about half the CPU of a step).  The recorder keeps it.
+    common = {'mode': mode, 'use_sim_time': False}
     cmds = {}
     for node in ('plant', 'estimator', 'controller') + (('recorder',) if record else ()):
         exe = kinds.get(node, 'es_controller' if node == 'controller' else 'mcap_recorder')
@@ -94,6 +132,7 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
         if node == 'controller':
             over['wait_for_subscribers'] = 2 + bool(record) + watchers
         if node == 'recorder':
+            over['use_sim_time'] = mode == 'lockstep'
             over.update({'output': os.path.abspath(record), 'scenario_file': scenario.path,
                          'seed': params['plant']['seed']})
         extra = _write_overrides(os.path.join(workdir, f'{node}.params.yaml'), node, over)
@@ -103,7 +142,8 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
 
 
 class _Monitor:
-    """In-process rclpy node that follows the run (progress, completion, recorder counts).
+    """
+    In-process rclpy node that follows the run (progress, completion, recorder counts).
 
     It keeps, by stamp, the first message of ``plant_state``, ``theta_hat`` and of the
     ``extra`` topics (e.g. ``y``, ``theta``, ``gradient``), and the latest key/values of
@@ -147,31 +187,41 @@ class _Monitor:
                         self.recorded[key[6:]] = int(value)
 
     def start(self):
-        """Spin the monitor in a background thread (the main thread watches the run)."""
+        """
+        Spin the monitor in a background thread (the main thread watches the run).
+
+        The EventsExecutor: it costs a third of the CPU per message of the
+        SingleThreadedExecutor, CPU that the nodes of the run need on a small machine.
+        """
         import threading
-        from rclpy.executors import SingleThreadedExecutor
-        self.executor = SingleThreadedExecutor()
+        from .node_base import make_executor, SPIN_PERIOD
+        self.executor = make_executor('events')
         self.executor.add_node(self.node)
+        self._stop = False
+        self._period = SPIN_PERIOD
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
 
     def _spin(self):
         try:
-            self.executor.spin()
+            while not self._stop and self.rclpy.ok():
+                self.executor.spin_once(timeout_sec=self._period)
         except Exception:   # noqa: BLE001 (shutdown races end the thread quietly)
             pass
 
     def close(self):
         """Stop spinning and destroy the node."""
-        self.executor.shutdown(timeout_sec=1.0)
+        self._stop = True
         self.thread.join(timeout=2.0)
+        self.executor.shutdown()
         self.node.destroy_node()
 
 
 def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False,
                  record=True, progress=True, domain_id=None, log_dir=None, timeout=None,
                  live_topics=()):
-    """Run ``scenario`` through the node processes; return a :class:`RunResult`.
+    """
+    Run ``scenario`` through the node processes; return a :class:`RunResult`.
 
     ``live_topics``: further JointState topics (``y``, ``theta``, ``gradient``) that the
     in-process monitor keeps; they appear in ``RunResult.arrays`` beside ``t``,
@@ -191,7 +241,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     total = int(round(pp['duration'] / dt)) if pp['duration'] else None
     if domain_id is None:
         domain_id = os.environ.get('ROS_DOMAIN_ID') or random.randint(100, 199)
-    env = ros_env(domain_id=domain_id, log_dir=log_dir)
+    env = discovery_env(ros_env(domain_id=domain_id, log_dir=log_dir), log_dir)
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)      # the in-process monitor joins the same domain
     t_start = time.monotonic()
@@ -338,7 +388,8 @@ def run_main(argv=None):
 
 
 def summarize(result):
-    """Metrics of a finished run (from its record when there is one).
+    """
+    Metrics of a finished run (from its record when there is one).
 
     Always: steps, wall time, steps per second, exit codes, theta_hat at the first and the
     last step seen, and the ``achieved_rate_hz`` that the nodes report on /diagnostics
@@ -377,4 +428,3 @@ def format_summary(summary):
     if summary.get('record'):
         lines.append(f"record: {summary['record']}")
     return '\n'.join(lines)
-

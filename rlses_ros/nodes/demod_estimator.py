@@ -1,7 +1,7 @@
 """``demod_estimator``: the classical demodulation gradient estimator as a node."""
 
-from ..node_base import run_node
 from .estimator_node import EstimatorNode
+from ..node_base import run_node
 
 __all__ = ['DemodEstimatorNode', 'main']
 

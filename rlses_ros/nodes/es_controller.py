@@ -1,4 +1,7 @@
-"""ES controller node: theta_hat' = k h_theta, theta = theta_hat + S(t) (eqs. miso_controllaw, miso).
+"""
+ES controller node: theta_hat' = k h_theta, theta = theta_hat + S(t).
+
+The law of eqs. miso_controllaw and miso.
 
 Subscribes ``gradient`` (JointState, N values), publishes ``theta`` (applied, with dither)
 and ``theta_hat``.  Lockstep: after the gradient of step k arrives it publishes theta_{k+1};
@@ -22,14 +25,15 @@ __all__ = ['ControllerNode', 'integrate', 'main']
 
 
 def integrate(core, values):
-    """Integrate one validated gradient into ``core``; return None or the reason it was not.
+    """
+    Integrate one validated gradient into ``core``; return None or why it was refused.
 
     A gradient so large that theta_hat would overflow (possible only without bounds) is
     refused and theta_hat keeps its value.
     """
     old = core.theta_hat.copy()
     core.update(values)
-    if not np.all(np.isfinite(core.theta_hat)):
+    if not np.isfinite(core.theta_hat).all():
         core.theta_hat = old
         return 'overflow'
     return None
@@ -105,6 +109,8 @@ class ControllerNode(ESNode):
             else:
                 self.latest = (values, self.steady.now().nanoseconds)
             return
+        if reason:
+            self.drop('gradient', reason)
         ns = self.stamp_of(msg)
         expected = self.step * self.dt_ns
         if self.finished or ns < expected:
@@ -113,10 +119,10 @@ class ControllerNode(ESNode):
         if ns > expected:
             self.drop('gradient', 'unexpected_step')
             return
-        if not reason:
+        if not reason:                              # else: hold theta_hat for this step
             reason = integrate(self.core, values)
-        if reason:
-            self.drop('gradient', reason)           # hold theta_hat for this step
+            if reason:
+                self.drop('gradient', reason)
         if msg.header.frame_id == FINAL_FRAME:
             self.finished = True
             self.diagnostics_callback()
@@ -143,14 +149,20 @@ class ControllerNode(ESNode):
             self.counters['stale_gradient_ticks'] += 1
         if fresh == self.stale and self.latest is not None:
             self.stale = not fresh
-            log = self.get_logger()
-            (log.warning if self.stale else log.info)(
-                'gradient stale: holding theta_hat' if self.stale else
-                'gradient fresh again: integrating')
+            if self.stale:
+                self.get_logger().warning('gradient stale: holding theta_hat')
+            else:
+                self.get_logger().info('gradient fresh again: integrating')
         ns = self.get_clock().now().nanoseconds
         theta = self.core.theta((ns - self.t0) / 1e9)
         self.theta_pub.publish(joint_state(ns, self.names, theta))
         self.theta_hat_pub.publish(joint_state(ns, self.names, self.core.theta_hat))
+
+    def diagnostics_stamp_ns(self):
+        """Lockstep: the time of the current step."""
+        if self.mode == 'lockstep':
+            return self.step * self.dt_ns
+        return super().diagnostics_stamp_ns()
 
     def diagnostic_values(self):
         """Saturation, step, theta_hat and (real time) the freshness of the gradient."""

@@ -1,4 +1,5 @@
-"""Gradient estimator node (RLS or demodulation): (y_k, theta_k) -> gradient h_k.
+"""
+Gradient estimator node (RLS or demodulation): (y_k, theta_k) -> gradient h_k.
 
 Subscribes ``y`` (JointState, one value) and ``theta`` (N values), publishes ``gradient``
 (N values) stamped like its inputs.  Lockstep: y and theta are paired by their stamps and
@@ -11,8 +12,11 @@ Finite but absurd inputs (say y = 1e308) that would overflow the estimator's sta
 Restart: a lockstep estimator started mid-run receives the transient-local history of y and
 theta (up to :data:`~rlses_ros.qos.LOCKSTEP_DEPTH` steps) and replays it in step order, so
 its state catches up to the current step (exactly, when the history reaches back to step 0).
-A step whose successor theta_{k+1} is already there has been answered by the estimator that
-ran before; its gradient is not published again (counted as ``catch_up_steps``).
+Steps are processed strictly in order, from the first valid theta on, so a pair that is
+complete before its turn (two bad messages stamped with a later step, say) waits for it.
+A replayed step whose successor theta_{k+1} is already buffered has been answered by the
+estimator that ran before: its gradient is not published again (``catch_up_steps``);
+otherwise (it depends on which history arrives first) the controller drops the repeat.
 
 Real-time: a timer at ``rate`` updates with the newest y and theta when both are fresh.
 """
@@ -31,24 +35,24 @@ _BUFFER = 4096   # stamps kept while waiting for the partner message
 
 def core_finite(core):
     """Return True if the estimator's estimate and internal state are all finite."""
-    arrays = [core.gradient]
     rls = getattr(core, 'rls', None)
     if rls is not None:
-        arrays += [rls.x, rls.P, core.z_filter.lowpass.x, core.phi_filter.lowpass.x]
+        arrays = (rls.x, rls.P, core.z_filter.lowpass.x, core.phi_filter.lowpass.x)
     else:
-        arrays += [core.highpass.lowpass.x, core.lowpass.x]
-    return all(np.all(np.isfinite(a)) for a in arrays)
+        arrays = (core.highpass.lowpass.x, core.lowpass.x)
+    return all(np.isfinite(a).all() for a in arrays)
 
 
 def estimate(core, t, y, theta):
-    """Update ``core`` with one validated pair; return (gradient, None) or (held, reason).
+    """
+    Update ``core`` with one validated pair; return (gradient, None) or (held, reason).
 
     If the update leaves a non-finite estimate or state (overflow from finite but absurd
     inputs), the estimator is reset and the estimate before the update is returned.
     """
     held = core.gradient
     grad = core.update(t, y, theta)
-    if np.all(np.isfinite(grad)) and core_finite(core):
+    if np.isfinite(grad).all() and core_finite(core):
         return grad, None
     core.reset()
     return held, 'overflow'
@@ -68,9 +72,10 @@ class EstimatorNode(ESNode):
         self.y_sub = self.create_subscription(JointState, 'y', self.y_callback, self.qos)
         self.theta_sub = self.create_subscription(JointState, 'theta', self.theta_callback,
                                                   self.qos)
-        self.ys = {}          # stamp -> (y or None, frame_id)
-        self.thetas = {}      # stamp -> theta or None
+        self.ys = {}          # stamp -> (y or None for a fault, frame_id)
+        self.thetas = {}      # stamp -> (theta or None for a fault, '')
         self.last = -1        # last processed stamp (ns)
+        self.start = None     # stamp of the first step (the first valid theta)
         self.latest_y = self.latest_theta = None
         self.trace_peak = 0.0
         self.dt_ns = step_ns(self.p['sample_time'])
@@ -88,16 +93,26 @@ class EstimatorNode(ESNode):
         self.checked(make_estimator, self.kind, self._core_params(p))
 
     def apply_parameters(self, changed):
-        """Rebuild the core, keeping the estimate, covariance and filter states."""
+        """
+        Rebuild the core, keeping the estimate, covariance and filter states.
+
+        A change of the model's structure (``model``, ``hessian``: another number of
+        parameters) starts the new estimator afresh.
+        """
         old, new = self.core, make_estimator(self.kind, self._core_params())
         keep = {'initial_covariance', 'initial_gradient'} & set(changed)
-        if hasattr(old, 'rls'):
+        if hasattr(old, 'rls') and old.rls.x.shape != new.rls.x.shape:
+            self.get_logger().info('estimator model changed: starting afresh')
+        elif hasattr(old, 'rls'):
             new.rls.x = old.rls.x.copy()
             if not keep:
                 new.rls.P = old.rls.P.copy()
             new.z_filter.lowpass.x = old.z_filter.lowpass.x.copy()
             new.phi_filter.lowpass.x = old.phi_filter.lowpass.x.copy()
             new._started, new._prev = old._started, getattr(old, '_prev', None)
+            for attr in ('centre', 'noise_var', 'phi', 'z'):     # quadratic model state
+                if hasattr(old, attr) and hasattr(new, attr):
+                    setattr(new, attr, getattr(old, attr))
         else:
             new.highpass.lowpass.x = old.highpass.lowpass.x.copy()
             new.lowpass.x = old.lowpass.x.copy()
@@ -106,7 +121,7 @@ class EstimatorNode(ESNode):
 
     # -- inputs ---------------------------------------------------------------------------
     def y_callback(self, msg):
-        """Store y_k (or its fault) by stamp and process the step once theta_k is there."""
+        """Keep y_k (or its fault) by stamp and process the steps that are complete."""
         self.counters['received/y'] += 1
         value, reason = read_vector(msg, 1)
         ns = self.stamp_of(msg)
@@ -116,15 +131,12 @@ class EstimatorNode(ESNode):
             if not reason:
                 self.latest_y = (value[0], ns, self.steady.now().nanoseconds)
             return
-        if ns <= self.last or ns in self.ys:
-            self.drop('y', 'old_or_repeated')
-            return
-        self.ys[ns] = (None if reason else float(value[0]), msg.header.frame_id)
-        if ns in self.thetas:
-            self.process(ns)
+        if self.keep('y', self.ys, ns, None if reason else float(value[0]),
+                     msg.header.frame_id):
+            self.advance()
 
     def theta_callback(self, msg):
-        """Store theta_k (or its fault) by stamp and process the step once y_k is there."""
+        """Keep theta_k (or its fault) by stamp and process the steps that are complete."""
         self.counters['received/theta'] += 1
         value, reason = read_vector(msg, self.n)
         ns = self.stamp_of(msg)
@@ -134,21 +146,45 @@ class EstimatorNode(ESNode):
             if not reason:
                 self.latest_theta = (value, ns, self.steady.now().nanoseconds)
             return
-        if ns <= self.last or ns in self.thetas:
-            self.drop('theta', 'old_or_repeated')
-            return
-        self.thetas[ns] = None if reason else value
-        if ns in self.ys:
+        if self.keep('theta', self.thetas, ns, None if reason else value, ''):
+            if self.start is None and not reason:
+                self.start = ns                           # the run starts at the first theta
+            self.advance()
+
+    def keep(self, topic, buf, ns, value, frame):
+        """
+        Buffer an input of stamp ``ns`` (None: a fault); return False if it is dropped.
+
+        Dropped: a stamp already processed, off the step grid, or already buffered; a valid
+        value replaces a buffered fault of its stamp (a bad message does not take the slot
+        of the good one that follows).
+        """
+        old = buf.get(ns)
+        if ns <= self.last or ns % self.dt_ns or (old is not None and (
+                value is None or old[0] is not None)):
+            self.drop(topic, 'old_or_repeated' if ns % self.dt_ns == 0 else 'off_step')
+            return False
+        buf[ns] = (value, frame)
+        return True
+
+    def advance(self):
+        """
+        Process, in step order, every step whose y and theta are both there.
+
+        The first step is that of the first valid theta (step 0, or the oldest step of the
+        transient-local history after a restart); then k+1 follows k.  So a pair that
+        completes out of order, say two bad messages stamped with a later step, waits for
+        its turn instead of skipping the steps in between.
+        """
+        ns = self.start if self.last < 0 else self.last + self.dt_ns
+        while ns is not None and ns in self.ys and ns in self.thetas:
             self.process(ns)
+            ns += self.dt_ns
 
     def process(self, ns):
-        """Update the estimate with the pair of stamp ``ns`` and publish the gradient.
-
-        Pairs complete in step order (each input stream is ordered), so the only complete
-        pair is the newest one; partners older than it can never pair any more.
-        """
+        """Update the estimate with the pair of stamp ``ns`` and publish the gradient."""
         y, frame = self.ys.pop(ns)
-        theta = self.thetas.pop(ns)
+        theta, _ = self.thetas.pop(ns)
         if y is not None and theta is not None:
             grad, reason = estimate(self.core, ns_to_time(ns), y, theta)
             if reason:
@@ -159,7 +195,8 @@ class EstimatorNode(ESNode):
         else:
             grad = self.core.gradient                     # held: the fault is dropped
         self.last = ns
-        if self.thetas.get(ns + self.dt_ns) is not None and frame != FINAL_FRAME:
+        following = self.thetas.get(ns + self.dt_ns)
+        if following is not None and following[0] is not None and frame != FINAL_FRAME:
             self.counters['catch_up_steps'] += 1          # answered before a restart
         else:
             self.pub.publish(joint_state(ns, self.names, grad, frame))
@@ -203,6 +240,12 @@ class EstimatorNode(ESNode):
         self.last = ns
         self.pub.publish(joint_state(ns, self.names, grad))
 
+    def diagnostics_stamp_ns(self):
+        """Lockstep: the time of the last step processed."""
+        if self.mode == 'lockstep':
+            return max(self.last, 0)
+        return super().diagnostics_stamp_ns()
+
     def diagnostic_values(self):
         """Estimate, and for RLS the covariance (now and its peak) and the excitation |phi|."""
         out = {'gradient': np.array2string(self.core.gradient, precision=6)}
@@ -211,6 +254,6 @@ class EstimatorNode(ESNode):
             out['covariance_trace'] = f'{np.trace(rls.P):.6g}'
             out['covariance_trace_peak'] = f'{self.trace_peak:.6g}'
             out['covariance_max_eig'] = f'{np.max(np.linalg.eigvalsh(rls.P)):.6g}'
-            out['excitation_phi_norm'] = f'{np.linalg.norm(self.core.phi):.6g}'
+            out['excitation_phi_norm'] = f'{np.hypot.reduce(self.core.phi):.6g}'  # no overflow
             out['forgetting_suspended_steps'] = rls.forgetting_suspended
         return out

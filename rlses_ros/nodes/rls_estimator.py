@@ -1,7 +1,7 @@
 """``rls_estimator``: the paper's RLS gradient estimator as a node."""
 
-from ..node_base import run_node
 from .estimator_node import EstimatorNode
+from ..node_base import run_node
 
 __all__ = ['RLSEstimatorNode', 'main']
 

@@ -1,0 +1,206 @@
+"""
+The nodes as OS processes over DDS: convergence, offline equality, parameters, remaps.
+
+Each test runs a scalar quadratic map (maximum 0 at u_star = 0.5, curvature 2) for a few
+seconds of simulation time at T = 0.01 s, in its own ROS domain (see conftest.py).
+"""
+
+import json
+
+from conftest import node_argv, quadratic_scenario, STEP_NS, T, TIMEOUT, write_scenario
+import numpy as np
+import pytest
+from rlses_ros.procs import find_executable
+from rlses_ros.runner import node_commands, run_scenario
+from rlses_ros.scenario import load_scenario
+from rlses_ros.simulator import simulate
+
+pytestmark = pytest.mark.ros
+
+LIVE = ('y', 'theta', 'gradient')
+
+
+def run(path, ros_env, tmp_path, **kwargs):
+    """Run a scenario through the node processes (no record); return the RunResult."""
+    result = run_scenario(load_scenario(path), record=False, progress=False,
+                          domain_id=int(ros_env['ROS_DOMAIN_ID']),
+                          log_dir=str(tmp_path / 'run_log'), timeout=TIMEOUT,
+                          live_topics=LIVE, **kwargs)
+    assert set(result.exit_codes.values()) == {0}, result.exit_codes
+    return result
+
+
+def assert_equals_offline(result, offline):
+    """theta_hat, theta, gradient, y and y_true of a ROS run equal the offline run (1e-9)."""
+    a = result.arrays
+    steps = len(offline.t)
+    assert result.steps == steps
+    np.testing.assert_array_equal(np.round(a['t'] / T).astype(int), np.arange(steps))
+    for topic in LIVE:
+        np.testing.assert_array_equal(np.round(a[f'{topic}_t'] / T).astype(int),
+                                      np.arange(steps), err_msg=topic)
+    np.testing.assert_allclose(a['theta_hat'], offline.theta_hat, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a['theta'], offline.theta, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a['gradient'], offline.gradient, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a['y'][:, 0], offline.y, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a['plant_state'][:, 0], offline.y_true, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize('estimator', ['rls_estimator', 'demod_estimator'])
+def test_closed_loop_converges_and_equals_offline(estimator, ros_env, tmp_path):
+    path = write_scenario(tmp_path / 'quad.yaml', quadratic_scenario(estimator))
+    result = run(path, ros_env, tmp_path)
+    offline = simulate(path)
+    assert_equals_offline(result, offline)
+    th = result.arrays['theta_hat'][:, 0]
+    assert th[0] == 0.0
+    assert abs(th[-1] - 0.5) < 0.01                      # converged to u_star
+    assert abs(th[len(th) // 6] - 0.5) > 5 * abs(th[-1] - 0.5)   # ... by moving there
+    y_true = result.arrays['plant_state'][:, 0]
+    assert y_true[-1] >= -0.0026 and y_true[0] == -0.25     # loss: dither a^2 = 0.0025
+
+
+def test_rerun_with_noise_is_identical_and_seed_is_honoured(ros_env, tmp_path):
+    path = write_scenario(tmp_path / 'noisy.yaml', quadratic_scenario(noise_sigma=0.05,
+                                                                      seed=7, duration=2.0))
+    first = run(path, ros_env, tmp_path)
+    second = run(path, ros_env, tmp_path)
+    for key in ('t', 'theta_hat', 'plant_state') + LIVE:
+        np.testing.assert_array_equal(first.arrays[key], second.arrays[key], err_msg=key)
+    assert_equals_offline(first, simulate(path))
+    other = run(path, ros_env, tmp_path, seed=8)          # --seed beats the file's seed
+    assert_equals_offline(other, simulate(path, seed=8))
+    noise = first.arrays['y'][:, 0] - first.arrays['plant_state'][:, 0]
+    assert 0.03 < np.std(noise) < 0.07
+    assert np.max(np.abs(other.arrays['y'] - first.arrays['y'])) > 0.05
+
+
+def start_loop(nodes, probe, path, mode='lockstep', remaps=None, skip=()):
+    """Start plant, estimator and controller of a scenario; return (processes, commands)."""
+    cmds, _, _ = node_commands(load_scenario(path), mode, workdir=str(nodes.log_dir))
+    procs = {}
+    for name in ('plant', 'estimator', 'controller'):
+        argv = list(cmds[name])
+        for remap in (remaps or {}).get(name, ()):
+            argv += ['-r', remap]
+        cmds[name] = argv
+        if name not in skip:
+            procs[name] = nodes.start(name, argv)
+    probe.processes = list(procs.values())
+    return procs, cmds
+
+
+def test_parameters_change_at_run_time_and_bad_values_are_rejected(nodes, probe, tmp_path):
+    path = write_scenario(tmp_path / 'endless.yaml',
+                          quadratic_scenario(noise_sigma=0.01, duration=0.0))
+    theta_hat = probe.listen('theta_hat')
+    start_loop(nodes, probe, path)
+    probe.wait_for(lambda: theta_hat.count() > 100 and abs(theta_hat.last()[0] - 0.5) < 0.03,
+                   'theta_hat near u_star = 0.5')
+
+    # rejected: out of range / wrong type; the reason names parameter and range
+    for node, name, value, words in (
+            ('controller', 'rate_limit', -1.0, ['controller.rate_limit', '-1.0', '>= 0']),
+            ('controller', 'gain', 'fast', ['controller.gain', "'fast'", 'not a list of']),
+            ('estimator', 'forgetting', 0.0, ['estimator.forgetting', '0.0', '> 0']),
+            ('plant', 'noise_sigma', -0.5, ['plant.noise_sigma', '-0.5', '>= 0'])):
+        (res,) = probe.set_parameters(node, **{name: value})
+        assert not res.successful, (node, name)
+        for word in words:
+            assert word in res.reason, (word, res.reason)
+    assert probe.get_parameters('controller', 'rate_limit', 'gain') == [0.0, 2.0]
+    assert probe.get_parameters('estimator', 'forgetting') == [5.0]
+    assert probe.get_parameters('plant', 'noise_sigma') == [0.01]
+
+    # accepted: the plant's optimum moves, and the loop follows it
+    (res,) = probe.set_parameters('plant', u_star=[-0.5])
+    assert res.successful, res.reason
+    probe.wait_for(lambda: abs(theta_hat.last()[0] + 0.5) < 0.03,
+                   'theta_hat near the new u_star = -0.5')
+
+    # accepted: gain 0 stops the integration (theta_hat stays bit for bit constant)
+    (res,) = probe.set_parameters('controller', gain=0.0)
+    assert res.successful, res.reason
+    assert probe.get_parameters('controller', 'gain') == [0.0]
+    seen = theta_hat.count()
+
+    def held():
+        values = theta_hat.values()[seen:]
+        return len(values) > 60 and len({v[0] for v in values[-50:]}) == 1
+    probe.wait_for(held, '50 identical theta_hat after gain := 0')
+    assert abs(theta_hat.last()[0] + 0.5) < 0.1
+
+
+def test_remapped_topics_carry_the_loop(nodes, probe, tmp_path):
+    path = write_scenario(tmp_path / 'quad.yaml', quadratic_scenario(duration=2.0))
+    remaps = {'plant': ['y:=my_y', 'theta:=my_theta'],
+              'estimator': ['y:=my_y', 'theta:=my_theta', 'gradient:=my_gradient'],
+              'controller': ['theta:=my_theta', 'gradient:=my_gradient']}
+    my_y, my_theta = probe.listen('my_y'), probe.listen('my_theta')
+    theta_hat, state = probe.listen('theta_hat'), probe.listen('plant_state')
+    start_loop(nodes, probe, path, remaps=remaps)
+    probe.wait_for(lambda: state.final is not None, 'the last step')
+    topics = {name for name, _ in probe.node.get_topic_names_and_types()}
+    assert {'/my_y', '/my_theta', '/my_gradient'} <= topics
+    assert not {'/y', '/theta', '/gradient'} & topics, topics
+    offline = simulate(path)
+    steps = len(offline.t)
+    assert my_y.steps() == my_theta.steps() == theta_hat.steps() == list(range(steps))
+    np.testing.assert_allclose(np.array(theta_hat.values())[:, 0], offline.theta_hat[:, 0],
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.array(my_y.values())[:, 0], offline.y, rtol=0, atol=1e-9)
+    assert abs(theta_hat.last()[0] - 0.5) < 0.02
+
+
+@pytest.mark.parametrize('executable, node, param, value, allowed', [
+    ('es_controller', 'controller', 'rate_limit', -0.5, 'must be >= 0'),
+    ('rls_estimator', 'estimator', 'forgetting', -1.0, 'must be > 0'),
+    ('static_map_plant', 'plant', 'noise_sigma', -0.1, 'must be >= 0'),
+])
+def test_parameter_file_out_of_range_exits_2_with_one_line(
+        executable, node, param, value, allowed, spawn_piped, tmp_path):
+    sections = quadratic_scenario()
+    sections[node][param] = value
+    path = write_scenario(tmp_path / 'bad.yaml', sections)
+    process = spawn_piped(node, node_argv(executable, node, path))
+    out, err = process.communicate(timeout=TIMEOUT)
+    lines = [line for line in err.decode().splitlines() if line.strip()]
+    assert process.returncode == 2, (out, err)
+    assert len(lines) == 1, lines
+    for word in (f'{node}.{param}', repr(value), allowed):
+        assert word in lines[0], (word, lines[0])
+
+
+def test_realtime_run_reports_rate_and_climbs(ros_env, spawn_piped, tmp_path):
+    sections = quadratic_scenario(common={'rate': 100.0})
+    path = write_scenario(tmp_path / 'rt.yaml', sections)
+    argv = find_executable('rlses') + [
+        'run', path, '--realtime', '--duration', '2', '--no-record', '--json', '--quiet',
+        '--domain-id', ros_env['ROS_DOMAIN_ID']]
+    proc = spawn_piped('rlses', argv)
+    out, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == 0, err.decode()[-3000:]
+    summary = json.loads(out)
+    assert set(summary['exit_codes'].values()) == {0}
+    rates = summary['achieved_rate_hz']
+    assert {'controller', 'plant', 'estimator'} <= set(rates)
+    assert all(np.isfinite(r) and r > 0 for r in rates.values())
+    first, final = summary['theta_hat_first'][0], summary['theta_hat_final'][0]
+    assert first == pytest.approx(0.0, abs=0.02)
+    assert 0.1 < final < 1.0, summary          # climbed towards u_star = 0.5, not away
+    assert summary['steps'] > 100, summary
+
+
+def test_step_stamps_and_final_frame(nodes, probe, tmp_path):
+    """Every message of a lockstep run carries the exact step time; the last one 'final'."""
+    path = write_scenario(tmp_path / 'quad.yaml', quadratic_scenario(duration=0.5))
+    streams = {t: probe.listen(t) for t in ('y', 'theta', 'theta_hat', 'gradient',
+                                            'plant_state')}
+    start_loop(nodes, probe, path)
+    probe.wait_for(lambda: all(s.count() >= 50 for s in streams.values()), 'every step')
+    for topic, stream in streams.items():
+        stamps = [ns for ns, _, _ in stream.messages]
+        if topic in ('y', 'gradient', 'plant_state'):
+            assert stream.final == 49 * STEP_NS, topic
+        assert sorted(set(stamps)) == [k * STEP_NS for k in range(50)], topic
+        assert len(stamps) == 50, topic                  # each step exactly once
