@@ -29,7 +29,8 @@ from rclpy.signals import SignalHandlerOptions
 from rlses_ros.node_base import make_executor
 from rlses_ros.procs import find_executable, NodeGroup, ros_env as make_ros_env, spawn
 from rlses_ros.qos import es_qos
-from rlses_ros.runner import discovery_env
+from rlses_ros.runner import discovery_env, node_commands
+from rlses_ros.scenario import load_scenario
 from rlses_ros.timebase import FINAL_FRAME, stamp_ns
 from sensor_msgs.msg import JointState
 import yaml
@@ -102,6 +103,23 @@ def node_argv(executable, name, *params_files, remaps=(), params=None):
     for key, value in (params or {}).items():
         argv += ['-p', f'{key}:={value}']
     return argv
+
+
+def start_loop(nodes, probe, path, mode='lockstep', remaps=None):
+    """
+    Start plant, estimator and controller of a scenario as ``rlses run`` would.
+
+    ``remaps``: {node: [remap, ...]} added to that node's command.  The probe watches the
+    processes (a wait fails early when one exits).  Return (processes, commands) by name.
+    """
+    cmds, _, _ = node_commands(load_scenario(path), mode, workdir=str(nodes.log_dir))
+    procs = {}
+    for name in ('plant', 'estimator', 'controller'):
+        for remap in (remaps or {}).get(name, ()):
+            cmds[name] = cmds[name] + ['-r', remap]
+        procs[name] = nodes.start(name, cmds[name])
+    probe.processes = list(procs.values())
+    return procs, cmds
 
 
 def logs(log_dir):

@@ -10,18 +10,17 @@ import json
 import math
 import os
 import signal
+import subprocess
 import threading
 import time
 
-from conftest import (alive, descendants, node_argv, quadratic_scenario, STEP_NS, T,
-                      TIMEOUT, write_scenario)
+from conftest import (alive, descendants, node_argv, quadratic_scenario, start_loop,
+                      STEP_NS, T, TIMEOUT, write_scenario)
 import numpy as np
 import pytest
 from rlses_ros.factory import make_controller, make_estimator, resolve_params
 from rlses_ros.node_base import joint_state
 from rlses_ros.procs import find_executable
-from rlses_ros.runner import node_commands
-from rlses_ros.scenario import load_scenario
 from rlses_ros.simulator import simulate
 from rlses_ros.timebase import FINAL_FRAME
 
@@ -35,17 +34,6 @@ def node_params(sections, node, kind):
     over = dict(sections['/**'])
     over.update(sections.get(node, {}))
     return resolve_params(kind, over, node)
-
-
-def start_loop(nodes, probe, path, mode='lockstep', remaps=None):
-    """Start plant, estimator and controller of a scenario; return (processes, commands)."""
-    cmds, _, _ = node_commands(load_scenario(path), mode, workdir=str(nodes.log_dir))
-    for name, remap in (remaps or {}).items():
-        cmds[name] = cmds[name] + ['-r', remap]
-    procs = {name: nodes.start(name, cmds[name]) for name in ('plant', 'estimator',
-                                                              'controller')}
-    probe.processes = list(procs.values())
-    return procs, cmds
 
 
 def assert_all_finite(*streams):
@@ -338,7 +326,7 @@ def test_lockstep_node_restarted_mid_run_catches_up(victim, relayed, into, nodes
                                             'plant_state') if t != relayed}
     streams[relayed] = relay.stream
     procs, cmds = start_loop(nodes, probe, path,
-                             remaps={into: f'{relayed}:={relayed}_relay'})
+                             remaps={into: [f'{relayed}:={relayed}_relay']})
     probe.wait_for(lambda: relay.held, f'{relayed} of step 100 held')
     procs[victim].send_signal(signal.SIGKILL)
     procs[victim].wait(timeout=TIMEOUT)
@@ -382,7 +370,7 @@ def test_signal_stops_busy_nodes_within_2_s_with_exit_0(sig, estimator, plant, n
     for name, process in procs.items():
         try:
             codes[name] = process.wait(timeout=max(0.0, deadline - time.monotonic()))
-        except Exception:  # noqa: BLE001 (subprocess.TimeoutExpired: reported below)
+        except subprocess.TimeoutExpired:
             codes[name] = 'still running after 2 s'
     assert codes == {'plant': 0, 'estimator': 0, 'controller': 0}
 

@@ -7,11 +7,12 @@ seconds of simulation time at T = 0.01 s, in its own ROS domain (see conftest.py
 
 import json
 
-from conftest import node_argv, quadratic_scenario, STEP_NS, T, TIMEOUT, write_scenario
+from conftest import (node_argv, quadratic_scenario, start_loop, STEP_NS, T, TIMEOUT,
+                      write_scenario)
 import numpy as np
 import pytest
 from rlses_ros.procs import find_executable
-from rlses_ros.runner import node_commands, run_scenario
+from rlses_ros.runner import run_scenario
 from rlses_ros.scenario import load_scenario
 from rlses_ros.simulator import simulate
 
@@ -73,21 +74,6 @@ def test_rerun_with_noise_is_identical_and_seed_is_honoured(ros_env, tmp_path):
     noise = first.arrays['y'][:, 0] - first.arrays['plant_state'][:, 0]
     assert 0.03 < np.std(noise) < 0.07
     assert np.max(np.abs(other.arrays['y'] - first.arrays['y'])) > 0.05
-
-
-def start_loop(nodes, probe, path, mode='lockstep', remaps=None, skip=()):
-    """Start plant, estimator and controller of a scenario; return (processes, commands)."""
-    cmds, _, _ = node_commands(load_scenario(path), mode, workdir=str(nodes.log_dir))
-    procs = {}
-    for name in ('plant', 'estimator', 'controller'):
-        argv = list(cmds[name])
-        for remap in (remaps or {}).get(name, ()):
-            argv += ['-r', remap]
-        cmds[name] = argv
-        if name not in skip:
-            procs[name] = nodes.start(name, argv)
-    probe.processes = list(procs.values())
-    return procs, cmds
 
 
 def test_parameters_change_at_run_time_and_bad_values_are_rejected(nodes, probe, tmp_path):

@@ -25,6 +25,9 @@ from rlses_ros.nodes.es_controller import ControllerNode, integrate
 from rlses_ros.nodes.estimator_node import core_finite, estimate
 from rlses_ros.nodes.rls_estimator import RLSEstimatorNode
 
+#: the generated input overflows numpy on purpose; the nodes count it, numpy warns
+pytestmark = pytest.mark.filterwarnings('ignore::RuntimeWarning')
+
 SETTINGS = settings(derandomize=True, max_examples=40, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow,
                                            HealthCheck.function_scoped_fixture])
