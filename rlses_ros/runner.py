@@ -280,9 +280,18 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
                     done = now - final_seen > _GRACE or all(
                         len(store) >= steps for store in monitor.live.values())
                 if done and record:
+                    # lockstep: every topic has one sample per step; real time: only the
+                    # plant's topics do (the other nodes publish at their own timer rates)
+                    if final_seen is None:
+                        final_seen = now
                     steps = len(monitor.state)
-                    done = all(monitor.recorded.get(t, 0) >= steps
-                               for t in ('y', 'theta', 'theta_hat', 'gradient', 'plant_state'))
+                    topics = ('y', 'plant_state') if realtime else (
+                        'y', 'theta', 'theta_hat', 'gradient', 'plant_state')
+                    done = all(monitor.recorded.get(t, 0) >= steps for t in topics)
+                    if not done and now - final_seen > 2 * _GRACE:
+                        sys.stderr.write('rlses run: the recorder did not report every step '
+                                         f'within {2 * _GRACE:.0f} s; stopping anyway\n')
+                        done = True
                 if done:
                     break
                 if now - t_start > limit:
