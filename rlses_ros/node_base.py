@@ -267,7 +267,7 @@ def make_executor(name, context=None):
     return SingleThreadedExecutor(context=context)
 
 
-def run_node(node_class, args=None, **kwargs):
+def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
     """
     Run a node class as the ``main()`` of an executable; return the process exit code.
 
@@ -277,7 +277,9 @@ def run_node(node_class, args=None, **kwargs):
     checks at least every :data:`SPIN_PERIOD` s: no exception is ever raised inside a
     callback or inside rclpy (which can leave rclpy in a broken state), and the node stops
     within that period plus the callback that is running.  (EventsExecutor.spin() of
-    Jazzy ignores signals altogether, which is a second reason for the loop.)
+    Jazzy ignores signals altogether, which is a second reason for the loop.)  ``errors``:
+    the exception types reported as that one line (nodes that are not ESNode, such as the
+    recorder, add their own); such a node spins in the SingleThreadedExecutor.
     """
     stop = []
     handlers = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
@@ -287,13 +289,13 @@ def run_node(node_class, args=None, **kwargs):
     code = 0
     try:
         node = node_class(**kwargs)
-        executor = make_executor(node.p['executor'])
+        executor = make_executor(getattr(node, 'p', {}).get('executor', 'single_threaded'))
         executor.add_node(node)
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RlsesError as exc:
+    except errors as exc:
         print(f'[{node_class.kind}] error: {exc}', file=sys.stderr, flush=True)
         code = 2
     finally:

@@ -32,10 +32,8 @@ from typing import Any, Callable, Dict, List, Optional
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -43,6 +41,7 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
 from .errors import ParameterRangeError
+from .node_base import run_node
 from .params import ParamSpec, validate
 from .qos import es_qos, latched_qos, qos_to_yaml, REALTIME_DEPTH
 from .record import cdr_stamp_ns, message_class, RecordError, RunWriter, TypeNotFoundError
@@ -175,6 +174,9 @@ class _ParameterFetch:
 
 class RecorderNode(Node):
     """Node ``recorder``: raw subscriptions written into a :class:`RunWriter`."""
+
+    #: executable name in error lines (:func:`rlses_ros.node_base.run_node`)
+    kind = 'mcap_recorder'
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
@@ -374,6 +376,10 @@ class RecorderNode(Node):
         """Hand the data written so far to the OS (bounds what a SIGKILL loses)."""
         self.writer.flush()
 
+    def shutdown(self) -> None:
+        """Finish the file before the node is destroyed (called by run_node)."""
+        self.finish()
+
     def finish(self) -> None:
         """Write the final metadata, summary and footer; safe to call twice."""
         if self.writer.finished:
@@ -384,24 +390,9 @@ class RecorderNode(Node):
 
 
 def main(args: Optional[List[str]] = None) -> int:
-    """Run the recorder until SIGINT / SIGTERM; return the exit status."""
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = RecorderNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterException, ParameterRangeError, RecordError, OSError) as err:
-        print(f'[mcap_recorder] error: {err}', file=sys.stderr, flush=True)
-        status = 2
-    finally:
-        if node is not None:
-            node.finish()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    """Run the recorder until SIGINT / SIGTERM (the file is finished); return the status."""
+    return run_node(RecorderNode, args,
+                    errors=(ParameterException, ParameterRangeError, RecordError, OSError))
 
 
 if __name__ == '__main__':
