@@ -53,8 +53,9 @@ class PlantNode(ESNode):
         self.y_pub = self.create_publisher(JointState, 'y', self.qos)
         self.state_pub = self.create_publisher(JointState, 'plant_state', self.qos)
         self.info_pub = self.create_publisher(String, 'plant_info', latched_qos())
-        self.sub = self.create_subscription(JointState, 'theta', self.theta_callback,
-                                            self.qos)
+        self.sub = self.create_subscription(JointState, 'theta',
+                                            self.gated(self.theta_callback), self.qos)
+        self.init_gate()          # the first theta waits until y, plant_state... are matched
         self.publish_info()
         self.theta = np.array(self.p['theta0'], dtype=float)   # applied when input is bad
         self.step = None          # next step to process (set by the first theta)

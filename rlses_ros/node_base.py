@@ -21,12 +21,15 @@ lives here once:
   end the node within :data:`SPIN_PERIOD` s with exit code 0, also in the middle of a busy
   lockstep run.
 
-Two parameters belong to the node machinery rather than to a model, so they are declared
-here (:data:`NODE_PARAMS`) and not in the tables: ``diagnostics_period`` and ``executor``:
+Three parameters belong to the node machinery rather than to a model, so they are declared
+here (:data:`NODE_PARAMS`) and not in the tables: ``diagnostics_period``, ``executor``:
 ``'events'`` (default), rclpy's EventsExecutor, which takes about a third of the CPU per
 message of ``'single_threaded'``, the classic SingleThreadedExecutor (measured with
 ``benchmarks/lockstep_benchmark.py``).  Both run the callbacks of a node one at a time,
 in the order the messages arrive, so the choice never changes the numbers of a run.
+And ``start_gate``: 'TOPIC:N' entries that hold the node's first output until its
+publisher of TOPIC has N matched subscribers (:meth:`ESNode.init_gate`); ``rlses run``
+sets them so that the recorder and its own monitor hear every step from step 0.
 """
 
 import array
@@ -52,6 +55,7 @@ from .qos import es_qos
 from .timebase import stamp_ns
 
 __all__ = ['ESNode', 'run_node', 'make_executor', 'joint_state', 'read_vector', 'plain',
+           'parse_start_gate', 'GATE_PERIOD',
            'READ_ONLY', 'NODE_PARAMS', 'EXECUTORS', 'SPIN_PERIOD']
 
 #: longest time (s) the spin loop waits before it looks at the stop flag again
@@ -66,11 +70,34 @@ NODE_PARAMS = [
               low=0.0, low_open=True, high=3600.0),
     ParamSpec('executor', 'events', "rclpy executor: 'events' (EventsExecutor, faster) or "
               "'single_threaded' (SingleThreadedExecutor)", 'string', choices=EXECUTORS),
+    ParamSpec('start_gate', [], "entries 'TOPIC:N': the node's first output waits until its "
+              'publisher of TOPIC has at least N matched subscribers, so that observers '
+              'such as the recorder miss nothing ([]: no wait)', 'string_array'),
 ]
+
+#: how often (s of wall time) a closed start gate is looked at again
+GATE_PERIOD = 0.01
 
 #: parameters that cannot change while a node runs (they fix the timeline or the dimension)
 READ_ONLY = ('mode', 'sample_time', 'rate', 'theta0', 'use_sim_time', 'map', 'road',
-             'substeps', 'executor')
+             'substeps', 'executor', 'start_gate')
+
+
+def parse_start_gate(entries, node_name):
+    """Return [(topic, N)] of ``start_gate`` entries 'TOPIC:N'; raise naming a bad one."""
+    gate = []
+    for entry in entries:
+        topic, _, count = entry.rpartition(':')
+        try:
+            n = int(count)
+        except ValueError:
+            n = -1
+        if not topic or not 0 <= n <= 100:
+            raise ParameterRangeError(
+                f"{node_name}.start_gate: {entry!r} is not allowed: must be 'TOPIC:N' with "
+                'N an integer >= 0 and <= 100')
+        gate.append((topic, n))
+    return gate
 
 
 def joint_state(ns, names, values, frame_id=''):
@@ -132,6 +159,80 @@ class ESNode(Node):
         self.add_on_set_parameters_callback(self.validate_parameters_callback)
         self.add_post_set_parameters_callback(self.apply_parameters_callback)
         self._warn_unknown_overrides()
+        self._gate = parse_start_gate(self.p['start_gate'], self.get_name())
+        self._held = [] if self._gate else None     # inputs held while the gate is closed
+        self._gate_timer = None
+
+    # -- start gate -----------------------------------------------------------------------
+    def init_gate(self):
+        """
+        Bind the ``start_gate`` entries to this node's publishers (call after creating them).
+
+        A discovery race cannot be waited out by the subscribers: a reader can match a
+        writer (and see it in the graph) more than a second before that writer matches the
+        reader and sends it anything.  Only the writer knows, so the writer waits.
+        """
+        if not self._gate:
+            return
+        publishers = {pub.topic_name: pub for pub in self.publishers}
+        bound = []
+        for topic, count in self._gate:
+            pub = publishers.get(self.resolve_topic_name(topic))
+            if pub is None:
+                machinery = ('/diagnostics', '/rosout', '/parameter_events')
+                names = sorted(n for n in publishers if n not in machinery)
+                raise ParameterRangeError(
+                    f'{self.get_name()}.start_gate: {topic!r} is not allowed: must be a '
+                    f'topic this node publishes: one of {names}')
+            bound.append((pub, count))
+        self._gate = bound
+        self._gate_timer = self.create_timer(GATE_PERIOD, self._gate_poll, clock=self.steady)
+
+    def gate_open(self):
+        """Return True once every publisher of ``start_gate`` has its matched subscribers."""
+        if self._gate:
+            self._gate = [(pub, n) for pub, n in self._gate if pub.get_subscription_count() < n]
+            if self._gate:
+                return False
+            self.get_logger().info('start gate open: every gated publisher is matched')
+        return True
+
+    def _gate_poll(self):
+        if self.gate_open():
+            self._gate_timer.cancel()
+            self._release_held()
+
+    def _release_held(self):
+        held, self._held = self._held, None
+        for callback, msg in held or ():
+            callback(msg)
+
+    def gated(self, callback):
+        """
+        Return ``callback`` for a subscription, holding its messages while the gate is closed.
+
+        Held messages are processed in arrival order as soon as the gate opens; with no
+        ``start_gate`` the callback itself is returned (nothing on the hot path).
+        """
+        if self._held is None:
+            return callback
+
+        def hold_until_open(msg):
+            if self._held is not None:
+                if not self.gate_open():
+                    self._held.append((callback, msg))
+                    return
+                self._release_held()
+            callback(msg)
+        return hold_until_open
+
+    def gate_status(self):
+        """'open', or the publishers still waited for as 'TOPIC matched/N' text."""
+        if not self._gate:
+            return 'open'
+        waiting = ', '.join(f'{pub.topic_name} {pub.get_subscription_count()}/{n}'
+                            for pub, n in self._gate)
+        return f'waiting: {waiting} ({len(self._held or ())} inputs held)'
 
     # -- parameters -----------------------------------------------------------------------
     def _warn_unknown_overrides(self):
@@ -232,6 +333,8 @@ class ESNode(Node):
         status.hardware_id = self.get_fully_qualified_name()
         values = {k: str(v) for k, v in sorted(self.counters.items())}
         values.update({k: str(v) for k, v in self.diagnostic_values().items()})
+        if self._gate:
+            values['start_gate'] = self.gate_status()
         rate = self.achieved_rate()
         if rate is not None:
             values['achieved_rate_hz'] = f'{rate:.1f}'

@@ -71,6 +71,8 @@ def validate(spec, value, node=''):
         return v
 
     k = spec.kind
+    if value is None and k in ('double_array', 'string_array'):
+        return []           # an empty list in a ROS 2 parameter file arrives as 'not set'
     if k == 'double':
         return check_number(value)
     if k in ('double_array', 'number_or_array'):

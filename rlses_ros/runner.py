@@ -25,8 +25,8 @@ from .errors import RlsesError
 from .scenario import load_scenario
 from .simulator import build_run
 
-__all__ = ['run_main', 'run_scenario', 'RunResult', 'node_commands', 'discovery_env',
-           'DISCOVERY_PROFILE']
+__all__ = ['run_main', 'run_scenario', 'RunResult', 'node_commands', 'start_gates',
+           'discovery_env', 'DISCOVERY_PROFILE']
 
 #: Fast DDS profile of the processes of a run (unless the user gives one): participants
 #: announce themselves every 0.25 s instead of every 3 s.  With discovery on localhost only
@@ -87,8 +87,44 @@ def _write_overrides(path, node, params):
     return path
 
 
+#: ES topics -> (publishing node, its readers inside the loop)
+_LOOP_TOPICS = {'theta': ('controller', 2), 'theta_hat': ('controller', 0),
+                'y': ('plant', 1), 'plant_state': ('plant', 0), 'clock': ('plant', 0),
+                'gradient': ('estimator', 1)}
+
+
+def start_gates(recorded=(), recorder_clock=False, watch=()):
+    """
+    Return {node: ['TOPIC:N', ...]}: the ``start_gate`` of each node of a run.
+
+    N counts the readers of TOPIC that must be matched before the run starts: the nodes of
+    the loop, the recorder (``recorded``: its topics; ``recorder_clock``: it also reads
+    /clock as its time source) and an in-process monitor (``watch``: its topics).  The
+    controller's ``theta`` is gated by ``wait_for_subscribers`` instead.
+    """
+    recorded = {t.lstrip('/') for t in recorded}
+    watch = {t.lstrip('/') for t in watch}
+    gates = {'plant': [], 'estimator': [], 'controller': []}
+    for topic, (node, readers) in _LOOP_TOPICS.items():
+        n = readers + (topic in recorded) + (topic in watch)
+        n += topic == 'clock' and 'clock' in recorded and recorder_clock
+        if n and topic != 'theta':
+            gates[node].append(f"{'/clock' if topic == 'clock' else topic}:{n}")
+    return gates
+
+
+def merge_gates(node, *gate_lists):
+    """Merge ``start_gate`` lists of ``node``: one 'TOPIC:N' per topic, the largest N."""
+    from .node_base import parse_start_gate
+    merged = {}
+    for gates in gate_lists:
+        for topic, n in parse_start_gate(gates, node):
+            merged[topic] = max(n, merged.get(topic, 0))
+    return [f'{topic}:{n}' for topic, n in merged.items()]
+
+
 def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir=None,
-                  watchers=0):
+                  watch=()):
     """
     Return ({node name: argv}, kinds, params) for the run of ``scenario``.
 
@@ -98,11 +134,13 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
     the node, as resolved for the offline simulator.  A node-specific section of a later
     file wins over ``/**`` and over the scenario's own section (a ``-p`` argument would
     not beat a node section of the file), so the nodes run with exactly the values of
-    :func:`rlses_ros.simulator.simulate`.  The controller starts once the plant, the
-    estimator, the recorder (with ``record``) and ``watchers`` more subscribers of ``theta``
-    (the in-process monitor of :func:`run_scenario`) have matched its ``theta``.
+    :func:`rlses_ros.simulator.simulate`.  The run starts (theta_0) once every publisher
+    of the loop has matched its readers (:func:`start_gates`): the nodes, the recorder
+    (with ``record``) and an in-process monitor that subscribes to the topics ``watch``
+    (that of :func:`run_scenario`), so none of them misses a step.
     """
     from .procs import find_executable
+    from .recorder_node import DEFAULT_TOPICS
     kinds, params = build_run(scenario, seed, duration)     # validates before any start
     for node in ('plant', 'estimator'):
         if kinds[node] not in _EXECUTABLES:
@@ -119,6 +157,10 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
     # their step, so they do not need the ROS clock: without use_sim_time they do not each
     # take every /clock message (about half the CPU of a step).  The recorder keeps it.
     common = {'mode': mode, 'use_sim_time': False}
+    recorded = ()
+    if record:
+        recorded = scenario.params('recorder').get('topics', DEFAULT_TOPICS)
+    gates = start_gates(recorded, recorder_clock=mode == 'lockstep', watch=watch)
     cmds = {}
     for node in ('plant', 'estimator', 'controller') + (('recorder',) if record else ()):
         exe = kinds.get(node, 'es_controller' if node == 'controller' else 'mcap_recorder')
@@ -130,7 +172,11 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
             over['seed'] = params['plant']['seed']
             over['duration'] = params['plant']['duration']
         if node == 'controller':
-            over['wait_for_subscribers'] = 2 + bool(record) + watchers
+            over['wait_for_subscribers'] = 2 + ('theta' in {t.lstrip('/') for t in recorded}) \
+                + ('theta' in watch)
+        if node in gates:       # a gate of the scenario's own (its observers) is kept
+            over['start_gate'] = merge_gates(node, scenario.params(node).get('start_gate', []),
+                                             gates[node])
         if node == 'recorder':
             over['use_sim_time'] = mode == 'lockstep'
             over.update({'output': os.path.abspath(record), 'scenario_file': scenario.path,
@@ -159,8 +205,7 @@ class _Monitor:
         self.rclpy = rclpy
         self.node = rclpy.create_node('rlses_run', enable_rosout=False)
         self.final_frame, self.stamp_ns = FINAL_FRAME, stamp_ns
-        topics = ('plant_state', 'theta_hat', 'theta') + tuple(extra)
-        self.live = {t: {} for t in dict.fromkeys(topics)}    # theta: the controller waits
+        self.live = {t: {} for t in self.topics(extra)}
         self.state, self.theta_hat = self.live['plant_state'], self.live['theta_hat']
         self.recorded, self.diagnostics = {}, {}
         self.final_stamp = None
@@ -168,6 +213,11 @@ class _Monitor:
         for topic, store in self.live.items():
             self.node.create_subscription(JointState, topic, self._keeper(topic, store), qos)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diag, 50)
+
+    @staticmethod
+    def topics(extra=()):
+        """Return the JointState topics a monitor with ``extra`` topics subscribes to."""
+        return tuple(dict.fromkeys(('plant_state', 'theta_hat', 'theta') + tuple(extra)))
 
     def _keeper(self, topic, store):
         def keep(msg):
@@ -235,7 +285,8 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
         output = os.path.join('runs', f'{scenario.name}_{time.strftime("%Y%m%d_%H%M%S")}.mcap')
     log_dir = log_dir or tempfile.mkdtemp(prefix='rlses_run_')
     cmds, kinds, params = node_commands(scenario, mode, seed, duration,
-                                        output if record else None, log_dir, watchers=1)
+                                        output if record else None, log_dir,
+                                        watch=_Monitor.topics(live_topics))
     pp = params['plant']
     dt = pp['sample_time'] if mode == 'lockstep' else 1.0 / pp['rate']
     total = int(round(pp['duration'] / dt)) if pp['duration'] else None

@@ -52,6 +52,17 @@ def test_filters_sinusoid_steady_state(a, w):
     assert abs(np.angle(g_lp) - np.angle(a / (1j * w + a))) < 0.51 * w * T + 1e-12
 
 
+def test_an_empty_list_of_a_parameter_file_means_empty():
+    # rcl hands `theta_min: []` of a YAML parameter file over as 'not set' (None)
+    from rlses_ros.factory import ALL_PARAMS
+    from rlses_ros.params import validate
+    specs = {s.name: s for s in ALL_PARAMS['es_controller']}
+    assert validate(specs['theta_min'], None, 'controller') == []
+    assert validate(specs['theta_min'], [1], 'controller') == [1.0]
+    with pytest.raises(ParameterRangeError, match=r'controller\.gain: None is not a list'):
+        validate(specs['gain'], None, 'controller')
+
+
 def test_filters_reject_bad_frequencies():
     with pytest.raises(ParameterRangeError, match=r'frequency.*must be > 0'):
         LowPass(0.0, T)

@@ -422,6 +422,9 @@ def test_signal_to_rlses_run_stops_every_node(sig, nodes, probe, tmp_path):
     ('es_controller', 'controller', 'theta0', '[0.0, .inf]', ['inf', 'finite']),
     ('rls_estimator', 'estimator', 'sample_time', '2.0', ['2.0', '<= 1']),
     ('static_map_plant', 'plant', 'executor', 'threads', ["'threads'", "one of 'events'"]),
+    ('static_map_plant', 'plant', 'start_gate', "['y']", ["'y'", "'TOPIC:N'"]),
+    ('es_controller', 'controller', 'start_gate', "['gradient:1']",
+     ["'gradient'", 'a topic this node publishes', "'/theta'"]),
 ])
 def test_bad_parameter_at_start_exits_2_with_one_line(executable, node, param, value, words,
                                                       spawn_piped, tmp_path):

@@ -15,6 +15,7 @@ from rlses_ros.procs import find_executable
 from rlses_ros.runner import run_scenario
 from rlses_ros.scenario import load_scenario
 from rlses_ros.simulator import simulate
+import yaml
 
 pytestmark = pytest.mark.ros
 
@@ -190,3 +191,59 @@ def test_step_stamps_and_final_frame(nodes, probe, tmp_path):
             assert stream.final == 49 * STEP_NS, topic
         assert sorted(set(stamps)) == [k * STEP_NS for k in range(50)], topic
         assert len(stamps) == 50, topic                  # each step exactly once
+
+
+def test_start_gate_holds_the_first_step_until_the_gated_readers_match(nodes, probe,
+                                                                       tmp_path):
+    """
+    The plant holds theta_0 until ``plant_state`` has a matched reader (``start_gate``).
+
+    A reader can see a writer in the graph more than a second before that writer matches
+    it (found on this machine: the monitor of ``rlses run`` got no plant_state in 1.2 s
+    of a running loop); only the writer knows, so the writer waits.  The loop here is
+    complete without a plant_state reader, so without the gate it would run to the end.
+    """
+    sections = quadratic_scenario(duration=0.5, plant={'start_gate': ['plant_state:1']})
+    path = write_scenario(tmp_path / 'gated.yaml', sections)
+    start_loop(nodes, probe, path)
+    held = probe.wait_diag('plant', lambda d: 'inputs held' in d.get('start_gate', '') and
+                           not d['start_gate'].endswith('(0 inputs held)'), 'theta_0 held')
+    assert held['start_gate'] == 'waiting: /plant_state 0/1 (1 inputs held)', held
+    assert held['step'] == 'None' and 'steps' not in held, held     # nothing emitted
+    state = probe.listen('plant_state')
+    probe.wait_for(lambda: state.final is not None, 'the run to its end')
+    assert state.steps() == list(range(50))
+    offline = simulate(path)
+    np.testing.assert_allclose([v[0] for v in state.values()], offline.y_true, rtol=0,
+                               atol=1e-9)
+    done = probe.wait_diag('plant', lambda d: d.get('finished') == 'true', 'finished')
+    assert 'start_gate' not in done and done['steps'] == '50', done
+
+
+def test_rlses_run_gates_every_publisher_on_its_readers(tmp_path):
+    """`rlses run` counts the readers each publisher must have matched before step 0."""
+    from rlses_ros.recorder_node import DEFAULT_TOPICS
+    from rlses_ros.runner import _Monitor, merge_gates, node_commands, start_gates
+    gates = start_gates(DEFAULT_TOPICS, recorder_clock=True, watch=_Monitor.topics(LIVE))
+    assert gates == {'plant': ['y:3', 'plant_state:2', '/clock:2'],     # clock: time source
+                     'estimator': ['gradient:3'],                        # + recording
+                     'controller': ['theta_hat:2']}
+    assert start_gates(['y', '/clock'], recorder_clock=False) == {
+        'plant': ['y:2', '/clock:1'], 'estimator': ['gradient:1'], 'controller': []}
+    assert merge_gates('plant', ['y:5', '/clock:1'], ['y:2', 'plant_state:1']) == [
+        'y:5', '/clock:1', 'plant_state:1']
+    with pytest.raises(Exception, match=r"plant\.start_gate: 'y' is not allowed"):
+        merge_gates('plant', ['y'])
+    sections = quadratic_scenario(plant={'start_gate': ['y:7']})
+    path = write_scenario(tmp_path / 'quad.yaml', sections)
+    cmds, _, _ = node_commands(load_scenario(path), 'lockstep', record=str(tmp_path / 'r.mcap'),
+                               workdir=str(tmp_path), watch=_Monitor.topics())
+    given = {}
+    for node, argv in cmds.items():
+        extra = argv[len(argv) - argv[::-1].index('--params-file')]     # the run's own file
+        given[node] = yaml.safe_load(open(extra, encoding='utf-8'))[node]['ros__parameters']
+    assert given['controller']['wait_for_subscribers'] == 4   # plant, estimator, recorder, us
+    assert given['controller']['start_gate'] == ['theta_hat:2']
+    assert given['plant']['start_gate'] == ['y:7', 'plant_state:2', '/clock:2']  # 7: kept
+    assert given['estimator']['start_gate'] == ['gradient:2']
+    assert 'start_gate' not in given['recorder']

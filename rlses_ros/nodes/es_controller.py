@@ -54,6 +54,7 @@ class ControllerNode(ESNode):
         self.theta_hat_pub = self.create_publisher(JointState, 'theta_hat', self.qos)
         self.sub = self.create_subscription(JointState, 'gradient', self.gradient_callback,
                                             self.qos)
+        self.init_gate()          # theta_0 waits for `theta_hat` too (start_gate)
         self.step = 0
         self.finished = False
         self.latest = None          # real-time: (gradient, receive time ns)
@@ -86,7 +87,8 @@ class ControllerNode(ESNode):
     # -- lockstep -------------------------------------------------------------------------
     def start_callback(self):
         """Publish theta_0 once enough subscribers matched ``theta``."""
-        if self.theta_pub.get_subscription_count() < self.p['wait_for_subscribers']:
+        if self.theta_pub.get_subscription_count() < self.p['wait_for_subscribers'] or \
+                not self.gate_open():
             return
         self.start_timer.cancel()
         self.publish(0)
@@ -134,7 +136,8 @@ class ControllerNode(ESNode):
     def timer_callback(self):
         """Integrate the newest fresh gradient; hold theta_hat while it is stale."""
         if self.t0 is None:
-            if self.theta_pub.get_subscription_count() < self.p['wait_for_subscribers']:
+            if self.theta_pub.get_subscription_count() < self.p['wait_for_subscribers'] or \
+                    not self.gate_open():
                 return
             self.t0 = self.get_clock().now().nanoseconds
         self.count_tick()

@@ -69,9 +69,11 @@ class EstimatorNode(ESNode):
         self.n = len(self.p['theta0'])
         self.names = [f'theta_{i}' for i in range(self.n)]
         self.pub = self.create_publisher(JointState, 'gradient', self.qos)
-        self.y_sub = self.create_subscription(JointState, 'y', self.y_callback, self.qos)
-        self.theta_sub = self.create_subscription(JointState, 'theta', self.theta_callback,
-                                                  self.qos)
+        self.y_sub = self.create_subscription(JointState, 'y', self.gated(self.y_callback),
+                                              self.qos)
+        self.theta_sub = self.create_subscription(JointState, 'theta',
+                                                  self.gated(self.theta_callback), self.qos)
+        self.init_gate()          # inputs wait until `gradient` is matched (start_gate)
         self.ys = {}          # stamp -> (y or None for a fault, frame_id)
         self.thetas = {}      # stamp -> (theta or None for a fault, '')
         self.last = -1        # last processed stamp (ns)
