@@ -222,10 +222,10 @@ def test_closed_loop_survives_garbage_on_every_topic(nodes, probe, tmp_path):
     reasons = ('non_finite', 'wrong_length')
     for node, topic in (('estimator', 'y'), ('estimator', 'theta'), ('plant', 'theta'),
                         ('controller', 'gradient')):
-        diag = probe.wait_diag(node, lambda d: sum(
-            int(d.get(f'dropped/{topic}/{r}', 0)) for r in reasons) == burst,
-            f'{burst} bad {topic} counted')
-        assert int(diag.get(f'received/{topic}')) >= burst + 300 - 1
+        # (the latest /diagnostics can predate the last step: wait for the count to arrive)
+        diag = probe.wait_diag(node, lambda d: int(d.get(f'received/{topic}', 0)) >=
+                               burst + 300 - 1, f'every {topic} received')
+        assert sum(int(diag.get(f'dropped/{topic}/{r}', 0)) for r in reasons) == burst, diag
 
 
 # -- (2) bounds, rate limit, covariance -------------------------------------------------
@@ -247,7 +247,8 @@ def test_bounds_rate_limit_and_covariance_bound_hold(nodes, probe, tmp_path):
     assert np.all(np.abs(step) <= 0.5 * T + 1e-12)                  # rate limit holds
     assert np.sum(np.isclose(step, 0.5 * T, rtol=0, atol=1e-12)) > 60   # ... and acts
     np.testing.assert_allclose(th, simulate(path).theta_hat[:, 0], rtol=0, atol=1e-9)
-    ctl = probe.wait_diag('controller', lambda d: d.get('saturated') == '1', 'saturated')
+    ctl = probe.wait_diag('controller', lambda d: d.get('step') == '199', 'the last step')
+    assert ctl['saturated'] == '1'
     assert int(ctl['saturation_count']) > 0 and int(ctl['rate_limited_count']) > 60
     est = probe.wait_diag('estimator', lambda d: 'covariance_trace_peak' in d and int(
         d.get('updates', 0)) == 200, 'all updates')
