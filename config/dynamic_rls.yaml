@@ -6,9 +6,9 @@
 #   designer's estimate of the plant's time constant (as a classical ES design uses the
 #   plant's bandwidth to place its dither and filters). Measured sensitivity (20 seeds): with
 #   input_lag 0.05 the median run never settles within +-2 %, with 0.2 it settles slowly
-#   (median 8.9 s); both stay near the optimum (y_loss 0.12-0.14 %). docs/paper_reproduction.md.
+#   (median 12 s); both stay near the optimum (y_loss 0.12-0.16 %). docs/paper_reproduction.md.
 # - dither 3 rad/s (phase lag 17 deg through the plant) instead of 7 rad/s (35 deg).
-# Measured (20 seeds): settle median 1.07 s, worst 2.7 s.
+# Measured (20 seeds): settle median 1.06 s, worst 2.65 s.
 /**:
   ros__parameters:
     sample_time: 0.01
@@ -30,7 +30,7 @@ estimator:
   ros__parameters:
     model: quadratic
     output: newton
-    forgetting: 0.2
+    forgetting: 0.05
     distance_forgetting: 0.3
     initial_covariance: 1000000.0
     trust_radius: 2.0

@@ -13,12 +13,15 @@
 #   amplitudes, uphill when h is not clearly negative) in place of the gradient, so the
 #   controller law theta_hat' = k * (estimator output) is unchanged and k is a rate (1/s):
 #   the same k = 10 works for any curvature.
-# - forgetting beta 0.2 1/s (the paper's 0.98 forgets the data of the approach too slowly for
-#   a quadratic fit of this exponential map but too fast to average the noise at rest) plus
-#   distance_forgetting 0.3 per dither amplitude theta_hat moves: memory is short while
-#   moving (the local model stays local) and long at rest (noise is averaged).
+# - forgetting beta 0.05 1/s (the paper's 0.98 forgets the data of the approach too slowly
+#   for a quadratic fit of this exponential map but far too fast to average the noise at
+#   rest) plus distance_forgetting 0.3 per dither amplitude theta_hat moves: memory is short
+#   while moving (the local model stays local) and long at rest (20 s: noise is averaged).
+#   beta 0.2 (until 2026-12-12) gave the same median but a worst case of 17.8 s: a noise
+#   excursion out of the +-2 % band late in the run; 0.05: worst 1.3 s (20 seeds).
 # - P0 = 1e6 I: a vague prior (the paper's p0 = 1e3 belongs to its linear model).
-# Measured (20 seeds, benchmarks/monte_carlo.py): settle (+-2 %) median 0.49 s, y_loss 0.13 %.
+# Measured (20 seeds, benchmarks/monte_carlo.py): settle (+-2 %) median 0.48 s, worst 1.26 s,
+# y_loss 0.13 %.
 /**:
   ros__parameters:
     sample_time: 0.01
@@ -39,7 +42,7 @@ estimator:
   ros__parameters:
     model: quadratic
     output: newton
-    forgetting: 0.2
+    forgetting: 0.05
     distance_forgetting: 0.3
     initial_covariance: 1000000.0
     trust_radius: 2.0

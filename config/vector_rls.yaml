@@ -5,9 +5,9 @@
 # (S(t) = [a sin 7t, a sin 10t]).
 # Replaced (see scalar_rls.yaml for the reasons, the same defaults serve every map): dither
 # amplitude 0.02 (paper 0.01), the quadratic model with a full 2x2 curvature (6 RLS
-# coefficients), the Newton output, beta 0.2 + distance forgetting 0.3, P0 1e6 I, k = 10 1/s
+# coefficients), the Newton output, beta 0.05 + distance forgetting 0.3, P0 1e6 I, k = 10 1/s
 # (the paper's k = [0.01, 0.01] and P0 = 1e4 belong to its linear model: config/paper/).
-# Measured (20 seeds): settle (+-2 % in every component) median 1.6 s.
+# Measured (20 seeds): settle (+-2 % in every component) median 1.54 s, worst 3.47 s.
 /**:
   ros__parameters:
     sample_time: 0.01
@@ -29,7 +29,7 @@ estimator:
     model: quadratic
     output: newton
     hessian: full
-    forgetting: 0.2
+    forgetting: 0.05
     distance_forgetting: 0.3
     initial_covariance: 1000000.0
     trust_radius: 2.0

@@ -145,7 +145,7 @@ NODE_PARAMS = {
            'subscribers', 'int', low=0, high=100),
     ],
     'rls_estimator': COMMON + _DITHER + [
-        _p('forgetting', 0.2, 'forgetting factor beta in 1/s', low=0.0, low_open=True,
+        _p('forgetting', 0.05, 'forgetting factor beta in 1/s', low=0.0, low_open=True,
            high=1000.0),
         _p('initial_covariance', 1e6, 'P0: scalar (P0 = p0 I) or diagonal list',
            'number_or_array', low=0.0, low_open=True),
