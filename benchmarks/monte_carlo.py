@@ -77,11 +77,11 @@ TIME_KEYS = ('settle_time', 'slip_estimate_settle_time', 'slip_settle_time', 'st
 
 #: classical tuning grid (same seeds as the study; see --tune-classical)
 CLASSICAL_GRID = {
-    'gain_scale': [0.25, 0.5, 1.0, 2.0, 4.0],
+    'gain_scale': [0.5, 1.0, 2.0, 4.0, 8.0],
     'dither_amplitude': [0.01, 0.02, 0.04],
-    'dither_frequency': [3.0, 7.0],
-    'highpass_frequency': [0.6, 2.0],
-    'lowpass_frequency': [0.8, 2.0],
+    'dither_frequency': [3.0, 7.0, 20.0, 30.0],     # (20, 30 added: faster dithers allow
+    'highpass_frequency': [0.6, 2.0, 6.0],          # faster filters and larger gains)
+    'lowpass_frequency': [0.8, 2.0, 4.0],
 }
 #: classical gain of the tuning grid at gain_scale 1 (k of the scheme with M = 2/a)
 CLASSICAL_BASE_GAIN = {'scalar': 0.002, 'vector': 0.002, 'dynamic': 0.002, 'abs': 0.02}

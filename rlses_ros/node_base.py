@@ -383,6 +383,11 @@ def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
     Jazzy ignores signals altogether, which is a second reason for the loop.)  ``errors``:
     the exception types reported as that one line (nodes that are not ESNode, such as the
     recorder, add their own); such a node spins in the SingleThreadedExecutor.
+
+    A node with a ``drive(executor, stopped)`` method (the player: it publishes on its own
+    schedule) is driven by it first; ``stopped()`` is true once a signal arrived, and the
+    method spins the executor itself while it waits.  It returns True to go on spinning
+    until a signal, False to end with exit code 0.
     """
     stop = []
     handlers = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
@@ -394,8 +399,10 @@ def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
         node = node_class(**kwargs)
         executor = make_executor(getattr(node, 'p', {}).get('executor', 'single_threaded'))
         executor.add_node(node)
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_PERIOD)
+        drive = getattr(node, 'drive', None)
+        if drive is None or drive(executor, lambda: bool(stop)):
+            while not stop and rclpy.ok():
+                executor.spin_once(timeout_sec=SPIN_PERIOD)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except errors as exc:

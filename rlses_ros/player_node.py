@@ -32,16 +32,16 @@ import sys
 import time
 from typing import Any, Dict, List, Optional
 
-import rclpy
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .errors import ParameterRangeError
+from .node_base import run_node
 from .params import ParamSpec
 from .qos import es_qos, latched_qos, LOCKSTEP_DEPTH
 from .record import message_class, read_run, RecordError, RunRecord
@@ -116,8 +116,12 @@ class _Item:
 class PlayerNode(Node):
     """Node ``player``: publishers of the recorded topics and the playback schedule."""
 
+    #: executable name in error lines (:func:`rlses_ros.node_base.run_node`)
+    kind = 'mcap_player'
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('player', **kwargs)
+        self.stopped = lambda: False      # set by drive(): True once SIGINT / SIGTERM came
         p = declare_specs(self, PARAMS)
         if not p['input']:
             raise ParameterRangeError("player.input: '' is not allowed: must be an MCAP file")
@@ -197,11 +201,11 @@ class PlayerNode(Node):
                                   f'every topic after {self.wait_timeout:g} s')
         return False
 
-    @staticmethod
-    def _wait_until(executor: SingleThreadedExecutor, done: Any, timeout: float) -> bool:
-        """Spin (checking at least every 50 ms) until ``done()`` or the timeout."""
+    def _wait_until(self, executor: SingleThreadedExecutor, done: Any, timeout: float) -> bool:
+        """Spin (checking at least every 50 ms) until ``done()``, the timeout or a signal."""
         deadline = time.monotonic() + timeout
-        while not done() and (remaining := deadline - time.monotonic()) > 0.0:
+        while not done() and not self.stopped() and (
+                remaining := deadline - time.monotonic()) > 0.0:
             executor.spin_once(timeout_sec=min(0.05, remaining))
         return done()
 
@@ -213,6 +217,8 @@ class PlayerNode(Node):
         first = self.items[0].log_time if self.items else 0
         counts: Dict[str, int] = {}
         for log_time, step in itertools.groupby(self.items, key=lambda item: item.log_time):
+            if self.stopped():
+                break
             if self.rate > 0.0:
                 target = start_wall + (log_time - first) / 1e9 / self.rate
                 self._wait_until(executor, lambda: False, target - time.monotonic())
@@ -235,6 +241,20 @@ class PlayerNode(Node):
                     f'no answer for the step at {log_time} ns after {self.pace_timeout:g} s')
         return len(self.items)
 
+    def drive(self, executor: SingleThreadedExecutor, stopped: Any) -> bool:
+        """Play (see :func:`rlses_ros.node_base.run_node`); True: spin on until a signal."""
+        self.stopped = stopped
+        count = self.play(executor)
+        if stopped():
+            return False
+        if not self.wait_acknowledged():
+            self.get_logger().warning('not every subscriber acknowledged every message')
+        self.get_logger().info(f'played {count} messages')
+        return not self.exit_when_done
+
+    def shutdown(self) -> None:
+        """Nothing to release (called by run_node before the node is destroyed)."""
+
     def wait_acknowledged(self) -> bool:
         """Wait until every subscriber has acknowledged every message (bounded)."""
         publishers = list(self.publishers_by_topic.values())
@@ -246,30 +266,9 @@ class PlayerNode(Node):
 
 
 def main(args: Optional[List[str]] = None) -> int:
-    """Replay a run; return the exit status (0 when done)."""
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = PlayerNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        count = node.play(executor)
-        if not node.wait_acknowledged():
-            node.get_logger().warning('not every subscriber acknowledged every message')
-        node.get_logger().info(f'played {count} messages')
-        if not node.exit_when_done:
-            executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterException, ParameterRangeError, RecordError, OSError) as err:
-        print(f'[mcap_player] error: {err}', file=sys.stderr, flush=True)
-        status = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    """Replay a run; return the exit status (0 when done or stopped by SIGINT / SIGTERM)."""
+    return run_node(PlayerNode, args,
+                    errors=(ParameterException, ParameterRangeError, RecordError, OSError))
 
 
 if __name__ == '__main__':

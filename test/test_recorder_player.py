@@ -299,6 +299,20 @@ def test_player_reproduces_values_stamps_and_clock(ros):
     assert_replayed(sink, {'y': 'y', 'theta_replayed': 'theta'})
 
 
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_the_player_mid_replay_with_exit_0(sig, ros):
+    path = ros.tmp / 'input.mcap'
+    write_input(path)
+    sink = Sink(ros.node, ['y', 'theta'])
+    argv = find_executable('mcap_player') + ['--ros-args'] + ros.remaps + [
+        '-p', f'input:={path}', '-p', 'rate:=0.05', '-p', 'wait_subscribers:=1']
+    player = ros.group.start('player', argv)            # 0.2 s of wall time per step
+    spin_until(ros, lambda: len(sink.got['y']) >= 3, 'the replay under way', alive=[player])
+    player.send_signal(sig)
+    assert player.wait(timeout=2.0) == 0, logs(ros)
+    assert 3 <= len(sink.got['y']) < STEPS / 2            # it stopped mid-replay
+
+
 def test_replay_cli_runs_the_player(ros):
     path = ros.tmp / 'input.mcap'
     write_input(path)
