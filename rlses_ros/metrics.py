@@ -323,9 +323,9 @@ def is_abs(arrays: Any) -> bool:
     return 'abs' in kind or {'slip', 'v'} <= set(arrays.plant)
 
 
-def _abs_metrics(arrays: Any) -> Dict[str, Optional[float]]:
+def _abs_metrics(arrays: Any, t: np.ndarray) -> Dict[str, Optional[float]]:
     """Return stop_time, stop_distance, distance_ratio and slip_settle_time of an ABS run."""
-    info, plant, t = arrays.plant_info, arrays.plant, arrays.t
+    info, plant = arrays.plant_info, arrays.plant
     v = plant.get('v', np.full(len(t), np.nan))
     stop = stop_time(t, v, info.get('v_stop'), plant.get('done'))
     distance = stop_distance(t, plant['distance'], stop) if 'distance' in plant else None
@@ -367,6 +367,8 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
 
     """
     t = np.asarray(arrays.t, dtype=float)
+    if t.size and getattr(arrays, 'run_info', {}).get('mode') == 'realtime':
+        t = t - t[0]      # real time: stamps are clock times; times count from the first step
     info = arrays.plant_info
     theta_star, y_star = info.get('theta_star'), info.get('y_star')
     known = theta_star is not None and np.size(arrays.theta_hat) > 0
@@ -379,5 +381,5 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
         'iae': iae(t, arrays.theta_hat, theta_star) if known else None,
     }
     if is_abs(arrays):
-        metrics.update(_abs_metrics(arrays))
+        metrics.update(_abs_metrics(arrays, t))
     return metrics

@@ -785,7 +785,10 @@ class RunArrays:
     A topic without a sample at a step has NaN there (NaN-filled, not trimmed); samples of
     other topics at stamps that are not plant steps (e.g. the controller's next theta after
     the last plant step) are dropped.  When a topic has several samples with one stamp, the
-    last one received counts.
+    last one received counts.  Real-time runs (metadata ``mode: realtime``), where each node
+    stamps with its own clock: theta, theta_hat and gradient at a plant step are the newest
+    sample stamped at or before it (zero-order hold), so settle_time and final_error are
+    defined there too.
 
     Attributes
     ----------
@@ -845,11 +848,21 @@ def _joint_states(record: RunRecord, name: str) -> Dict[int, Tuple[List[str], Li
 
 
 def _vector_column(samples: Dict[int, Tuple[List[str], List[float]]],
-                   stamps: np.ndarray, width: int) -> np.ndarray:
-    """Return a (K, width) array of positions at the given stamps, NaN where missing."""
+                   stamps: np.ndarray, width: int, hold: bool = False) -> np.ndarray:
+    """
+    Return a (K, width) array of positions at the given stamps, NaN where missing.
+
+    ``hold`` (real-time runs, where every node stamps with its own clock): a stamp without
+    its own sample takes the newest sample stamped at or before it (zero-order hold), as
+    the plant saw it; NaN before the first sample.
+    """
     out = np.full((len(stamps), width), np.nan)
+    own = np.array(sorted(samples), dtype=np.int64) if hold else None
     for row, stamp in enumerate(stamps):
         sample = samples.get(int(stamp))
+        if sample is None and hold and own.size:
+            index = int(np.searchsorted(own, stamp, side='right')) - 1
+            sample = samples[int(own[index])] if index >= 0 else None
         if sample is not None:
             values = sample[1][:width]
             out[row, :len(values)] = values
@@ -915,14 +928,15 @@ def run_arrays(record: RunRecord) -> RunArrays:
                     column[row] = sample[1][index]
         plant_columns[field] = column
     y_true = plant_columns.pop('y_true', np.full(len(stamps), np.nan))
+    hold = record.run_info.get('mode') == 'realtime'
     return RunArrays(
         t=stamps / 1e9,  # as timebase.ns_to_time, bit for bit
         stamps=stamps,
         y=_vector_column(signals['y'], stamps, 1)[:, 0],
         y_true=y_true,
-        theta=_vector_column(signals['theta'], stamps, width),
-        theta_hat=_vector_column(signals['theta_hat'], stamps, width),
-        gradient=_vector_column(signals['gradient'], stamps, width),
+        theta=_vector_column(signals['theta'], stamps, width, hold),
+        theta_hat=_vector_column(signals['theta_hat'], stamps, width, hold),
+        gradient=_vector_column(signals['gradient'], stamps, width, hold),
         plant=plant_columns,
         plant_info=_latest_plant_info(record),
         run_info=record.run_info,

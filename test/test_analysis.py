@@ -183,3 +183,45 @@ def test_plot_abs_run(tmp_path):
     out = tmp_path / 'abs.png'
     assert plot_main([str(path), '-o', str(out)]) == 0
     assert png_size(out) == EXPECTED_PIXELS
+
+
+T0_SEC = 1_800_000_000
+
+
+@pytest.mark.parametrize('mode', ['realtime', 'lockstep'])
+def test_realtime_rows_hold_the_newest_estimate(mode, tmp_path, capsys):
+    """
+    Real time: a row takes the newest theta_hat stamped at or before it (lockstep: none).
+
+    Every node stamps with its own clock, so theta_hat rarely shares a stamp with a plant
+    step; times count from the first step, not from the epoch.
+    """
+    path = tmp_path / f'{mode}.mcap'
+    info = {'kind': 'QuadraticMap', 'theta_star': [1.0], 'y_star': Y_STAR}
+    with RunWriter(str(path)) as writer:
+        writer.write_message('/plant_info', String(data=json.dumps(info)), log_time=0)
+        # clock stamps (t0 = 1.8e9 s, as a real-time run has), plant steps at t0 + 0..90 ms
+        for k in range(10):
+            for topic, names in (('/y', ['y']), ('/plant_state', ['y_true'])):
+                msg = joint_state(k, names, [Y_STAR])
+                msg.header.stamp.sec += T0_SEC
+                writer.write_message(topic, msg)
+        for ms, value in ((5, 0.2), (25, 0.9), (26, 1.0), (71, 1.5), (83, 1.0)):
+            msg = joint_state(0, ['theta_0'], [value])
+            msg.header.stamp = Time(sec=T0_SEC, nanosec=ms * 1_000_000)
+            writer.write_message('/theta_hat', msg)
+        writer.update_metadata(seed=1, mode=mode, plant_info=info)
+    assert export_main([str(path), '-o', str(tmp_path / 'out.csv')]) == 0
+    capsys.readouterr()
+    with open(tmp_path / 'out.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    column = [r['theta_hat_0'] for r in rows]
+    if mode == 'lockstep':
+        assert all(v in ('', 'nan') for v in column), column
+        return
+    assert [float(v) if v not in ('', 'nan') else None for v in column] == [
+        None, 0.2, 0.2, 1.0, 1.0, 1.0, 1.0, 1.0, 1.5, 1.0]   # 30 ms: the 26 ms one, not 25
+    assert report_main([str(path), '--json']) == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert row['settle_time'] == pytest.approx(0.09)     # from the first step, not epoch
+    assert row['final_error'] == pytest.approx(0.0)
