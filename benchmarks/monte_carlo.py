@@ -10,7 +10,7 @@ Usage::
         [--hessian full|diagonal]                    # also the quadratic-map sweep
     .venv/bin/python benchmarks/monte_carlo.py --lag-sensitivity   # also input_lag 0..0.2 s
     .venv/bin/python benchmarks/monte_carlo.py --tune-classical --seeds 6   # classical grid
-        [--abs-criterion slip_settle_time|slip_estimate_settle_time]
+        [--abs-criterion slip_estimate_settle_time|slip_settle_time]
 
 For every study (scalar, vector, dynamic, abs) four schemes run offline on the same noise
 seeds 1..--seeds: ``paper-rls`` (config/paper/<study>_rls.yaml, the literal paper reading),
@@ -302,12 +302,13 @@ def lag_sensitivity(pool, seeds, lags=LAGS):
 
 
 # -- classical tuning ---------------------------------------------------------------------------
-def tune_classical(pool, seeds, studies=STUDIES, abs_criterion='slip_settle_time'):
+def tune_classical(pool, seeds, studies=STUDIES, abs_criterion='slip_estimate_settle_time'):
     """
     Grid search of classical ES (M = 2/a) per study; print and return the best.
 
-    Criterion: the median settle_time (ABS: ``abs_criterion``, by default the wheel's
-    slip_settle_time, with which config/abs_classical.yaml was tuned); ties: final_error.
+    Criterion: the median settle_time (ABS: ``abs_criterion``, by default the slip
+    estimate's settle time, the paper's claim and the one config/abs_classical.yaml was
+    tuned on; the wheel's slip_settle_time is mostly the stop time); ties: final_error.
     """
     best = {}
     for study in studies:
@@ -429,9 +430,10 @@ def main(argv=None):
     ap.add_argument('--processes', type=int, default=2, help='worker processes (default 2)')
     ap.add_argument('--tune-classical', action='store_true',
                     help='grid search of the classical scheme instead of the study')
-    ap.add_argument('--abs-criterion', default='slip_settle_time',
+    ap.add_argument('--abs-criterion', default='slip_estimate_settle_time',
                     choices=('slip_settle_time', 'slip_estimate_settle_time'),
-                    help='ABS criterion of --tune-classical (default slip_settle_time)')
+                    help='ABS criterion of --tune-classical (default '
+                    'slip_estimate_settle_time)')
     ap.add_argument('--generalisation', action='store_true',
                     help='also run the quadratic-map sweep (dims 1..5, curvature 1..1000)')
     ap.add_argument('--gen-seeds', type=int, default=10,

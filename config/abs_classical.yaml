@@ -1,14 +1,22 @@
 # Classical ES (section III, eqs. MISO, grad1, grad2) tuned for the fairest comparison:
-# M = (2/a) sin(w t) (section III). Tuned by 'benchmarks/monte_carlo.py --tune-classical'
-# (grid over k, a in {0.01, 0.02, 0.04}, w in {3, 7} rad/s, wh in {0.6, 2}, wl in {0.8, 2},
-# 6 seeds, criterion: median settle time (ABS: slip settle); ties: final error).
-# Best: k 0.01, a 0.02, w 7, wh 0.6, wl 2 (median slip settle 3.8 s on 6 seeds).
+# M = (2/a) sin(w t) (section III; the paper's own numbers are in config/paper/). Tuned by
+# 'benchmarks/monte_carlo.py --tune-classical --studies abs' (grid: k = 0.02 * {0.5, 1, 2, 4,
+# 8}, dither amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7, 20, 30} rad/s, wh in
+# {0.6, 2, 6}, wl in {0.8, 2, 4}: 540 points, 6 seeds, criterion: median settle time of the
+# slip estimate (theta_hat within +-5 % of lambda*: the paper's "slip ratio estimation");
+# ties: final error).
+# Best: k 0.02, a 0.01, w 20, wh 6, wl 4 (median slip estimate settle 0.51 s on 6 seeds;
+# 20 seeds: 0.51 s, distance ratio 1.032, wheel slip in band 52 % of the time).
+# The first grid (w in {3, 7}, wh in {0.6, 2}, wl in {0.8, 2}, criterion the wheel's
+# slip_settle_time) chose k 0.01, a 0.02, w 7, wh 0.6, wl 2: slip estimate 3.39 s,
+# distance ratio 1.045. Tuned on the wheel slip with the new grid: k 0.08, a 0.02, w 30,
+# wh 2, wl 4: slip estimate 1.36 s, distance ratio 1.026, in band 26 %.
 /**:
   ros__parameters:
     sample_time: 0.01
     theta0: [0.05]
-    dither_amplitude: [0.02]
-    dither_frequency: [7.0]
+    dither_amplitude: [0.01]
+    dither_frequency: [20.0]
 rlses_run:
   ros__parameters:
     plant: abs_wheel_plant
@@ -23,8 +31,8 @@ plant:
     duration: 20.0
 estimator:
   ros__parameters:
-    highpass_frequency: 0.6
-    lowpass_frequency: 2.0
+    highpass_frequency: 6.0
+    lowpass_frequency: 4.0
 controller:
   ros__parameters:
-    gain: 0.01
+    gain: 0.02

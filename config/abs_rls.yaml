@@ -5,10 +5,13 @@
 # curve), v0 30 m/s, v_stop 1 m/s, initial slip reference 0.05, slip-controller rate 50 1/s.
 # Paper's k = -0.01 and beta 0.95 belong to its literal scheme (config/paper/abs_rls.yaml;
 # the negative sign comes from its traction-sign slip convention).
-# The default design (scalar_rls.yaml) with three ABS-specific choices:
+# The default design (scalar_rls.yaml) with four ABS-specific choices:
 # - dither 0.005: the wheel slip must stay within +-5 % of lambda* (+-0.0066), so the dither
 #   on the slip reference must be smaller than that band.
 # - gain 20 1/s: the stop lasts under 4 s, the slip must reach lambda* in about 1 s.
+# - dither 7 rad/s, trust_radius 2 (defaults 30 rad/s, 4): measured (20 seeds) with trust
+#   radius 4 the stop is shorter (distance ratio 1.028) but the slip estimate settles at
+#   2.1 s instead of 1.1 s (30 rad/s: 1.6 s): the wheel's slip loop (50 1/s) lags the dither.
 # - forgetting 0.2 1/s (default 0.05): the whole stop lasts under 4 s, so the long memory
 #   at rest that the default buys for the static maps is never reached; measured (20 seeds)
 #   with 0.05: slip estimate 1.15 s instead of 1.13 s, distance ratio 1.035 vs 1.034, and

@@ -7,7 +7,9 @@
 #   plant's bandwidth to place its dither and filters). Measured sensitivity (20 seeds): with
 #   input_lag 0.05 the median run never settles within +-2 %, with 0.2 it settles slowly
 #   (median 12 s); both stay near the optimum (y_loss 0.12-0.16 %). docs/paper_reproduction.md.
-# - dither 3 rad/s (phase lag 17 deg through the plant) instead of 7 rad/s (35 deg).
+# - dither 3 rad/s (phase lag 17 deg through the plant) instead of the default 30 rad/s (72 deg).
+# - trust_radius 2 dither amplitudes (default 4): the larger Newton steps drive the lag into
+#   a limit cycle around the optimum (measured, 20 seeds: never settles, final error 0.008).
 # Measured (20 seeds): settle median 1.06 s, worst 2.65 s.
 /**:
   ros__parameters:

@@ -1,15 +1,18 @@
 # Classical ES (section III, eqs. MISO, grad1, grad2) tuned for the fairest comparison:
-# M = (2/a) sin(w t) (section III; the paper's VI-A M = sin 3t and VI-B M at 5 rad/s are in
-# config/paper/). Tuned by 'benchmarks/monte_carlo.py --tune-classical' (grid over the gain
-# k, dither amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7} rad/s, wh in {0.6, 2},
-# wl in {0.8, 2}, 6 seeds, criterion: median settle time; ties: final error).
-# Best: k 0.004, a 0.02, w 7, wh 2, wl 2 (median settle 5.5 s on 6 seeds).
+# M = (2/a) sin(w t) (section III; the paper's own M are in config/paper/). Tuned by
+# 'benchmarks/monte_carlo.py --tune-classical' (grid: k = k0 * {0.5, 1, 2, 4, 8}, dither
+# amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7, 20, 30} rad/s, wh in {0.6, 2, 6},
+# wl in {0.8, 2, 4}: 540 points, 6 seeds, criterion: median settle time (ABS: wheel slip
+# settle); ties: final error). The first grid (w in {3, 7}, wh in {0.6, 2}, wl in {0.8, 2})
+# found 5.5 s (k 0.004, w 7, wh 2, wl 2);
+# a faster dither allows faster filters, the freedom the RLS design uses too.
+# Best: k 0.002, a 0.02, w 30, wh 6, wl 2 (median settle 2.46 s on 6 seeds).
 /**:
   ros__parameters:
     sample_time: 0.01
     theta0: [0.01]
     dither_amplitude: [0.02]
-    dither_frequency: [7.0]
+    dither_frequency: [30.0]
 rlses_run:
   ros__parameters:
     plant: static_map_plant
@@ -22,8 +25,8 @@ plant:
     duration: 20.0
 estimator:
   ros__parameters:
-    highpass_frequency: 2.0
+    highpass_frequency: 6.0
     lowpass_frequency: 2.0
 controller:
   ros__parameters:
-    gain: 0.004
+    gain: 0.002

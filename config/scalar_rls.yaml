@@ -2,14 +2,17 @@
 # Map y = 10 (1.05 (1 - e^{-23 u}) - 0.52 u): maximum at u* = ln(k1 k2/k3)/k2 = 0.16688,
 # y* = 9.4061. The paper's "theta* = 0.3, y* = 8.85" is not on this map (y(0.3) = 8.93).
 # Kept from the paper: theta0 0.01, noise sigma 0.05, the map constants. Sample time 0.01 s
-# (the paper is continuous; 100 Hz resolves the 7 rad/s dither with 90 samples a period).
+# (the paper is continuous; 100 Hz resolves the 30 rad/s dither with 21 samples a period).
 # Replaced, because the paper's scalar scheme cannot work as written (docs/paper_reproduction.md):
-# - dither 0.02 sin 7t: the paper's scalar scheme has none, and with h(0) = 0, phi = 0 and
+# - dither 0.02 sin 30t: the paper's scalar scheme has none, and with h(0) = 0, phi = 0 and
 #   nothing ever moves. 0.02 costs 1/4 |h''| a^2 = 0.13 % of y* (target: y_loss <= 0.5 %).
+#   30 rad/s (the paper's vector example uses 7 and 10): about 5 dither periods per second
+#   of data, so the local model is identified during the approach; a static map allows any
+#   frequency the sampling resolves.
 # - model quadratic: the same RLS (eqs. siso_static_rls1-3, sampled exactly) fits
 #   y = c + g d + h d^2/2 around theta_hat (d = theta - theta_hat), re-centred exactly as
 #   theta_hat moves. The curvature is learned mostly from the path theta_hat travels.
-# - output newton: the estimator publishes the step -g/h (capped at trust_radius = 2 dither
+# - output newton: the estimator publishes the step -g/h (capped at trust_radius = 4 dither
 #   amplitudes, uphill when h is not clearly negative) in place of the gradient, so the
 #   controller law theta_hat' = k * (estimator output) is unchanged and k is a rate (1/s):
 #   the same k = 10 works for any curvature.
@@ -27,7 +30,7 @@
     sample_time: 0.01
     theta0: [0.01]
     dither_amplitude: [0.02]
-    dither_frequency: [7.0]
+    dither_frequency: [30.0]
 rlses_run:
   ros__parameters:
     plant: static_map_plant
@@ -45,7 +48,7 @@ estimator:
     forgetting: 0.05
     distance_forgetting: 0.3
     initial_covariance: 1000000.0
-    trust_radius: 2.0
+    trust_radius: 4.0
 controller:
   ros__parameters:
     gain: 10.0

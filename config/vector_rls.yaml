@@ -1,10 +1,10 @@
 # Vector static map (paper VI-B), the rlses_ros default RLS-ES design.
 # y = sum_i a 2 m*_i u*_i u_i / (u*_i^2 + u_i^2), m* = [5, 9], u* = [0.2, 0.3]: maximum
 # y* = 14 at u = u*.
-# Kept from the paper: u0 = [0.1, 0.1], sigma 0.05, dither frequencies 7 and 10 rad/s
-# (S(t) = [a sin 7t, a sin 10t]).
+# Kept from the paper: u0 = [0.1, 0.1], sigma 0.05.
 # Replaced (see scalar_rls.yaml for the reasons, the same defaults serve every map): dither
-# amplitude 0.02 (paper 0.01), the quadratic model with a full 2x2 curvature (6 RLS
+# amplitude 0.02 (paper 0.01) at 30 and 39 rad/s (the default 30 * 1.3^i; paper 7 and 10:
+# S(t) = [a sin 30t, a sin 39t]), trust radius 4 dither amplitudes, the quadratic model with a full 2x2 curvature (6 RLS
 # coefficients), the Newton output, beta 0.05 + distance forgetting 0.3, P0 1e6 I, k = 10 1/s
 # (the paper's k = [0.01, 0.01] and P0 = 1e4 belong to its linear model: config/paper/).
 # Measured (20 seeds): settle (+-2 % in every component) median 1.54 s, worst 3.47 s.
@@ -13,7 +13,7 @@
     sample_time: 0.01
     theta0: [0.1, 0.1]
     dither_amplitude: [0.02, 0.02]
-    dither_frequency: [7.0, 10.0]
+    dither_frequency: [30.0, 39.0]
 rlses_run:
   ros__parameters:
     plant: static_map_plant
@@ -32,7 +32,7 @@ estimator:
     forgetting: 0.05
     distance_forgetting: 0.3
     initial_covariance: 1000000.0
-    trust_radius: 2.0
+    trust_radius: 4.0
 controller:
   ros__parameters:
     gain: 10.0

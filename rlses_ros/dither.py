@@ -10,10 +10,14 @@ from .errors import DimensionError, ParameterRangeError
 
 __all__ = ['Dither', 'default_frequencies', 'expand']
 
-#: base frequency (rad/s) and ratio of the derived defaults: 7, 9.1, 11.83, ... rad/s.
-#: The paper's vector example dithers at 7 and 10 rad/s; a geometric ratio of 1.3 keeps every
-#: pair distinct, and no frequency equals another's sum or difference for N <= 5.
-DEFAULT_BASE_FREQUENCY = 7.0
+#: base frequency (rad/s) and ratio of the derived defaults: 30, 39, 50.7, ... rad/s.
+#: A geometric ratio of 1.3 keeps every pair distinct, and no frequency equals another's sum
+#: or difference for N <= 5.  The paper's examples dither at 7 and 10 rad/s; 30 rad/s (21
+#: samples a period at T = 0.01 s) gives the RLS about 5 dither periods per second of data,
+#: so the local model is identified while theta_hat approaches (measured on the
+#: generalisation sweep and the paper's static maps: docs/paper_reproduction.md).  A plant
+#: with a lag needs a slower dither (config/dynamic_rls.yaml: 3 rad/s).
+DEFAULT_BASE_FREQUENCY = 30.0
 DEFAULT_FREQUENCY_RATIO = 1.3
 DEFAULT_AMPLITUDE = 0.02
 

@@ -128,7 +128,7 @@ COMMON = [
 _DITHER = [
     _p('dither_amplitude', [], 'dither amplitudes a_i (empty: 0.02 each)', 'double_array',
        low=0.0),
-    _p('dither_frequency', [], 'dither frequencies w_i in rad/s (empty: 7*1.3^i)',
+    _p('dither_frequency', [], 'dither frequencies w_i in rad/s (empty: 30*1.3^i)',
        'double_array', low=0.0, low_open=True),
     _p('dither_phase', [], 'dither phases in rad (empty: 0)', 'double_array'),
 ]
@@ -163,7 +163,7 @@ NODE_PARAMS = {
            choices=('gradient', 'newton')),
         _p('hessian', 'full', "curvature terms of the quadratic model: 'full' or 'diagonal'",
            'string', choices=('full', 'diagonal')),
-        _p('trust_radius', 2.0, 'cap on the Newton step, in dither amplitudes', low=0.0,
+        _p('trust_radius', 4.0, 'cap on the Newton step, in dither amplitudes', low=0.0,
            low_open=True),
         _p('distance_forgetting', 0.3, 'quadratic model: extra forgetting per dither amplitude '
            'that theta_hat moves (data far from theta_hat lose weight)', low=0.0),

@@ -149,9 +149,10 @@ def test_default_rls_abs_brakes_near_peak_friction():
 
 def test_default_rls_first_move_is_uphill_and_bounded():
     """The first published steps point to theta*, respect R and integrate without delay."""
-    r = simulate(cfg('scalar_rls.yaml'), seed=1, duration=0.3)
+    r = simulate(cfg('scalar_rls.yaml'), seed=1, duration=0.15)   # (at theta* after 0.2 s)
     assert np.all(r.gradient[5:, 0] > 0)                 # u < u*: uphill is +
-    assert np.max(np.abs(r.gradient)) <= 2.0 * 0.02 + 1e-12   # trust radius R = 2 a
+    assert np.max(np.abs(r.gradient)) <= 4.0 * 0.02 + 1e-12   # trust radius R = 4 a
+    assert np.sum(np.isclose(r.gradient[:, 0], 4.0 * 0.02)) > 5   # ... which acts
     # theta_hat_{k+1} = theta_hat_k + T k step_k (no extra delay, gain 10)
     np.testing.assert_allclose(np.diff(r.theta_hat[:, 0]), 0.01 * 10.0 * r.gradient[:-1, 0],
                                rtol=1e-12, atol=1e-15)
