@@ -4,7 +4,7 @@
 #   make venv     create $(VENV) and install requirements*.txt and this package (editable)
 #   make test     run the test suite (what CI runs)
 #   make lint     ament_flake8 + ament_pep257 over the sources
-#   make demo     run the demo scenario (rlses demo)
+#   make demo     the paper's comparisons: rlses demo, then the 20-seed table
 #   make colcon   colcon build into build/ install/ log/ and check the ROS layout
 #   make clean    remove build outputs (keeps $(VENV));  make distclean also removes $(VENV)
 
@@ -39,8 +39,11 @@ $(STAMP): $(BIN)/python requirements.txt requirements-dev.txt setup.py setup.cfg
 	$(BIN)/python -m pip install -e .
 	touch $@
 
+# the paper's comparisons through the node processes (one seed, records and figures), then
+# the issue-5 target table: 20 noise seeds offline (equal to the node runs bit for bit)
 demo: venv
 	$(BIN)/rlses demo
+	$(BIN)/python benchmarks/monte_carlo.py --seeds 20
 
 # ROS_LOG_DIR: a fresh temporary folder (removed afterwards) unless one is given.
 test: venv

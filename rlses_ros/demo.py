@@ -50,7 +50,8 @@ def _fmt(value, unit=''):
 def _row(metrics, abs_run):
     if abs_run:
         return [_fmt(metrics.get('stop_distance'), ' m'), _fmt(metrics.get('distance_ratio')),
-                _fmt(metrics.get('slip_settle_time'), ' s'), _fmt(metrics.get('stop_time'), ' s')]
+                _fmt(metrics.get('slip_estimate_settle_time'), ' s'),
+                _fmt(metrics.get('stop_time'), ' s')]
     loss = metrics.get('y_loss')
     return [_fmt(metrics.get('settle_time'), ' s'), _fmt(metrics.get('final_error')),
             'n/a' if loss is None else f'{100 * loss:.3f} %']
@@ -61,7 +62,7 @@ def format_table(results):
     lines = []
     head = f"{'study':8} {'scheme':10} "
     static = head + f"{'settle(2%)':>12} {'final_err':>11} {'y_loss':>10}"
-    absh = head + f"{'stop_dist':>12} {'dist/ideal':>11} {'slip_settle':>12} {'stop_time':>10}"
+    absh = head + f"{'stop_dist':>12} {'dist/ideal':>11} {'slip_est(5%)':>12} {'stop_time':>10}"
     for study, rows in results:
         abs_run = study == 'abs'
         lines.append(absh if abs_run else static)
@@ -75,7 +76,24 @@ def format_table(results):
             if ideal:
                 lines.append(f'{"":8} ideal stopping distance (v0^2-v_stop^2)/(2 g mu_max) = '
                              f'{ideal:.2f} m')
+        speedup = _speedup(rows, 'slip_estimate_settle_time' if abs_run else 'settle_time')
+        if speedup:
+            lines.append(f'{"":8} {speedup}')
+    lines.append('slip_est(5%): theta_hat (the slip reference, the paper\'s "slip ratio '
+                 'estimation") within +-5 % of lambda* until the stop.  One seed per run; '
+                 'the 20-seed medians: benchmarks/monte_carlo.py (make demo prints them).')
     return '\n'.join(lines)
+
+
+def _speedup(rows, key):
+    """'classical / RLS = ...x' of ``key`` for a study's (RLS, classical) rows, or ''."""
+    values = {scheme: metrics.get(key) for scheme, metrics in rows}
+    rls, classical = values.get('RLS'), values.get('classical')
+    if rls is None or not rls:
+        return ''
+    if classical is None:
+        return f'{key}: classical never, RLS {rls:.3g} s'
+    return f'{key}: classical / RLS = {classical / rls:.2f}x'
 
 
 def _ideal(info):
