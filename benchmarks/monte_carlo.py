@@ -10,6 +10,7 @@ Usage::
         [--hessian full|diagonal]                    # also the quadratic-map sweep
     .venv/bin/python benchmarks/monte_carlo.py --lag-sensitivity   # also input_lag 0..0.2 s
     .venv/bin/python benchmarks/monte_carlo.py --tune-classical --seeds 6   # classical grid
+        [--wide-grid]                                 # its edge pushed out (30-60 rad/s)
         [--abs-criterion slip_estimate_settle_time|slip_settle_time]
 
 For every study (scalar, vector, dynamic, abs) four schemes run offline on the same noise
@@ -82,6 +83,15 @@ CLASSICAL_GRID = {
     'dither_frequency': [3.0, 7.0, 20.0, 30.0],     # (20, 30 added: faster dithers allow
     'highpass_frequency': [0.6, 2.0, 6.0],          # faster filters and larger gains)
     'lowpass_frequency': [0.8, 2.0, 4.0],
+}
+#: --wide-grid: the edge of CLASSICAL_GRID pushed out (faster dithers and filters); its
+#: 6-seed winners are checked on the 20 seeds before they replace a configuration
+WIDE_CLASSICAL_GRID = {
+    'gain_scale': [0.5, 1.0, 2.0, 4.0, 8.0],
+    'dither_amplitude': [0.01, 0.02],
+    'dither_frequency': [30.0, 45.0, 60.0],
+    'highpass_frequency': [6.0, 12.0],
+    'lowpass_frequency': [2.0, 4.0, 8.0],
 }
 #: classical gain of the tuning grid at gain_scale 1 (k of the scheme with M = 2/a)
 CLASSICAL_BASE_GAIN = {'scalar': 0.002, 'vector': 0.002, 'dynamic': 0.002, 'abs': 0.02}
@@ -302,7 +312,8 @@ def lag_sensitivity(pool, seeds, lags=LAGS):
 
 
 # -- classical tuning ---------------------------------------------------------------------------
-def tune_classical(pool, seeds, studies=STUDIES, abs_criterion='slip_estimate_settle_time'):
+def tune_classical(pool, seeds, studies=STUDIES, abs_criterion='slip_estimate_settle_time',
+                   grid=None):
     """
     Grid search of classical ES (M = 2/a) per study; print and return the best.
 
@@ -315,7 +326,7 @@ def tune_classical(pool, seeds, studies=STUDIES, abs_criterion='slip_estimate_se
         base = scheme_path(study, 'paper-classical')
         sc = load_scenario(base)
         n = len(sc.params('controller').get('theta0', [0.0]))
-        combos = list(itertools.product(*CLASSICAL_GRID.values()))
+        combos = list(itertools.product(*(grid or CLASSICAL_GRID).values()))
         jobs, keys = [], []
         for combo in combos:
             g, a, w, wh, wl = combo
@@ -434,6 +445,8 @@ def main(argv=None):
                     choices=('slip_settle_time', 'slip_estimate_settle_time'),
                     help='ABS criterion of --tune-classical (default '
                     'slip_estimate_settle_time)')
+    ap.add_argument('--wide-grid', action='store_true',
+                    help='--tune-classical on WIDE_CLASSICAL_GRID (w 30-60 rad/s, wh 6-12)')
     ap.add_argument('--generalisation', action='store_true',
                     help='also run the quadratic-map sweep (dims 1..5, curvature 1..1000)')
     ap.add_argument('--gen-seeds', type=int, default=10,
@@ -449,7 +462,8 @@ def main(argv=None):
     t0 = time.time()
     with Pool(args.processes) as pool:
         if args.tune_classical:
-            tune_classical(pool, seeds, args.studies, args.abs_criterion)
+            tune_classical(pool, seeds, args.studies, args.abs_criterion,
+                           WIDE_CLASSICAL_GRID if args.wide_grid else None)
             print(f'({time.time() - t0:.1f} s)')
             return 0
         table = study_table(pool, seeds, args.studies, args.schemes)

@@ -11,6 +11,7 @@
 # slip_settle_time) chose k 0.01, a 0.02, w 7, wh 0.6, wl 2: slip estimate 3.39 s,
 # distance ratio 1.045. Tuned on the wheel slip with the new grid: k 0.08, a 0.02, w 30,
 # wh 2, wl 4: slip estimate 1.36 s, distance ratio 1.026, in band 26 %.
+# '--wide-grid' (w 30-60 rad/s, wh 6-12): best slip estimate 0.61 s on 6 seeds: not adopted.
 /**:
   ros__parameters:
     sample_time: 0.01

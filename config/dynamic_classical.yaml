@@ -7,6 +7,7 @@
 # found 4.3 s (k 0.002, a 0.04, w 7, wh 2, wl 2);
 # a faster dither allows faster filters, the freedom the RLS design uses too.
 # Best: k 0.002, a 0.04, w 7, wh 6, wl 2 (median settle 3.21 s on 6 seeds).
+# '--wide-grid' (w 30-60 rad/s, wh 6-12): best 19.2 s on 6 seeds: not adopted.
 /**:
   ros__parameters:
     sample_time: 0.01

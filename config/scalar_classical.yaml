@@ -7,6 +7,8 @@
 # found 5.5 s (k 0.004, w 7, wh 2, wl 2);
 # a faster dither allows faster filters, the freedom the RLS design uses too.
 # Best: k 0.002, a 0.02, w 30, wh 6, wl 2 (median settle 2.46 s on 6 seeds).
+# '--wide-grid' (w 30-60 rad/s, wh 6-12) found k 0.004, w 60, wh 6, wl 4: 2.09 s on 6 seeds
+# but 7.43 s on 20 (an overfit of the 6 tuning seeds): not adopted.
 /**:
   ros__parameters:
     sample_time: 0.01

@@ -1,18 +1,20 @@
 # Classical ES (section III, eqs. MISO, grad1, grad2) tuned for the fairest comparison:
 # M = (2/a) sin(w t) (section III; the paper's own M are in config/paper/). Tuned by
 # 'benchmarks/monte_carlo.py --tune-classical' (grid: k = k0 * {0.5, 1, 2, 4, 8}, dither
-# amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7, 20, 30} rad/s, wh in {0.6, 2, 6},
-# wl in {0.8, 2, 4}: 540 points, 6 seeds, criterion: median settle time (ABS: wheel slip
-# settle); ties: final error). The first grid (w in {3, 7}, wh in {0.6, 2}, wl in {0.8, 2})
-# found 5.6 s (k 0.004, w [7, 9.59], wh 2, wl 2);
-# a faster dither allows faster filters, the freedom the RLS design uses too.
-# Best: k 0.004, a 0.02, w [20, 27.4], wh 6, wl 2 (median settle 4.28 s on 6 seeds).
+# amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7, 20, 30} rad/s (components: w,
+# 1.37 w), wh in {0.6, 2, 6}, wl in {0.8, 2, 4}: 540 points, 6 seeds, criterion: median
+# settle time; ties: final error): k 0.004, a 0.02, w [20, 27.4], wh 6, wl 2 (4.28 s on 6
+# seeds, 4.09 s on 20). Its winner sat on the grid's edge, so '--tune-classical --wide-grid'
+# (w in {30, 45, 60}, wh in {6, 12}, wl in {2, 4, 8}) searched on: k 0.004, a 0.02,
+# w [60, 82.2], wh 12, wl 2: 3.81 s on 6 seeds, 3.78 s (worst 23.9 s) on 20: adopted.
+# (The first grid, w in {3, 7}: 5.6 s.) A faster dither allows faster filters, the freedom
+# the RLS design uses too.
 /**:
   ros__parameters:
     sample_time: 0.01
     theta0: [0.1, 0.1]
     dither_amplitude: [0.02, 0.02]
-    dither_frequency: [20.0, 27.4]
+    dither_frequency: [60.0, 82.2]
 rlses_run:
   ros__parameters:
     plant: static_map_plant
@@ -25,7 +27,7 @@ plant:
     duration: 30.0
 estimator:
   ros__parameters:
-    highpass_frequency: 6.0
+    highpass_frequency: 12.0
     lowpass_frequency: 2.0
 controller:
   ros__parameters:
