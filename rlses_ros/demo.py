@@ -89,7 +89,7 @@ def _speedup(rows, key):
     """'classical / RLS = ...x' of ``key`` for a study's (RLS, classical) rows, or ''."""
     values = {scheme: metrics.get(key) for scheme, metrics in rows}
     rls, classical = values.get('RLS'), values.get('classical')
-    if rls is None or not rls:
+    if not rls:
         return ''
     if classical is None:
         return f'{key}: classical never, RLS {rls:.3g} s'

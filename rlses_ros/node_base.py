@@ -159,8 +159,9 @@ class ESNode(Node):
         self.add_on_set_parameters_callback(self.validate_parameters_callback)
         self.add_post_set_parameters_callback(self.apply_parameters_callback)
         self._warn_unknown_overrides()
-        self._gate = parse_start_gate(self.p['start_gate'], self.get_name())
-        self._held = [] if self._gate else None     # inputs held while the gate is closed
+        self._gate_entries = parse_start_gate(self.p['start_gate'], self.get_name())
+        self._gate = []             # (publisher, N) still waited for, bound by init_gate()
+        self._held = [] if self._gate_entries else None   # inputs held while it is closed
         self._gate_timer = None
 
     # -- start gate -----------------------------------------------------------------------
@@ -172,11 +173,11 @@ class ESNode(Node):
         writer (and see it in the graph) more than a second before that writer matches the
         reader and sends it anything.  Only the writer knows, so the writer waits.
         """
-        if not self._gate:
+        if not self._gate_entries:
             return
         publishers = {pub.topic_name: pub for pub in self.publishers}
         bound = []
-        for topic, count in self._gate:
+        for topic, count in self._gate_entries:
             pub = publishers.get(self.resolve_topic_name(topic))
             if pub is None:
                 machinery = ('/diagnostics', '/rosout', '/parameter_events')

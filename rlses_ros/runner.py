@@ -89,27 +89,42 @@ def _write_overrides(path, node, params):
 
 #: ES topics -> (publishing node, its readers inside the loop)
 _LOOP_TOPICS = {'theta': ('controller', 2), 'theta_hat': ('controller', 0),
-                'y': ('plant', 1), 'plant_state': ('plant', 0), 'clock': ('plant', 0),
+                'y': ('plant', 1), 'plant_state': ('plant', 0), '/clock': ('plant', 0),
                 'gradient': ('estimator', 1)}
+
+
+def reader_counts(recorded=(), recorder_clock=False, watch=()):
+    """
+    Return {topic: N}: the readers each publisher of the loop must have matched at the start.
+
+    The nodes of the loop, the recorder (``recorded``: its topics; ``recorder_clock``: it
+    also reads /clock as its time source) and an in-process monitor (``watch``: its topics).
+    """
+    recorded = {t.lstrip('/') for t in recorded}
+    watch = {t.lstrip('/') for t in watch}
+    counts = {}
+    for topic, (_, readers) in _LOOP_TOPICS.items():
+        name = topic.lstrip('/')
+        counts[topic] = readers + (name in recorded) + (name in watch) + (
+            name == 'clock' and name in recorded and recorder_clock)
+    return counts
 
 
 def start_gates(recorded=(), recorder_clock=False, watch=()):
     """
     Return {node: ['TOPIC:N', ...]}: the ``start_gate`` of each node of a run.
 
-    N counts the readers of TOPIC that must be matched before the run starts: the nodes of
-    the loop, the recorder (``recorded``: its topics; ``recorder_clock``: it also reads
-    /clock as its time source) and an in-process monitor (``watch``: its topics).  The
-    controller's ``theta`` is gated by ``wait_for_subscribers`` instead.
+    N from :func:`reader_counts`.  The controller's ``theta`` is gated by its
+    ``wait_for_subscribers`` instead.
     """
-    recorded = {t.lstrip('/') for t in recorded}
-    watch = {t.lstrip('/') for t in watch}
+    return _gates_of(reader_counts(recorded, recorder_clock, watch))
+
+
+def _gates_of(counts):
     gates = {'plant': [], 'estimator': [], 'controller': []}
-    for topic, (node, readers) in _LOOP_TOPICS.items():
-        n = readers + (topic in recorded) + (topic in watch)
-        n += topic == 'clock' and 'clock' in recorded and recorder_clock
+    for topic, n in counts.items():
         if n and topic != 'theta':
-            gates[node].append(f"{'/clock' if topic == 'clock' else topic}:{n}")
+            gates[_LOOP_TOPICS[topic][0]].append(f'{topic}:{n}')
     return gates
 
 
@@ -160,7 +175,8 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
     recorded = ()
     if record:
         recorded = scenario.params('recorder').get('topics', DEFAULT_TOPICS)
-    gates = start_gates(recorded, recorder_clock=mode == 'lockstep', watch=watch)
+    counts = reader_counts(recorded, recorder_clock=mode == 'lockstep', watch=watch)
+    gates = _gates_of(counts)
     cmds = {}
     for node in ('plant', 'estimator', 'controller') + (('recorder',) if record else ()):
         exe = kinds.get(node, 'es_controller' if node == 'controller' else 'mcap_recorder')
@@ -172,8 +188,7 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
             over['seed'] = params['plant']['seed']
             over['duration'] = params['plant']['duration']
         if node == 'controller':
-            over['wait_for_subscribers'] = 2 + ('theta' in {t.lstrip('/') for t in recorded}) \
-                + ('theta' in watch)
+            over['wait_for_subscribers'] = counts['theta']
         if node in gates:       # a gate of the scenario's own (its observers) is kept
             over['start_gate'] = merge_gates(node, scenario.params(node).get('start_gate', []),
                                              gates[node])
