@@ -32,7 +32,12 @@ __all__ = ['run_main', 'run_scenario', 'RunResult', 'node_commands', 'start_gate
 #: announce themselves every 0.25 s instead of every 3 s.  With discovery on localhost only
 #: (unicast), a participant that starts before another learns of it at its next periodic
 #: announcement: 1 to 3.5 s by default, 0.1 s with this profile (the in-process monitor
-#: starts before the nodes, and the controller waits for it).
+#: starts before the nodes, and the controller waits for it).  Reliable writers send a
+#: heartbeat every 50 ms instead of every 3 s: a reliable reader delivers in order, so one
+#: sample lost in transit (a full shared-memory segment under load) holds back everything
+#: after it until a heartbeat lets the reader ask for it again; with the default that is
+#: up to 3 s, longer than a short or interrupted run (found: a monitor stuck at step 7 of a
+#: running loop in a full test run on this machine).
 DISCOVERY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="rlses_participant" is_default_profile="true">
@@ -45,6 +50,11 @@ DISCOVERY_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
       </builtin>
     </rtps>
   </participant>
+  <data_writer profile_name="rlses_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
 """
 _PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
