@@ -26,7 +26,7 @@ setup(
     ],
     # rclpy and the message packages come from ROS (apt on a ROS machine, the ros-jazzy-*
     # wheels in requirements.txt here), so they are deliberately not listed.
-    install_requires=['numpy', 'pyyaml', 'mcap'],
+    install_requires=['numpy', 'pyyaml', 'mcap', 'mcap-ros2-support'],
     extras_require={'plot': ['matplotlib']},
     python_requires='>=3.10',
     zip_safe=True,
@@ -37,15 +37,31 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'es_controller = rlses_ros.nodes.es_controller:main',
-            'rls_estimator = rlses_ros.nodes.rls_estimator:main',
-            'demod_estimator = rlses_ros.nodes.demod_estimator:main',
-            'static_map_plant = plant_sim_nodes.nodes:static_map_main',
-            'dynamic_plant = plant_sim_nodes.nodes:dynamic_main',
-            'abs_wheel_plant = plant_sim_nodes.nodes:abs_wheel_main',
-            'mcap_recorder = rlses_ros.recorder_node:main',
-            'mcap_player = rlses_ros.player_node:main',
-            'rlses = rlses_ros.cli:main',
+            'es_controller = rlses_ros.nodes.controller:main',
+            'rls_estimator = rlses_ros.nodes.estimator:rls_main',
+            'demod_estimator = rlses_ros.nodes.estimator:demod_main',
+            'static_map_plant = plant_sim_nodes.node:static_map_main',
+            'dynamic_plant = plant_sim_nodes.node:dynamic_main',
+            'abs_wheel_plant = plant_sim_nodes.node:abs_wheel_main',
+            'mcap_recorder = rlses_ros.nodes.recorder:main',
+            'mcap_player = rlses_ros.nodes.player:main',
+            'rlses = rlses_ros.tools.cli:main',
+        ],
+        # Plug-ins: the built-in plants and maps are registered exactly as a user's package
+        # would register its own (rlses_ros itself never imports plant_sim_nodes).
+        'rlses_ros.plants': [
+            'static_map_plant = plant_sim_nodes.maps:STATIC_MAP_PLANT',
+            'dynamic_plant = plant_sim_nodes.dynamic:DYNAMIC_PLANT',
+            'abs_wheel_plant = plant_sim_nodes.abs_wheel:ABS_WHEEL_PLANT',
+        ],
+        'rlses_ros.maps': [
+            'paper_scalar = plant_sim_nodes.maps:paper_scalar',
+            'paper_vector = plant_sim_nodes.maps:paper_vector',
+            'quadratic = plant_sim_nodes.maps:quadratic',
+        ],
+        'rlses_ros.nodes': [
+            'mcap_recorder = rlses_ros.nodes.tables:RECORDER',
+            'mcap_player = rlses_ros.nodes.tables:PLAYER',
         ],
     },
 )

@@ -18,7 +18,7 @@ hops (theta -> plant, y -> estimator, gradient -> controller); one hop of the fl
     .venv/bin/python benchmarks/lockstep_benchmark.py [--steps 5000] [--repeat 3] [--json]
 
 The nodes run as ``rlses run`` starts them (no ``use_sim_time`` in lockstep, Fast DDS
-discovery profile of :mod:`rlses_ros.runner`); ``--executors`` picks what to compare.
+discovery profile of :mod:`rlses_ros.tools.dds`); ``--executors`` picks what to compare.
 """
 
 import argparse
@@ -35,12 +35,13 @@ import rclpy
 from rclpy.context import Context
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rlses_ros.node_base import make_executor
-from rlses_ros.procs import NodeGroup, ros_env, spawn, stop_all
-from rlses_ros.qos import es_qos
-from rlses_ros.runner import discovery_env, node_commands
-from rlses_ros.scenario import load_scenario
-from rlses_ros.timebase import FINAL_FRAME
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.core.timebase import FINAL_FRAME
+from rlses_ros.nodes.main import make_executor
+from rlses_ros.nodes.qos import es_qos
+from rlses_ros.tools.dds import discovery_env
+from rlses_ros.tools.plan import node_commands
+from rlses_ros.tools.procs import NodeGroup, ros_env, spawn, stop_all
 from sensor_msgs.msg import JointState
 import yaml
 

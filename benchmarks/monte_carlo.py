@@ -18,7 +18,7 @@ seeds 1..--seeds: ``paper-rls`` (config/paper/<study>_rls.yaml, the literal pape
 ``rls`` (config/<study>_rls.yaml, the default design), ``paper-classical``
 (config/paper/<study>_classical.yaml) and ``classical`` (config/<study>_classical.yaml,
 tuned by ``--tune-classical``).  The offline simulator equals the node run bit for bit
-(benchmarks/node_study.py checks it).  Metrics are those of :mod:`rlses_ros.metrics`
+(benchmarks/node_study.py checks it).  Metrics are those of :mod:`rlses_ros.analysis.metrics`
 (``rlses report`` computes the same from a record):
 
 - settle_time: first time after which every component of theta_hat stays within +-2 % of
@@ -59,9 +59,10 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from rlses_ros.metrics import compute_metrics, settle_time, SLIP_TOL  # noqa: E402,I100
-from rlses_ros.scenario import load_scenario  # noqa: E402
-from rlses_ros.simulator import simulate  # noqa: E402
+from rlses_ros.analysis.metrics import compute_metrics, settle_time, SLIP_TOL  # noqa: E402,I100
+from rlses_ros.core.scenario import load_scenario  # noqa: E402
+from rlses_ros.core.simulator import simulate  # noqa: E402
+from tables import markdown_table, text_table  # noqa: E402,I100
 
 STUDIES = ('scalar', 'vector', 'dynamic', 'abs')
 SCHEMES = ('paper-rls', 'rls', 'paper-classical', 'classical')
@@ -134,7 +135,7 @@ def scheme_path(study, scheme):
 # -- one run ------------------------------------------------------------------------------------
 def evaluate(r):
     """
-    Return the metrics of one run (rlses_ros.metrics), None replaced by inf / nan.
+    Return the metrics of one run (rlses_ros.analysis.metrics), None replaced by inf / nan.
 
     A time that never happens (None) is inf; a run whose theta_hat is not finite is marked
     ``diverged`` and never settles.
@@ -158,12 +159,12 @@ def slip_in_band(r, stop):
     """
     Return the fraction of steps from 1.5 s to the stop with the wheel slip within +-5 %.
 
-    A benchmark-only statistic (not in rlses_ros.metrics): the wheel slip carries the
+    A benchmark-only statistic (not in rlses_ros.analysis.metrics): the wheel slip carries the
     dither and the slip controller's noise, so it rarely stays in the band without a break
     and slip_settle_time is then the last step or never.
     """
     t, slip = np.asarray(r.t), np.asarray(r.plant['slip'])
-    lam = float(r.info['lambda_star'])
+    lam = float(r.plant_info['lambda_star'])
     end = t[-1] if stop is None else stop
     window = (t >= IN_BAND_FROM) & (t <= end)
     if not np.any(window):
@@ -404,21 +405,6 @@ def gen_rows(gen):
             rows.append([n, c, f'{dither} {a:g}', fmt(s, 'settle_time'),
                          fmt(s, 'final_error'), fmt(s, 'y_loss')])
     return header, rows
-
-
-def text_table(header, rows):
-    """Return a fixed-width text table."""
-    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
-    line = '  '.join(f'{{:{w}s}}' for w in widths)
-    return '\n'.join([line.format(*header), line.format(*['-' * w for w in widths])]
-                     + [line.format(*r) for r in rows])
-
-
-def markdown_table(header, rows):
-    """Return a Markdown table."""
-    out = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
-    out += ['| ' + ' | '.join(str(x) for x in r) + ' |' for r in rows]
-    return '\n'.join(out)
 
 
 def speedup_lines(table):

@@ -25,11 +25,12 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from rlses_ros.metrics import compute_metrics  # noqa: E402,I100
-from rlses_ros.record import read_run, run_arrays  # noqa: E402
-from rlses_ros.runner import run_scenario  # noqa: E402
-from rlses_ros.scenario import load_scenario  # noqa: E402
-from rlses_ros.simulator import simulate  # noqa: E402
+from rlses_ros.analysis.metrics import compute_metrics  # noqa: E402,I100
+from rlses_ros.core.scenario import load_scenario  # noqa: E402
+from rlses_ros.core.simulator import simulate  # noqa: E402
+from rlses_ros.records.arrays import run_data  # noqa: E402
+from rlses_ros.records.reader import read_run  # noqa: E402
+from rlses_ros.tools.run import run_scenario  # noqa: E402
 
 KEYS = ('settle_time', 'final_error', 'y_loss', 'distance_ratio', 'slip_settle_time',
         'slip_estimate_settle_time')
@@ -60,7 +61,7 @@ def main(argv=None):
             for seed in range(args.first_seed, args.first_seed + args.seeds):
                 out = os.path.join(args.out, f'{study}_{scheme}_{seed}.mcap')
                 run_scenario(scenario, out, seed=seed, progress=False)
-                arrays = run_arrays(read_run(out))
+                arrays = run_data(read_run(out))
                 rows.append(compute_metrics(arrays))
                 offline = simulate(scenario, seed=seed)
                 k = min(len(offline.t), len(arrays.t))

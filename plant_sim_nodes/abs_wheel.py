@@ -74,163 +74,18 @@ The wet values (0.80 at 0.131) are the ones fixed for the paper's wet-road scena
 import math
 
 import numpy as np
+from rlses_ros.core.braking import G, ideal_distance
+from rlses_ros.core.params import ParamSpec
+from rlses_ros.core.registry import Executable
 
-from plant_sim_nodes.plant import Plant, PlantParameterError
+from .plant import Plant, PLANT_PARAMS, PlantParameterError
+from .wheel_model import (_clip_reference, _derivatives, _mu_scalar, _torque, abs_update,
+                          braking_torque, BURCKHARDT, friction, ROAD_PRESETS, slip, V_MIN)
 
 __all__ = [
-    'ABSWheel', 'BURCKHARDT', 'G', 'ROAD_PRESETS', 'abs_update', 'braking_torque',
-    'friction', 'ideal_distance', 'slip',
+    'ABSWheel', 'ABS_WHEEL_PLANT', 'ABS_PARAMS', 'BURCKHARDT', 'G', 'ROAD_PRESETS',
+    'abs_update', 'braking_torque', 'build_abs_wheel', 'friction', 'ideal_distance', 'slip',
 ]
-
-#: gravitational acceleration g in m/s^2 (N = m g)
-G = 9.81
-
-#: Burckhardt coefficients (c1, c2, c3) the road presets are derived from
-BURCKHARDT = {
-    'dry': (1.2801, 23.99, 0.52),
-    'wet': (0.857, 33.822, 0.347),
-    'snow': (0.1946, 94.129, 0.0646),
-}
-
-#: road name -> (mu_max, lambda_star): the rounded Burckhardt peaks (see the module docstring)
-ROAD_PRESETS = {
-    'dry': (1.17, 0.170),
-    'wet': (0.80, 0.131),
-    'snow': (0.19, 0.060),
-}
-
-#: speed floor in m/s below which the slip is evaluated as if v were this value
-V_MIN = 1e-3
-
-
-def friction(slip_ratio, mu_max, lambda_star):
-    """
-    Friction coefficient of the approximation model, eq. (krsticmu).
-
-    Parameters
-    ----------
-    slip_ratio : float or array_like
-        Braking slip λ (odd map: negative slip gives negative μ).
-    mu_max : float
-        Peak friction coefficient μ_max.
-    lambda_star : float
-        Slip λ* at which the peak is reached.
-
-    Returns
-    -------
-    float or numpy.ndarray
-        μ(λ) = 2 μ_max λ* λ / (λ*² + λ²).
-
-    """
-    lam = np.asarray(slip_ratio, dtype=float)
-    # mu = 2 mu_max lambda* lambda / (lambda*^2 + lambda^2)                (krsticmu)
-    mu = 2.0 * mu_max * lambda_star * lam / (lambda_star ** 2 + lam ** 2)
-    return float(mu) if mu.ndim == 0 else mu
-
-
-def slip(v, omega, radius):
-    """
-    Braking slip λ = (v − R ω)/v, eq. (wheel) in the braking convention.
-
-    The speed is floored at ``V_MIN`` so that the slip stays finite as v → 0.
-    """
-    # lambda = (v - R omega) / v                                           (wheel)
-    return (v - radius * omega) / max(v, V_MIN)
-
-
-def _mu_scalar(lam, mu_max, lambda_star):
-    # mu = 2 mu_max lambda* lambda / (lambda*^2 + lambda^2)                (krsticmu)
-    return 2.0 * mu_max * lambda_star * lam / (lambda_star * lambda_star + lam * lam)
-
-
-def _derivatives(v, omega, tau, mass, radius, inertia, bearing, mu_max, lambda_star):
-    """Return (v', omega', s', mu) of the wheel for a braking torque tau (floats)."""
-    normal = mass * G                                                    # N = m g
-    mu = _mu_scalar(slip(v, omega, radius), mu_max, lambda_star)         # (wheel), (krsticmu)
-    dv = -normal * mu / mass                                             # m v' = -N mu (model)
-    domega = (-bearing * omega + normal * radius * mu - tau) / inertia   # I w' = -Bw + NR mu - tau
-    return dv, domega, v, mu                                             # s' = v
-
-
-def abs_update(t, x, u, params):
-    """
-    Right-hand side of the wheel, eq. (model), in the python-control style.
-
-    Parameters
-    ----------
-    t : float
-        Time (unused, the wheel is time invariant).
-    x : array_like
-        State ``[v, omega, distance]`` (m/s, rad/s, m).
-    u : array_like
-        Input ``[tau]``, the braking torque in N m.
-    params : dict
-        ``mass``, ``radius``, ``inertia``, ``bearing_friction``, ``mu_max``,
-        ``lambda_star``.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``[v', omega', distance']``.
-
-    """
-    v, omega = float(x[0]), float(x[1])
-    tau = float(np.ravel(u)[0])
-    dv, domega, ds, _ = _derivatives(
-        v, omega, tau, params['mass'], params['radius'], params['inertia'],
-        params['bearing_friction'], params['mu_max'], params['lambda_star'])
-    return np.array([dv, domega, ds])
-
-
-def braking_torque(v, omega, mu_hat, reference, params, slip_gain):
-    """
-    Feedback-linearising slip controller: τ so that λ' = −c (λ − θ) when μ̂ = μ.
-
-    Parameters
-    ----------
-    v, omega : float
-        Vehicle speed (m/s) and wheel speed (rad/s).
-    mu_hat : float
-        Friction coefficient estimate used by the controller (measured, held).
-    reference : float
-        Slip reference θ, clipped to [0, 1] (NaN releases the brake: θ = 0).
-    params : dict
-        ``mass``, ``radius``, ``inertia``, ``bearing_friction``.
-    slip_gain : float
-        Closed-loop rate c in 1/s.
-
-    Returns
-    -------
-    float
-        Braking torque τ ≥ 0 in N m.
-
-    """
-    return _torque(v, omega, mu_hat, _clip_reference(reference), params['mass'],
-                   params['radius'], params['inertia'], params['bearing_friction'], slip_gain)
-
-
-def _clip_reference(reference):
-    ref = float(reference)
-    if math.isnan(ref):
-        return 0.0
-    return min(max(ref, 0.0), 1.0)
-
-
-def _torque(v, omega, mu_hat, ref, mass, radius, inertia, bearing, c):
-    ve = max(v, V_MIN)
-    lam = (v - radius * omega) / ve                                      # (wheel)
-    normal = mass * G
-    # lambda' = -(R/(vI))(-Bw + N R mu - tau) - (1 - lambda) N mu/(m v) := -c (lambda - theta)
-    # => tau = -Bw + N R mu + (I N/(R m))(1 - lambda) mu - (v I/R) c (lambda - theta)
-    tau = (-bearing * omega + normal * radius * mu_hat
-           + inertia * normal / (radius * mass) * (1.0 - lam) * mu_hat
-           - ve * inertia / radius * c * (lam - ref))
-    return max(tau, 0.0)                                                 # a brake cannot drive
-
-
-def ideal_distance(v0, v_stop, mu_max):
-    """Braking distance at constant peak friction: (v0² − v_stop²)/(2 g μ_max)."""
-    return (v0 ** 2 - v_stop ** 2) / (2.0 * G * mu_max)
 
 
 def _positive(name, value):
@@ -353,6 +208,17 @@ class ABSWheel(Plant):
         self.time = None     # time of the state, set by measure()/advance()
         self._done = False
 
+    def state(self):
+        """Return the noise stream, [v, omega, distance], the held mu estimate and the stop."""
+        return dict(super().state(), x=self.x.copy(), mu_meas=self.mu_meas, time=self.time,
+                    done=self._done)
+
+    def set_state(self, state):
+        """Continue from :meth:`state`."""
+        super().set_state(state)
+        self.x = np.array(state['x'], dtype=float)
+        self.mu_meas, self.time, self._done = state['mu_meas'], state['time'], state['done']
+
     @property
     def done(self):
         """Whether the wheel has stopped (v <= v_stop); the state is frozen from then on."""
@@ -465,3 +331,39 @@ class ABSWheel(Plant):
         """Return a short description with the road and the state."""
         return (f'ABSWheel(road={self.road!r}, mu_max={self.mu_max}, '
                 f'lambda_star={self.lambda_star}, x={self.x.tolist()}, done={self._done})')
+
+
+#: parameters of ``abs_wheel_plant`` (SPEC section 6; noise on the measured acceleration)
+ABS_PARAMS = [s for s in PLANT_PARAMS if s.name != 'noise_sigma'] + [
+    ParamSpec('noise_sigma', 0.1, 'noise on the measured acceleration dv/dt (m/s^2)', low=0.0),
+    ParamSpec('mass', 400.0, 'quarter-car mass m (kg)', low=0.0, low_open=True),
+    ParamSpec('radius', 0.3, 'wheel radius R (m)', low=0.0, low_open=True),
+    ParamSpec('inertia', 1.7, 'wheel inertia I (kg m^2)', low=0.0, low_open=True),
+    ParamSpec('bearing_friction', 0.01, 'bearing friction B', low=0.0),
+    ParamSpec('road', 'wet', 'road preset (mu_max, lambda*)', 'string',
+              choices=tuple(sorted(ROAD_PRESETS)), read_only=True),
+    ParamSpec('mu_max', 0.0, 'peak friction (0: road preset)', low=0.0, high=2.0),
+    ParamSpec('lambda_star', 0.0, 'slip at peak friction (0: road preset)', low=0.0, high=1.0),
+    ParamSpec('v0', 30.0, 'initial speed (m/s)', low=0.0, low_open=True, high=100.0),
+    ParamSpec('v_stop', 1.0, 'speed at which the stop is complete (m/s)', low=0.0,
+              low_open=True),
+    ParamSpec('slip_gain', 50.0, 'closed-loop rate c of the slip controller (1/s)', low=0.0,
+              low_open=True),
+    ParamSpec('substeps', 20, 'RK4 substeps per sample', 'int', low=1, high=10000,
+              read_only=True),
+]
+
+
+def build_abs_wheel(p):
+    """Build ``abs_wheel_plant`` from resolved parameters ``p`` (0: the road's value)."""
+    return ABSWheel(mass=p['mass'], radius=p['radius'], inertia=p['inertia'],
+                    bearing_friction=p['bearing_friction'], road=p['road'],
+                    mu_max=p['mu_max'] or None, lambda_star=p['lambda_star'] or None,
+                    v0=p['v0'], v_stop=p['v_stop'], noise_sigma=p['noise_sigma'],
+                    seed=p['seed'], slip_gain=p['slip_gain'], substeps=p['substeps'],
+                    theta0=p['theta0'])
+
+
+ABS_WHEEL_PLANT = Executable(
+    'abs_wheel_plant', 'plant', tuple(ABS_PARAMS), build_abs_wheel,
+    'quarter-car wheel with slip controller, slip reference = theta (section VI-C)')

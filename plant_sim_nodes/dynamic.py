@@ -1,25 +1,23 @@
 r"""
-A static map behind first-order input dynamics (section II-B plant).
+A static map behind first-order input dynamics (section II-B plant): ``dynamic_plant``.
 
 .. math:: \dot x = (u - x)/\tau, \qquad y = h(x), \qquad u = \theta
 
 An :math:`\dot x = f(x, u)`, :math:`y = h(x)` plant whose equilibria :math:`x = l(\theta) =
 \theta` are exponentially stable (Assumption assump3) and whose output has its maximum at
 :math:`x^* = \theta^*` (Assumption assump5).  The state update is exact for theta held over
-the sample: :math:`x_{k+1} = x_k + (1 - e^{-T/\tau})(\theta_k - x_k)`.
+the sample: :math:`x_{k+1} = x_k + (1 - e^{-T/\tau})(\theta_k - x_k)`.  Any map of
+:mod:`plant_sim_nodes.maps` (a plug-in included) can sit behind the lag.
 """
 
 import numpy as np
+from rlses_ros.core.params import ParamSpec
+from rlses_ros.core.registry import Executable
 
-from .maps import StaticMapPlant
-from .plant import PlantParameterError
+from .maps import map_arguments, MAP_PARAMS, StaticMapPlant
+from .plant import PLANT_PARAMS, PlantParameterError
 
-__all__ = ['DynamicPlant', 'lag_update']
-
-
-def lag_update(t, x, u, params):
-    """dx/dt = (u - x)/tau (python-control style ``updfcn``)."""
-    return (np.asarray(u, dtype=float) - x) / params['tau']
+__all__ = ['DynamicPlant', 'DYNAMIC_PLANT', 'build_dynamic_plant']
 
 
 class DynamicPlant(StaticMapPlant):
@@ -27,7 +25,8 @@ class DynamicPlant(StaticMapPlant):
 
     def __init__(self, map='paper_scalar', tau=0.1, theta0=None, noise_sigma=0.0,  # noqa: A002
                  seed=0, **params):
-        super().__init__(map, noise_sigma, seed, **params)
+        dimension = None if theta0 is None else len(np.atleast_1d(theta0)) or None
+        super().__init__(map, noise_sigma, seed, dimension=dimension, **params)
         if not np.isfinite(tau) or tau <= 0:
             raise PlantParameterError(f'tau: {tau!r} is out of range: must be > 0')
         self.tau = float(tau)
@@ -44,8 +43,17 @@ class DynamicPlant(StaticMapPlant):
         super().reset(seed)
         self.x = self.x0.copy()
 
+    def state(self):
+        """Return the noise stream and the lag state x."""
+        return dict(super().state(), x=self.x.copy())
+
+    def set_state(self, state):
+        """Continue from :meth:`state`."""
+        super().set_state(state)
+        self.x = np.array(state['x'], dtype=float)
+
     def _measure_true(self, t, theta):
-        truth = {'y_true': float(self.value(self.x))}          # y = h(x)
+        truth = {'y_true': float(self.value(self.x, t))}       # y = h(x)
         truth.update({f'x_{i}': float(v) for i, v in enumerate(self.x)})
         return truth
 
@@ -59,3 +67,15 @@ class DynamicPlant(StaticMapPlant):
         d = super().info()
         d['tau'] = self.tau
         return d
+
+
+def build_dynamic_plant(p):
+    """Build ``dynamic_plant`` from resolved parameters ``p``."""
+    model, args = map_arguments(p)
+    return DynamicPlant(model, p['tau'], p['theta0'], p['noise_sigma'], p['seed'], **args)
+
+
+DYNAMIC_PLANT = Executable(
+    'dynamic_plant', 'plant', tuple(PLANT_PARAMS + MAP_PARAMS + [
+        ParamSpec('tau', 0.1, 'time constant of the input lag in s', low=0.0, low_open=True),
+    ]), build_dynamic_plant, 'a map behind a first-order lag (time constant tau)')

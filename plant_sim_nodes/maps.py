@@ -1,22 +1,41 @@
 r"""
-Static maps of the paper (section VI) and a quadratic map of any dimension.
+Static maps as plug-ins, and the ``static_map_plant`` that puts one behind the ES topics.
 
-- ``paper_scalar`` (VI-A): :math:`y = g\,(k_1(1-e^{-k_2 u}) - k_3 u)`, maximum at
-  :math:`u^* = \ln(k_1 k_2/k_3)/k_2` (0.16688 with the defaults, y* = 9.4061; the paper's
-  "theta* = 0.3, y* = 8.85" is not the maximum of this map: y(0.3) = 8.93).
-- ``paper_vector`` (VI-B): :math:`y = \sum_i a\,2 m^*_i u^*_i u_i/(u^{*2}_i + u_i^2)`,
-  maximum y* = a sum m*_i at u = u*.
-- ``quadratic``: :math:`y = y^* - \tfrac12 \sum_i c_i (u_i - u^*_i)^2`.
+A map is found by name in the entry point group ``rlses_ros.maps`` (:func:`load_map`).
+The entry point is either
 
-Each map is a pure function ``value(u, params)``; :class:`StaticMapPlant` wraps it in the
-:class:`~plant_sim_nodes.plant.Plant` interface with additive Gaussian measurement noise.
+- a plain callable ``h(u, t) -> float`` (u: numpy array of length N, t: time in s), a
+  user's map: its optimum for the metrics is the plant parameter ``u_star`` (the
+  maximiser) and ``y_star`` (the maximum; 0, the default, means h(u_star, 0)); or
+- a :class:`MapModel`, a map with named parameters of its own.  The built-in maps are
+  registered this way, in this package's ``setup.py``, exactly like a user's:
+
+  - ``paper_scalar`` (VI-A): :math:`y = g\,(k_1(1-e^{-k_2 u}) - k_3 u)`, maximum at
+    :math:`u^* = \ln(k_1 k_2/k_3)/k_2` (0.16688 with the defaults, y* = 9.4061);
+  - ``paper_vector`` (VI-B): :math:`y = \sum_i a\,2 m^*_i u^*_i u_i/(u^{*2}_i + u_i^2)`,
+    maximum y* = a sum m*_i at u = u*;
+  - ``quadratic``: :math:`y = y^* - \tfrac12 \sum_i c_i (u_i - u^*_i)^2`.
+
+:class:`StaticMapPlant` wraps a map in the :class:`~plant_sim_nodes.plant.Plant`
+interface with additive Gaussian measurement noise.
 """
 
+from dataclasses import dataclass
+import importlib.metadata
+from typing import Callable, Dict
+
 import numpy as np
+from rlses_ros.core.params import ParamSpec
+from rlses_ros.core.registry import Executable
 
-from .plant import Plant, PlantParameterError
+from .plant import Plant, PLANT_PARAMS, PlantParameterError
 
-__all__ = ['MAPS', 'StaticMapPlant', 'map_value', 'map_optimum', 'map_defaults']
+__all__ = ['MAP_GROUP', 'MapModel', 'StaticMapPlant', 'available_maps', 'load_map',
+           'MAP_PARAMS', 'STATIC_MAP_PLANT', 'paper_scalar', 'paper_vector', 'quadratic',
+           'build_static_map_plant']
+
+#: entry point group of the maps
+MAP_GROUP = 'rlses_ros.maps'
 
 
 def _vec(name, value, n=None, positive=False):
@@ -32,100 +51,164 @@ def _vec(name, value, n=None, positive=False):
     return arr
 
 
-def map_defaults(name):
-    """Return the default parameters of map ``name``."""
-    if name == 'paper_scalar':
-        return {'gain': 10.0, 'k1': 1.05, 'k2': 23.0, 'k3': 0.52}
-    if name == 'paper_vector':
-        return {'a': 1.0, 'm_star': [5.0, 9.0], 'u_star': [0.2, 0.3]}
-    if name == 'quadratic':
-        return {'y_star': 0.0, 'curvature': [1.0], 'u_star': [0.0]}
-    raise PlantParameterError(f'map: {name!r} is not allowed: must be one of {sorted(MAPS)}')
+@dataclass(frozen=True)
+class MapModel:
+    """
+    A map :math:`y = h(u, t; p)` with named parameters p.
+
+    ``defaults`` are the parameters and their default values (names of plant
+    parameters); ``value(u, t, p)`` evaluates the map, ``optimum(p)`` returns
+    (u_star array, y_star) and ``check(p)`` raises PlantParameterError for an unusable p
+    and returns the dimension N.
+    """
+
+    name: str
+    defaults: Dict[str, object]
+    value: Callable
+    optimum: Callable
+    check: Callable
 
 
-def _check(name, p):
-    if name == 'paper_scalar':
-        for key in ('gain', 'k1', 'k2', 'k3'):
-            _vec(key, p[key], 1, positive=True)
-        if p['k1'] * p['k2'] <= p['k3']:
-            raise PlantParameterError('k1: k1*k2 must be > k3 (else the map has no maximum '
-                                      'at u > 0)')
-        return 1
-    if name == 'paper_vector':
-        u = _vec('u_star', p['u_star'], positive=True)
-        _vec('m_star', p['m_star'], u.size)
-        _vec('a', p['a'], 1, positive=True)
-        return u.size
+def _check_scalar(p):
+    for key in ('gain', 'k1', 'k2', 'k3'):
+        _vec(key, p[key], 1, positive=True)
+    if p['k1'] * p['k2'] <= p['k3']:
+        raise PlantParameterError('k1: k1*k2 must be > k3 (else the map has no maximum '
+                                  'at u > 0)')
+    return 1
+
+
+def _scalar_value(u, t, p):
+    uu = u[0]
+    return p['gain'] * (p['k1'] * (1.0 - np.exp(-p['k2'] * uu)) - p['k3'] * uu)
+
+
+def _scalar_optimum(p):
+    u = np.log(p['k1'] * p['k2'] / p['k3']) / p['k2']                # h'(u) = 0
+    return np.array([u]), float(_scalar_value(np.array([u]), 0.0, p))
+
+
+def _check_vector(p):
+    u = _vec('u_star', p['u_star'], positive=True)
+    _vec('m_star', p['m_star'], u.size)
+    _vec('a', p['a'], 1, positive=True)
+    return u.size
+
+
+def _vector_value(u, t, p):
+    us = np.asarray(p['u_star'], dtype=float)
+    ms = np.broadcast_to(np.asarray(p['m_star'], dtype=float), us.shape)
+    return float(np.sum(p['a'] * 2.0 * ms * us * u / (us ** 2 + u ** 2)))
+
+
+def _vector_optimum(p):
+    us = np.asarray(p['u_star'], dtype=float)
+    return us.copy(), float(p['a'] * np.sum(np.broadcast_to(p['m_star'], us.shape)))
+
+
+def _check_quadratic(p):
     u = _vec('u_star', p['u_star'])
     _vec('curvature', p['curvature'], u.size, positive=True)
     _vec('y_star', p['y_star'], 1)
     return u.size
 
 
-def map_value(name, u, p):
-    """Return y = h(u) for map ``name`` with parameters ``p`` (dict)."""
-    u = np.asarray(u, dtype=float)
-    if name == 'paper_scalar':
-        uu = u[0]
-        return p['gain'] * (p['k1'] * (1.0 - np.exp(-p['k2'] * uu)) - p['k3'] * uu)
-    if name == 'paper_vector':
-        us = np.asarray(p['u_star'], dtype=float)
-        ms = np.broadcast_to(np.asarray(p['m_star'], dtype=float), us.shape)
-        return float(np.sum(p['a'] * 2.0 * ms * us * u / (us ** 2 + u ** 2)))
+def _quadratic_value(u, t, p):
     us = np.asarray(p['u_star'], dtype=float)
     c = np.broadcast_to(np.asarray(p['curvature'], dtype=float), us.shape)
     return float(p['y_star'] - 0.5 * np.sum(c * (u - us) ** 2))
 
 
-def map_optimum(name, p):
-    """Return (u_star, y_star) of map ``name`` analytically."""
-    if name == 'paper_scalar':
-        u = np.log(p['k1'] * p['k2'] / p['k3']) / p['k2']            # h'(u) = 0
-        return np.array([u]), float(map_value(name, [u], p))
-    if name == 'paper_vector':
-        us = np.asarray(p['u_star'], dtype=float)
-        return us.copy(), float(p['a'] * np.sum(np.broadcast_to(p['m_star'], us.shape)))
+def _quadratic_optimum(p):
     return np.asarray(p['u_star'], dtype=float).copy(), float(p['y_star'])
 
 
-MAPS = ('paper_scalar', 'paper_vector', 'quadratic')
+paper_scalar = MapModel('paper_scalar', {'gain': 10.0, 'k1': 1.05, 'k2': 23.0, 'k3': 0.52},
+                        _scalar_value, _scalar_optimum, _check_scalar)
+paper_vector = MapModel('paper_vector', {'a': 1.0, 'm_star': [5.0, 9.0], 'u_star': [0.2, 0.3]},
+                        _vector_value, _vector_optimum, _check_vector)
+quadratic = MapModel('quadratic', {'y_star': 0.0, 'curvature': [1.0], 'u_star': [0.0]},
+                     _quadratic_value, _quadratic_optimum, _check_quadratic)
+
+
+def _user_map(name, function):
+    """Wrap a plain callable h(u, t) as a MapModel with optimum u_star, y_star."""
+    def check(p):
+        u = _vec('u_star', p['u_star']) if len(np.atleast_1d(p['u_star'])) else None
+        return None if u is None else u.size
+
+    def optimum(p):
+        if not len(np.atleast_1d(p['u_star'])):
+            return None, None
+        u = np.asarray(p['u_star'], dtype=float)
+        y = float(p['y_star']) if p['y_star'] else float(function(u.copy(), 0.0))
+        return u, y
+
+    return MapModel(name, {'u_star': [], 'y_star': 0.0},
+                    lambda u, t, p: function(u, t), optimum, check)
+
+
+def available_maps():
+    """Return the names of every registered map (entry point group ``rlses_ros.maps``)."""
+    return tuple(sorted({e.name for e in importlib.metadata.entry_points(group=MAP_GROUP)}))
+
+
+def load_map(name):
+    """Return the MapModel registered as ``name``; an unknown name lists the known ones."""
+    for entry in importlib.metadata.entry_points(group=MAP_GROUP, name=name):
+        value = entry.load()
+        if isinstance(value, MapModel):
+            return value
+        if callable(value):
+            return _user_map(name, value)
+        raise PlantParameterError(f'map: {name!r} ({entry.value}) is neither a MapModel nor '
+                                  'a callable h(u, t)')
+    raise PlantParameterError(
+        f'map: {name!r} is not allowed: must be one of {list(available_maps())}')
 
 
 class StaticMapPlant(Plant):
-    """y_k = h(theta_k) + noise_sigma * n_k (u = theta: the control law alpha is identity)."""
+    """y_k = h(theta_k, t_k) + noise_sigma * n_k (u = theta: the control law alpha is identity)."""
 
     state_fields = ()
 
-    def __init__(self, map='paper_scalar', noise_sigma=0.0, seed=0, **params):  # noqa: A002
-        if map not in MAPS:
-            raise PlantParameterError(f'map: {map!r} is not allowed: must be one of {list(MAPS)}')
-        p = map_defaults(map)
+    def __init__(self, map='paper_scalar', noise_sigma=0.0, seed=0,  # noqa: A002
+                 dimension=None, **params):
+        model = map if isinstance(map, MapModel) else load_map(map)
+        p = {k: (list(v) if isinstance(v, list) else v) for k, v in model.defaults.items()}
         unknown = set(params) - set(p)
         if unknown:
             raise PlantParameterError(
-                f'{sorted(unknown)[0]}: is not a parameter of map {map!r}: allowed {sorted(p)}')
+                f'{sorted(unknown)[0]}: is not a parameter of map {model.name!r}: allowed '
+                f'{sorted(p)}')
         p.update({k: v for k, v in params.items() if v is not None})
         for key in ('gain', 'k1', 'k2', 'k3', 'a', 'y_star'):
             if key in p:
                 p[key] = float(np.atleast_1d(p[key])[0])
-        self.map = map
+        self.map = model.name
+        self.model = model
         self.params = p
-        n = _check(map, p)
+        n = model.check(p)
+        if n is None:
+            if dimension is None:
+                raise PlantParameterError(f'u_star: map {model.name!r} needs u_star or theta0 '
+                                          'for its dimension')
+            n = dimension
         super().__init__(noise_sigma, seed, n)
 
-    def value(self, u):
-        """Noise-free y at input u."""
-        return map_value(self.map, u, self.params)
+    def value(self, u, t=0.0):
+        """Noise-free y at input u (time t)."""
+        return self.model.value(np.asarray(u, dtype=float), t, self.params)
 
     def _measure_true(self, t, theta):
         if theta.size != self.dimension:
             raise PlantParameterError(
                 f'theta: has {theta.size} entries: must have {self.dimension}')
-        return {'y_true': float(self.value(theta))}
+        return {'y_true': float(self.value(theta, t))}
 
     def optimum(self):
-        """Analytic maximiser and maximum."""
-        return map_optimum(self.map, self.params)
+        """Return the maximiser and the maximum of the map."""
+        return self.model.optimum(self.params)
 
     def info(self):
         """Plant description with the map parameters."""
@@ -133,3 +216,41 @@ class StaticMapPlant(Plant):
         params = {k: np.asarray(v).tolist() for k, v in self.params.items()}
         d.update({'map': self.map, 'params': params})
         return d
+
+
+#: the map parameters of ``static_map_plant`` and ``dynamic_plant`` (SPEC section 6)
+MAP_PARAMS = [
+    ParamSpec('map', 'paper_scalar', 'static map (entry point group rlses_ros.maps)', 'string',
+              choices=available_maps(), read_only=True),
+    ParamSpec('gain', 10.0, 'paper_scalar: output gain', low=0.0, low_open=True),
+    ParamSpec('k1', 1.05, 'paper_scalar: k1', low=0.0, low_open=True),
+    ParamSpec('k2', 23.0, 'paper_scalar: k2', low=0.0, low_open=True),
+    ParamSpec('k3', 0.52, 'paper_scalar: k3', low=0.0, low_open=True),
+    ParamSpec('a', 1.0, 'paper_vector: a', low=0.0, low_open=True),
+    ParamSpec('m_star', [], 'paper_vector: peak values m*_i (empty: [5, 9])', 'double_array'),
+    ParamSpec('u_star', [], 'paper_vector / quadratic / your map: maximiser (empty: map '
+              'default)', 'double_array'),
+    ParamSpec('curvature', [], 'quadratic: curvatures c_i > 0 (empty: 1 each)',
+              'double_array', low=0.0, low_open=True),
+    ParamSpec('y_star', 0.0, 'quadratic / your map: maximum value (your map, 0: h(u_star))'),
+]
+
+
+def map_arguments(p):
+    """Return the map parameters of resolved plant parameters (empty list: map default)."""
+    model = load_map(p['map'])
+    return model, {k: p[k] for k in model.defaults
+                   if not (isinstance(p[k], list) and not p[k])}
+
+
+def build_static_map_plant(p):
+    """Build ``static_map_plant`` from resolved parameters ``p``."""
+    model, args = map_arguments(p)
+    return StaticMapPlant(model, p['noise_sigma'], p['seed'], dimension=len(p['theta0']),
+                          **args)
+
+
+STATIC_MAP_PLANT = Executable(
+    'static_map_plant', 'plant', tuple(PLANT_PARAMS + MAP_PARAMS), build_static_map_plant,
+    'a static map y = h(theta) with Gaussian noise (paper_scalar, paper_vector, quadratic, '
+    'or your map)')

@@ -14,12 +14,19 @@ The noise stream is ``numpy.random.default_rng(seed)``, one ``standard_normal()`
 """
 
 import numpy as np
+from rlses_ros.core.errors import PlantParameterError
+from rlses_ros.core.params import ParamSpec
 
-__all__ = ['Plant', 'PlantParameterError']
+__all__ = ['Plant', 'PlantParameterError', 'PLANT_PARAMS']
 
-
-class PlantParameterError(ValueError):
-    """A plant parameter is outside its allowed range."""
+#: parameters every plant declares besides the common ones (theta0, sample_time, ...)
+PLANT_PARAMS = [
+    ParamSpec('noise_sigma', 0.0, 'standard deviation of the Gaussian measurement noise',
+              low=0.0),
+    ParamSpec('seed', 0, 'seed of the noise stream', 'int', low=0, high=2 ** 31 - 1),
+    ParamSpec('duration', 10.0, 'length of the run in simulation seconds (0: until stopped)',
+              low=0.0),
+]
 
 
 class Plant:
@@ -47,6 +54,14 @@ class Plant:
         if seed is not None:
             self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
+
+    def state(self):
+        """Return what evolves during a run (the noise stream; subclasses add their state)."""
+        return {'rng': self.rng}
+
+    def set_state(self, state):
+        """Continue from :meth:`state` of a plant of the same kind (a parameter change)."""
+        self.rng = state['rng']
 
     # -- lockstep semantics ---------------------------------------------------------------
     def measure(self, t, theta):

@@ -5,10 +5,11 @@ Every test that starts node processes gets (fixture ``ros_env``) its own ``ROS_D
 (101..200: the index of the test in this session plus the pid, so that two pytest runs on
 one machine rarely meet), ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_LOG_DIR``
 in its tmp_path; the processes it starts through ``nodes`` (a
-:class:`rlses_ros.procs.NodeGroup`) are always stopped, also when the test fails.  The
-``probe`` is an rclpy node in the test process, on its own context, spinning in a
-background thread: it publishes, listens, calls parameter services and keeps the latest
-/diagnostics of every node.  Every wait is a poll of a condition with a bounded deadline.
+:class:`rlses_ros.tools.procs.NodeGroup`) are always stopped, also when the test fails.  The
+``probe`` is the run monitor of ``rlses run`` (:class:`rlses_ros.tools.monitor.RunMonitor`)
+in the test process, on its own context, spinning in a background thread: it keeps the
+latest /diagnostics of every node, and publishes, listens and calls parameter services.
+Every wait is a poll of a condition with a bounded deadline.
 """
 
 import itertools
@@ -19,19 +20,16 @@ import tempfile
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 from rcl_interfaces.srv import GetParameters, SetParameters
-import rclpy
-from rclpy.context import Context
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
-from rlses_ros.node_base import make_executor
-from rlses_ros.procs import find_executable, NodeGroup, ros_env as make_ros_env, spawn
-from rlses_ros.qos import es_qos
-from rlses_ros.runner import discovery_env, node_commands
-from rlses_ros.scenario import load_scenario
-from rlses_ros.timebase import FINAL_FRAME, stamp_ns
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.core.timebase import FINAL_FRAME, stamp_ns
+from rlses_ros.nodes.qos import es_qos
+from rlses_ros.tools.dds import discovery_env
+from rlses_ros.tools.monitor import RunMonitor
+from rlses_ros.tools.plan import node_commands
+from rlses_ros.tools.procs import find_executable, NodeGroup, ros_env as make_ros_env, spawn
 from sensor_msgs.msg import JointState
 import yaml
 
@@ -171,61 +169,40 @@ class Stream:
             return len(self.by_stamp)
 
 
-class Probe:
-    """An rclpy node in the test process on its own context, spun by a background thread."""
+class Probe(RunMonitor):
+    """
+    The run monitor of ``rlses run`` as a test instrument, spun by a background thread.
+
+    Besides what :class:`rlses_ros.tools.monitor.RunMonitor` keeps (every node's latest
+    /diagnostics), it publishes, listens with callbacks and calls parameter services.
+    """
 
     def __init__(self, domain, log_dir):
+        super().__init__(topics=(), name='probe', domain_id=domain)
         self.log_dir = log_dir
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node('probe', context=self.context, enable_rosout=False)
-        self.executor = make_executor('events', context=self.context)   # (the cheapest)
-        self.executor.add_node(self.node)
-        self.diag_lock = threading.Lock()
-        self.diag = {}               # node name -> (stamp ns, {key: value})
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diag_callback, 50)
         self.processes = []          # watched: a wait fails early when one of them exits
-        self._stop = False
-        self.errors = []
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while not self._stop and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception as exc:  # noqa: BLE001 (reported by wait_for)
-                if not self._stop:
-                    self.errors.append(exc)
-
-    def _diag_callback(self, msg):
-        with self.diag_lock:
-            for status in msg.status:
-                name = status.name.split(':')[0]
-                self.diag[name] = (stamp_ns(msg.header.stamp),
-                                   {kv.key: kv.value for kv in status.values})
+        self.start()
 
     # -- topics ---------------------------------------------------------------------------
     def listen(self, topic, mode='lockstep', on_message=None):
         """Subscribe to a JointState topic; return its :class:`Stream`."""
         stream = Stream(on_message)
-        self.node.create_subscription(JointState, topic, stream.callback, es_qos(mode))
+        self.watch(topic, stream.callback, mode)
         return stream
 
     def publisher(self, topic, mode='lockstep'):
         """Return a JointState publisher with the QoS the nodes use in ``mode``."""
         return self.node.create_publisher(JointState, topic, es_qos(mode))
 
-    def diagnostics(self, node):
+    def diagnostics_of(self, node):
         """Latest /diagnostics key/values of ``node`` (empty dict before the first)."""
-        with self.diag_lock:
-            return dict(self.diag.get(node, (0, {}))[1])
+        with self.lock:
+            return dict(self.diagnostics.get(node, {}))
 
     def diagnostics_stamp(self, node):
         """Header stamp (ns) of the latest /diagnostics of ``node``, or None."""
-        with self.diag_lock:
-            return self.diag[node][0] if node in self.diag else None
+        with self.lock:
+            return self.diagnostics_stamps.get(node)
 
     # -- waiting --------------------------------------------------------------------------
     def wait_for(self, condition, what, timeout=TIMEOUT):
@@ -249,7 +226,7 @@ class Probe:
     def wait_diag(self, node, condition, what, timeout=TIMEOUT):
         """Wait until the latest /diagnostics of ``node`` satisfy ``condition(values)``."""
         return self.wait_for(lambda: (lambda d: d if d and condition(d) else None)(
-            self.diagnostics(node)), f'{node} diagnostics: {what}', timeout)
+            self.diagnostics_of(node)), f'{node} diagnostics: {what}', timeout)
 
     # -- parameter services ---------------------------------------------------------------
     def _call(self, node, srv_type, service, request, timeout=TIMEOUT):
@@ -276,14 +253,6 @@ class Probe:
         reply = self._call(node, GetParameters, 'get_parameters', request)
         return [parameter_value_to_python(v) for v in reply.values]
 
-    def close(self):
-        """Stop the spin thread and shut the context down."""
-        self._stop = True
-        self.thread.join(timeout=5.0)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
 
 # -- fixtures ---------------------------------------------------------------------------
 @pytest.fixture
@@ -292,7 +261,7 @@ def ros_env(tmp_path, monkeypatch):
     Return the environment of this test's ROS processes (own domain, localhost, logs).
 
     The variables are also set in this process (for the probe and for
-    :func:`rlses_ros.runner.run_scenario`) and restored afterwards.
+    :func:`rlses_ros.tools.run.run_scenario`) and restored afterwards.
     """
     env = make_ros_env(domain_id=domain_id(), log_dir=str(tmp_path / 'ros_log'))
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -6,8 +6,8 @@ import numpy as np
 from plant_sim_nodes.abs_wheel import (
     abs_update, ABSWheel, braking_torque, BURCKHARDT, friction, G, ideal_distance,
     ROAD_PRESETS, slip)
-from plant_sim_nodes.plant import PlantParameterError
 import pytest
+from rlses_ros.core.errors import PlantParameterError
 
 
 def brake(plant, theta, dt=0.01, t_max=60.0):

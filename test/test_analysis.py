@@ -8,10 +8,11 @@ import struct
 from builtin_interfaces.msg import Time
 import numpy as np
 import pytest
-from rlses_ros import metrics
-from rlses_ros.analysis import (
-    export_main, FIGURE_DPI, FIGURE_SIZE, plot_main, report_main)
-from rlses_ros.record import RunWriter
+from rlses_ros.analysis import metrics
+from rlses_ros.analysis.export import export_main
+from rlses_ros.analysis.plot import FIGURE_DPI, FIGURE_SIZE, plot_main
+from rlses_ros.analysis.report import report_main
+from rlses_ros.records.writer import RunWriter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -228,7 +229,7 @@ def test_realtime_rows_hold_the_newest_estimate(mode, tmp_path, capsys):
 
 
 def test_demo_table_compares_the_schemes_side_by_side():
-    from rlses_ros.demo import format_table
+    from rlses_ros.tools.demo import format_table
     text = format_table([
         ('scalar', [('RLS', {'settle_time': 0.5, 'final_error': 0.001, 'y_loss': 0.00127}),
                     ('classical', {'settle_time': 2.0, 'final_error': 0.002, 'y_loss': 0.0013})]),

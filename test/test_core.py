@@ -2,15 +2,17 @@
 
 import numpy as np
 from plant_sim_nodes.dynamic import DynamicPlant
-from plant_sim_nodes.maps import map_optimum, StaticMapPlant
+from plant_sim_nodes.maps import quadratic, StaticMapPlant
 import pytest
-from rlses_ros.controller import ESController
-from rlses_ros.demod import DemodulationEstimator
-from rlses_ros.errors import DimensionError, ParameterRangeError
-from rlses_ros.filters import HighPass, LowPass
-from rlses_ros.rls import RecursiveLeastSquares, RLSGradientEstimator
-from rlses_ros.scenario import load_scenario
-from rlses_ros.simulator import simulate
+from rlses_ros.core.controller import ESController
+from rlses_ros.core.demod import DemodulationEstimator
+from rlses_ros.core.dither import Dither
+from rlses_ros.core.errors import DimensionError, ParameterRangeError
+from rlses_ros.core.filters import HighPass, LowPass
+from rlses_ros.core.rls import RecursiveLeastSquares
+from rlses_ros.core.rls_linear import LinearRLSEstimator
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.core.simulator import simulate
 
 T = 0.01
 
@@ -54,9 +56,9 @@ def test_filters_sinusoid_steady_state(a, w):
 
 def test_an_empty_list_of_a_parameter_file_means_empty():
     # rcl hands `theta_min: []` of a YAML parameter file over as 'not set' (None)
-    from rlses_ros.factory import ALL_PARAMS
-    from rlses_ros.params import validate
-    specs = {s.name: s for s in ALL_PARAMS['es_controller']}
+    from rlses_ros.core.params import validate
+    from rlses_ros.core.registry import executable
+    specs = {s.name: s for s in executable('es_controller').all_specs}
     assert validate(specs['theta_min'], None, 'controller') == []
     assert validate(specs['theta_min'], [1], 'controller') == [1.0]
     with pytest.raises(ParameterRangeError, match=r'controller\.gain: None is not a list'):
@@ -67,7 +69,7 @@ def test_filters_reject_bad_frequencies():
     with pytest.raises(ParameterRangeError, match=r'frequency.*must be > 0'):
         LowPass(0.0, T)
     with pytest.raises(ParameterRangeError, match=r'filter_frequency.*must be > 0'):
-        RLSGradientEstimator(1, T, filter_frequency=-1.0)
+        LinearRLSEstimator(1, T, filter_frequency=-1.0)
     with pytest.raises(ParameterRangeError, match=r'sample_time'):
         HighPass(1.0, float('nan'))
 
@@ -116,8 +118,8 @@ def test_scalar_rls_is_the_papers_scalar_law():
 def test_rls_gradient_estimator_recovers_linear_map_gradient():
     """Check z = s/(s+wl)[y], phi = s/(s+wl)[theta] keep z = h' phi exact (linear map)."""
     g = np.array([2.0, -3.0])
-    est = RLSGradientEstimator(2, T, forgetting=0.5, initial_covariance=1e8,
-                               filter_frequency=1.0)
+    est = LinearRLSEstimator(2, T, forgetting=0.5, initial_covariance=1e8,
+                             filter_frequency=1.0)
     for k in range(500):
         t = k * T
         theta = np.array([0.1 * np.sin(7 * t), 0.1 * np.sin(10 * t)])
@@ -152,13 +154,16 @@ def test_rls_rejects_bad_hyperparameters(kwargs, pattern):
 
 # -- classical estimator, controller ---------------------------------------------------------
 def test_demodulation_recovers_gradient_of_linear_map():
-    est = DemodulationEstimator(2, T, 0.6, 0.8, [0.01, 0.01], [7.0, 10.0])
+    est = DemodulationEstimator(2, T, highpass_frequency=0.6, lowpass_frequency=0.8)
+    dither = Dither(2, [0.01, 0.01], [7.0, 10.0])
     g = np.array([1.5, -0.5])
     grads = []
     for k in range(int(40 / T)):
         t = k * T
+        sample = dither.sample(t)
         s = np.array([0.01 * np.sin(7 * t), 0.01 * np.sin(10 * t)])
-        grads.append(est.update(t, 3.0 + g @ s))
+        np.testing.assert_array_equal(sample.value, s)
+        grads.append(est.update(t, 3.0 + g @ s, s, sample))
     # the cross products (w_i - w_j = 3 rad/s) ripple through the 0.8 rad/s low-pass:
     # compare the average over the last 20 s
     np.testing.assert_allclose(np.mean(grads[-2000:], axis=0), g, atol=0.02)
@@ -213,7 +218,7 @@ def test_paper_vector_optimum():
 
 def test_quadratic_optimum_any_dimension():
     p = {'y_star': 2.0, 'curvature': [1.0, 2.0, 3.0], 'u_star': [0.5, -1.0, 2.0]}
-    u, y = map_optimum('quadratic', p)
+    u, y = quadratic.optimum(p)
     plant = StaticMapPlant('quadratic', **p)
     assert plant.value(u) == y == 2.0
     assert plant.value(u + [1.0, 0, 0]) == pytest.approx(1.5)
@@ -254,22 +259,22 @@ plant:
     curvature: [2.0, 2.0]
     duration: {dur}
 estimator:
-  ros__parameters:
-    forgetting: 2.0
-    initial_covariance: 10.0
-    filter_frequency: 1.0
-    highpass_frequency: 1.0
-    lowpass_frequency: 1.0
+  ros__parameters: {est_params}
 controller:
   ros__parameters:
     gain: {gain}
 """
 
 
+_EST = {'rls_estimator': '{forgetting: 2.0, initial_covariance: 10.0, filter_frequency: 1.0}',
+        'demod_estimator': '{highpass_frequency: 1.0, lowpass_frequency: 1.0}'}
+
+
 @pytest.mark.parametrize('est, gain, dur', [('rls_estimator', 1.0, 60.0),
                                             ('demod_estimator', 1.0, 60.0)])
 def test_es_converges_on_noise_free_quadratic(est, gain, dur):
-    sc = load_scenario(_QUAD.format(est=est, gain=gain, dur=dur), text=True)
+    sc = load_scenario(_QUAD.format(est=est, gain=gain, dur=dur, est_params=_EST[est]),
+                       text=True)
     run = simulate(sc)
     np.testing.assert_allclose(run.theta_hat[-1], [0.5, -0.3], atol=0.01)
     # and it climbed: the start is 0.34 below the maximum

@@ -4,21 +4,23 @@ import contextlib
 import io
 import os
 
-from rlses_ros.cli import params_main
+from rlses_ros.tools.cli import params_main, README_BEGIN, README_END
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def test_readme_parameter_tables_match_the_declared_parameters():
+def test_readme_parameter_tables_are_the_declared_parameters():
+    """The README block is what ``rlses params --readme README.md`` writes, exactly."""
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert params_main([]) == 0
     with open(os.path.join(ROOT, 'README.md'), encoding='utf-8') as f:
         readme = f.read()
+    block = readme.split(README_BEGIN, 1)[1].split(README_END, 1)[0]
     rows = [line for line in out.getvalue().splitlines() if line.startswith('| `')]
-    assert len(rows) > 40
-    missing = [row for row in rows if row not in readme]
-    assert not missing, f'README parameter tables are stale (rlses params): {missing[:3]}'
+    assert len(rows) > 60 and '`mcap_recorder`' in out.getvalue()
+    assert block.strip() == out.getvalue().strip(), (
+        'README parameter tables are stale: run `rlses params --readme README.md`')
 
 
 def test_readme_gives_the_two_commands():

@@ -4,11 +4,13 @@ import os
 
 import numpy as np
 import pytest
-from rlses_ros.factory import make_estimator
-from rlses_ros.metrics import compute_metrics, settle_time
-from rlses_ros.rls import RecursiveLeastSquares, RLSGradientEstimator
-from rlses_ros.scenario import load_scenario
-from rlses_ros.simulator import build_run, simulate
+from rlses_ros.analysis.metrics import compute_metrics, settle_time
+from rlses_ros.core.dither import Dither
+from rlses_ros.core.registry import build
+from rlses_ros.core.rls import RecursiveLeastSquares
+from rlses_ros.core.rls_quadratic import QuadraticRLSEstimator
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.core.simulator import build_run, simulate
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 
@@ -28,8 +30,7 @@ plant:
     curvature: {curvature}
     y_star: 1.0
     noise_sigma: 0.0
-    duration: {duration}
-    tau: 0.1
+    duration: {duration}{tau}
 estimator:
   ros__parameters:
     initial_covariance: {p0}
@@ -48,7 +49,8 @@ def quadratic(n=1, u_star=(0.3,), curvature=100.0, theta0=None, amplitude=0.02,
     theta0 = [0.0] * n if theta0 is None else list(theta0)
     text = QUADRATIC.format(theta0=theta0, amplitude=[amplitude] * n, u_star=list(u_star),
                             curvature=[curvature] * n, duration=duration, p0=p0, lag=lag,
-                            plant=plant)
+                            plant=plant,
+                            tau='\n    tau: 0.1' if plant == 'dynamic_plant' else '')
     sc = load_scenario(text, text=True)
     return sc.with_overrides(list(extra)) if extra else sc
 
@@ -56,16 +58,16 @@ def quadratic(n=1, u_star=(0.3,), curvature=100.0, theta0=None, amplitude=0.02,
 # -- estimator core -------------------------------------------------------------------------
 def test_quadratic_model_is_exact_on_a_quadratic_map():
     """Noise-free quadratic: the local model recovers gradient and Hessian at theta_hat."""
-    est = RLSGradientEstimator(2, 0.01, 0.98, 1e9, model='quadratic', output='newton',
-                               dither_amplitude=[0.05, 0.05], dither_frequency=[7.0, 9.1],
-                               trust_radius=100.0)
+    est = QuadraticRLSEstimator(2, 0.01, forgetting=0.98, initial_covariance=1e9,
+                                output='newton', trust_radius=100.0)
+    dither = Dither(2, [0.05, 0.05], [7.0, 9.1])
     H = np.array([[-3.0, 1.0], [1.0, -2.0]])
     ts = np.array([0.3, -0.2])
     for k in range(300):
         t = k * 0.01
         th_hat = np.array([0.1 + 0.02 * np.sin(t), 0.05 * np.cos(t)])
-        th = th_hat + est.dither.value(t)
-        step = est.update(t, 1.0 + 0.5 * (th - ts) @ H @ (th - ts), th)
+        th = th_hat + dither.value(t)
+        step = est.update(t, 1.0 + 0.5 * (th - ts) @ H @ (th - ts), th, dither.sample(t))
     np.testing.assert_allclose(est.gradient, H @ (th_hat - ts), rtol=5e-3, atol=1e-3)
     np.testing.assert_allclose(est.curvature, H, rtol=5e-2, atol=5e-2)
     # Newton step = theta* - theta_hat (sign, factor and centre all pinned)
@@ -84,34 +86,6 @@ def test_recentring_keeps_batch_least_squares():
     w = np.exp(-0.5 * 0.01 * np.arange(200)[::-1])
     sol = np.linalg.lstsq(phis * np.sqrt(w)[:, None], zs * np.sqrt(w), rcond=None)[0]
     np.testing.assert_allclose(a.x, A @ sol, rtol=1e-6, atol=1e-6)
-
-
-def test_rls_equals_batch_with_forgetting():
-    """Existing contract: RLS = batch weighted least squares with forgetting (1e-9)."""
-    rng = np.random.default_rng(3)
-    lam_beta, T = 0.98, 0.01
-    rls = RecursiveLeastSquares(2, lam_beta, 10.0, T)
-    phis, zs = rng.standard_normal((300, 2)), rng.standard_normal(300)
-    for phi, z in zip(phis, zs):
-        rls.update(z, phi)
-    lam = np.exp(-lam_beta * T)
-    w = rls.weight * lam ** np.arange(300)[::-1]          # per-sample weight w lambda^(N-j)
-    R = (phis * w[:, None]).T @ phis + lam ** 300 * np.eye(2) / 10.0   # + prior
-    sol = np.linalg.solve(R, (phis * w[:, None]).T @ zs)
-    np.testing.assert_allclose(rls.x, sol, rtol=1e-9, atol=1e-9)
-
-
-def test_covariance_max_bounds_windup():
-    """Vanishing excitation: P grows like e^{beta t} without the bound, stays bounded with it."""
-    free = RecursiveLeastSquares(1, 0.98, 1.0, 0.01)
-    bound = RecursiveLeastSquares(1, 0.98, 1.0, 0.01, covariance_max=10.0)
-    for k in range(2000):
-        phi = np.exp(-k * 0.01)          # excitation vanishes
-        free.update(0.0, [phi])
-        bound.update(0.0, [phi])
-    assert free.P[0, 0] > 1e7            # ~ e^{0.98 * 20}
-    assert bound.P[0, 0] <= 10.0 * 1.02
-    assert bound.forgetting_suspended > 0
 
 
 # -- literal paper ----------------------------------------------------------------------
@@ -192,10 +166,11 @@ def _replay(scenario, r, **override):
     """Feed a run's (t, y, theta) to a fresh estimator; return it and its residuals."""
     _, params = build_run(scenario, seed=1)
     params['estimator'].update(override)
-    est = make_estimator('rls_estimator', params['estimator'])
+    est = build('rls_estimator', params['estimator'])
+    dither = build('es_controller', params['controller']).dither
     res = []
     for t, y, th in zip(r.t, r.y, r.theta):
-        est.update(t, y, th)
+        est.update(t, y, th, dither.sample(t))
         res.append(y - est.rls.x @ est.phi)
     return est, np.abs(np.array(res))
 

@@ -18,11 +18,11 @@ from conftest import (alive, descendants, node_argv, quadratic_scenario, start_l
                       STEP_NS, T, TIMEOUT, write_scenario)
 import numpy as np
 import pytest
-from rlses_ros.factory import make_controller, make_estimator, resolve_params
-from rlses_ros.node_base import joint_state
-from rlses_ros.procs import find_executable
-from rlses_ros.simulator import simulate
-from rlses_ros.timebase import FINAL_FRAME
+from rlses_ros.core.registry import build, resolve_params
+from rlses_ros.core.simulator import simulate
+from rlses_ros.core.timebase import FINAL_FRAME
+from rlses_ros.nodes.messages import joint_state
+from rlses_ros.tools.procs import find_executable
 
 pytestmark = pytest.mark.ros
 
@@ -93,10 +93,11 @@ def test_estimator_drops_bad_inputs_and_holds_the_estimate(nodes, probe, tmp_pat
     send(0)
     probe.wait_for(lambda: gradient.final is not None, 'the final gradient')
     held = set(bad_y) | set(bad_theta)
-    core = make_estimator('rls_estimator', node_params(sections, 'estimator',
-                                                       'rls_estimator'))
-    expected = [core.gradient if k in held else core.update(k * T, y_used[k], theta[k])
-                for k in steps]
+    core = build('rls_estimator', node_params(sections, 'estimator', 'rls_estimator'))
+    dither = build('es_controller', node_params(sections, 'controller',
+                                                'es_controller')).dither
+    expected = [core.output if k in held else
+                core.update(k * T, y_used[k], theta[k], dither.sample(k * T)) for k in steps]
     assert gradient.steps() == list(steps)
     assert len(gradient.messages) == len(steps)                     # each step once
     np.testing.assert_allclose(np.array(gradient.values()), np.array(expected), rtol=0,
@@ -137,7 +138,7 @@ def test_controller_drops_bad_gradients_and_holds_theta_hat(nodes, probe, tmp_pa
                                                            path))]
     probe.wait_diag('controller', lambda d: d.get('step') == str(last), 'the last step')
     probe.wait_for(lambda: theta_hat.count() == last + 1, 'every theta_hat')
-    core = make_controller(node_params(sections, 'controller', 'es_controller'))
+    core = build('es_controller', node_params(sections, 'controller', 'es_controller'))
     expected, applied = [], []
     for k in range(last + 1):
         expected.append(core.theta_hat.copy())
@@ -152,7 +153,7 @@ def test_controller_drops_bad_gradients_and_holds_theta_hat(nodes, probe, tmp_pa
     th = np.array(theta_hat.values())[:, 0]
     assert th[5] == th[6] == th[7] == th[8]                         # held on the bad steps
     assert th[9] - th[8] == pytest.approx(T * 2.0 * grad[8], rel=1e-9)  # T k g, next step
-    diag = probe.diagnostics('controller')
+    diag = probe.diagnostics_of('controller')
     assert {k: diag.get(k) for k in (
         'dropped/gradient/non_finite', 'dropped/gradient/wrong_length',
         'dropped/gradient/old_or_repeated', 'dropped/gradient/unexpected_step')} == {
@@ -279,7 +280,7 @@ def test_realtime_stale_gradient_holds_theta_hat_and_resumes(nodes, probe, tmp_p
         '30 theta_hat after the stale report')
     assert len(set(values)) == 1, values[:5]                        # held, not integrated
     held = values[0]
-    assert int(probe.diagnostics('controller')['stale_gradient_ticks']) > 0
+    assert int(probe.diagnostics_of('controller')['stale_gradient_ticks']) > 0
     nodes.start('estimator_2', cmds['estimator'])
     probe.wait_for(lambda: theta_hat.last()[0] != held, 'theta_hat moving again')
     probe.wait_diag('controller', lambda d: d.get('gradient_stale') == 'false', 'fresh')
@@ -380,6 +381,7 @@ def test_sigterm_stops_idle_nodes_within_2_s_with_exit_0(nodes, probe, tmp_path)
     path = write_scenario(tmp_path / 'idle.yaml', quadratic_scenario())
     wheel = dict(quadratic_scenario())
     wheel['/**'] = dict(wheel['/**'], theta0=[0.1])
+    wheel['plant'] = {'duration': 3.0}                 # (the wheel has no map parameters)
     wheel_path = write_scenario(tmp_path / 'wheel.yaml', wheel)
     procs = {'controller': nodes.start('controller', node_argv(
                  'es_controller', 'controller', path, params={'wait_for_subscribers': 5})),

@@ -4,8 +4,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from rlses_ros import metrics
-from rlses_ros.metrics import (
+from rlses_ros.analysis import metrics
+from rlses_ros.analysis.metrics import (
     compute_metrics, distance_ratio, final_error, iae, ideal_distance, settle_time,
     slip_settle_time, stop_distance, stop_time, y_loss)
 

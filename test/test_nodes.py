@@ -11,10 +11,10 @@ from conftest import (node_argv, quadratic_scenario, start_loop, STEP_NS, T, TIM
                       write_scenario)
 import numpy as np
 import pytest
-from rlses_ros.procs import find_executable
-from rlses_ros.runner import run_scenario
-from rlses_ros.scenario import load_scenario
-from rlses_ros.simulator import simulate
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.core.simulator import simulate
+from rlses_ros.tools.procs import find_executable
+from rlses_ros.tools.run import run_scenario
 import yaml
 
 pytestmark = pytest.mark.ros
@@ -222,9 +222,10 @@ def test_start_gate_holds_the_first_step_until_the_gated_readers_match(nodes, pr
 
 def test_rlses_run_gates_every_publisher_on_its_readers(tmp_path):
     """`rlses run` counts the readers each publisher must have matched before step 0."""
-    from rlses_ros.recorder_node import DEFAULT_TOPICS
-    from rlses_ros.runner import _Monitor, merge_gates, node_commands, start_gates
-    gates = start_gates(DEFAULT_TOPICS, recorder_clock=True, watch=_Monitor.topics(LIVE))
+    from rlses_ros.nodes.tables import DEFAULT_TOPICS
+    from rlses_ros.tools.monitor import DEFAULT_WATCH
+    from rlses_ros.tools.plan import merge_gates, node_commands, start_gates
+    gates = start_gates(DEFAULT_TOPICS, recorder_clock=True, watch=DEFAULT_WATCH + LIVE)
     assert gates == {'plant': ['y:3', 'plant_state:2', '/clock:2'],     # clock: time source
                      'estimator': ['gradient:3'],                        # + recording
                      'controller': ['theta_hat:2']}
@@ -237,7 +238,7 @@ def test_rlses_run_gates_every_publisher_on_its_readers(tmp_path):
     sections = quadratic_scenario(plant={'start_gate': ['y:7']})
     path = write_scenario(tmp_path / 'quad.yaml', sections)
     cmds, _, _ = node_commands(load_scenario(path), 'lockstep', record=str(tmp_path / 'r.mcap'),
-                               workdir=str(tmp_path), watch=_Monitor.topics())
+                               workdir=str(tmp_path), watch=DEFAULT_WATCH)
     given = {}
     for node, argv in cmds.items():
         extra = argv[len(argv) - argv[::-1].index('--params-file')]     # the run's own file

@@ -5,7 +5,7 @@ Hypothesis generates sequences of messages (NaN, inf, huge and tiny floats, any 
 stamps in any order, repeated, off the step grid, 'final' anywhere) and feeds them to the
 callbacks of real node objects (``rlses_ros.nodes``, created in this process, not spun; their
 publishers are replaced by lists), so every message goes through the nodes' own validation
-(:func:`rlses_ros.node_base.read_vector`, stamp checks) into the cores.  A second property
+(:func:`rlses_ros.nodes.messages.read_vector`, stamp checks) into the cores.  A second property
 drives the cores directly with the helpers the nodes use (:func:`estimate`, :func:`integrate`).
 Derandomized, a bounded number of examples: the same cases on every run.
 """
@@ -18,12 +18,10 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
-from rlses_ros.factory import make_controller, make_estimator, resolve_params
-from rlses_ros.node_base import joint_state, read_vector
-from rlses_ros.nodes.demod_estimator import DemodEstimatorNode
-from rlses_ros.nodes.es_controller import ControllerNode, integrate
-from rlses_ros.nodes.estimator_node import core_finite, estimate
-from rlses_ros.nodes.rls_estimator import RLSEstimatorNode
+from rlses_ros.core.registry import build, resolve_params
+from rlses_ros.nodes.controller import ControllerNode, integrate
+from rlses_ros.nodes.estimator import DemodEstimatorNode, estimate, RLSEstimatorNode
+from rlses_ros.nodes.messages import joint_state, read_vector
 
 #: the generated input overflows numpy on purpose; the nodes count it, numpy warns
 pytestmark = pytest.mark.filterwarnings('ignore::RuntimeWarning')
@@ -110,16 +108,22 @@ def stamp_of(msg):
 def test_estimator_node_publishes_only_finite_gradients_in_step_order(node_class, params,
                                                                       context, seq):
     node, sent = make_node(node_class, context, **params)
+    pairs, extras = seq
+    # a valid step 0 first (theta_0, y_0), the arbitrary messages after it: the node must
+    # publish step 0 at once, whatever follows
+    pairs = [([0.1], [0.2])] + pairs
+    extras = [(position + 2, *event) for position, *event in extras]
     try:
-        for topic, ns, values, frame in interleave(*seq):
+        for topic, ns, values, frame in interleave(pairs, extras):
             msg = joint_state(ns, [topic], [], frame)
             msg.position = [float(v) for v in values]
             (node.y_callback if topic == 'y' else node.theta_callback)(msg)
         published = sent['pub']
+        assert published and stamp_of(published[0]) == 0
         assert all(len(m.position) == 1 and np.all(np.isfinite(m.position))
                    for m in published)
         assert [stamp_of(m) for m in published] == sorted({stamp_of(m) for m in published})
-        assert core_finite(node.core)
+        assert node.core.finite()
         assert all(np.all(np.isfinite(np.asarray(v, dtype=float)))
                    for k, v in node.diagnostic_values().items()
                    if k.startswith(('covariance', 'excitation')))
@@ -168,12 +172,12 @@ def test_controller_node_keeps_theta_hat_finite_bounded_and_rate_limited(bounded
 def test_cores_through_the_node_helpers_stay_finite_and_bounded(kind, params, data):
     common = {'theta0': [0.1, -0.2], 'sample_time': T, 'dither_amplitude': [0.05, 0.05],
               'dither_frequency': [30.0, 39.0]}
-    est = make_estimator(kind, resolve_params(kind, dict(common, **params)))
-    ctl = make_controller(resolve_params('es_controller', dict(
+    est = build(kind, resolve_params(kind, dict(common, **params)))
+    ctl = build('es_controller', resolve_params('es_controller', dict(
         common, gain=5.0, theta_min=[BOUNDS[0]] * 2, theta_max=[BOUNDS[1]] * 2)))
     for k, (y_values, noise) in enumerate(data):
         t = k * T
-        theta = ctl.theta(t)
+        theta, dither = ctl.output(t)
         msg = joint_state(0, ['y'], [0.0])
         msg.position = [float(v) for v in y_values]
         y, bad_y = read_vector(msg, 1)
@@ -183,8 +187,8 @@ def test_cores_through_the_node_helpers_stay_finite_and_bounded(kind, params, da
         if not bad_d:
             theta = theta + d                                  # arbitrary but finite theta
         if not bad_y:
-            grad, _ = estimate(est, t, y[0], theta)
-            assert np.all(np.isfinite(grad)) and core_finite(est)
+            grad, _ = estimate(est, t, y[0], theta, dither)
+            assert np.all(np.isfinite(grad)) and est.finite()
             g, bad_g = read_vector(joint_state(0, ['a', 'b'], grad), 2)
             assert bad_g is None
             integrate(ctl, g)

@@ -1,4 +1,4 @@
-"""Tests of rlses_ros.record: rosbag2-style MCAP written, read back by three readers."""
+"""Tests of rlses_ros.records: rosbag2-style MCAP written, read back by three readers."""
 
 import json
 import os
@@ -13,11 +13,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mcap.reader import make_reader
 import pytest
 from rclpy.serialization import deserialize_message
-from rlses_ros import record
-from rlses_ros.qos import es_qos, latched_qos, qos_to_yaml
-from rlses_ros.record import (
-    cdr_stamp_ns, message_definition, read_run, RecordError, run_arrays, RunWriter,
-    serialize)
+from rlses_ros.core.errors import RecordError, TypeNotFoundError
+from rlses_ros.nodes.qos import es_qos, latched_qos, qos_to_yaml
+from rlses_ros.records import cdr, msgdefs, writer
+from rlses_ros.records.arrays import run_data
+from rlses_ros.records.cdr import cdr_stamp_ns, serialize
+from rlses_ros.records.msgdefs import message_definition
+from rlses_ros.records.reader import read_run
+from rlses_ros.records.writer import RunWriter
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -50,7 +53,7 @@ def diagnostics(ns, count):
     return msg
 
 
-def write_sample_run(path, steps=40, chunk_size=record.DEFAULT_CHUNK_SIZE):
+def write_sample_run(path, steps=40, chunk_size=writer.DEFAULT_CHUNK_SIZE):
     """Write y, theta, plant_info, /clock and /diagnostics; return what was written."""
     written = {'/y': [], '/theta': [], '/plant_info': [], '/clock': [], '/diagnostics': []}
     info = json.dumps({'kind': 'QuadraticMap', 'theta_star': [1.0, -2.0], 'y_star': 3.0})
@@ -78,14 +81,18 @@ def write_sample_run(path, steps=40, chunk_size=record.DEFAULT_CHUNK_SIZE):
 
 def as_values(msg):
     """Return comparable field values of the sample messages."""
-    if isinstance(msg, JointState):
+    if hasattr(msg, 'position'):                      # JointState (rclpy or decoded)
         return (msg.header.stamp.sec, msg.header.stamp.nanosec, list(msg.name),
                 list(msg.position))
-    if isinstance(msg, Clock):
+    if hasattr(msg, 'clock'):
         return (msg.clock.sec, msg.clock.nanosec)
-    if isinstance(msg, String):
+    if hasattr(msg, 'data'):
         return msg.data
-    return (msg.header.stamp.sec, [(s.level, s.name, [(kv.key, kv.value) for kv in s.values])
+
+    def level(value):                                  # rclpy: bytes; decoded: int
+        return value[0] if isinstance(value, bytes) else int(value)
+    return (msg.header.stamp.sec, [(level(s.level), s.name,
+                                    [(kv.key, kv.value) for kv in s.values])
                                    for s in msg.status])
 
 
@@ -98,7 +105,7 @@ def rosbags_values(msg, topic):
         return (msg.clock.sec, msg.clock.nanosec)
     if topic == '/plant_info':
         return msg.data
-    return (msg.header.stamp.sec, [(bytes([s.level]), s.name,
+    return (msg.header.stamp.sec, [(int(s.level), s.name,
                                     [(kv.key, kv.value) for kv in s.values])
                                    for s in msg.status])
 
@@ -114,10 +121,10 @@ def sample_run(tmp_path):
 def test_schema_is_msg_text_then_dependencies_in_rosbag2_format():
     text = message_definition('sensor_msgs/msg/JointState')
     parts = text.split(DELIMITER)
-    assert parts[0] == record.find_msg_text('sensor_msgs/JointState')
+    assert parts[0] == msgdefs.find_msg_text('sensor_msgs/JointState')
     assert [p.split('\n', 1)[0] for p in parts[1:]] == [
         'MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time']
-    assert parts[1].split('\n', 1)[1] == record.find_msg_text('std_msgs/msg/Header')
+    assert parts[1].split('\n', 1)[1] == msgdefs.find_msg_text('std_msgs/msg/Header')
 
 
 def test_schema_dependencies_depth_first_sorted_and_once():
@@ -134,13 +141,13 @@ def field_lines(text):
     return [line for line in lines if line]
 
 
-@pytest.mark.parametrize('type_name', sorted(record._EMBEDDED_MSG))
+@pytest.mark.parametrize('type_name', sorted(msgdefs._EMBEDDED_MSG))
 def test_embedded_definitions_match_the_installed_msg_files(monkeypatch, type_name):
-    installed = record.find_msg_text(type_name)
-    monkeypatch.setattr(record, '_share_dirs', lambda package: [])
+    installed = msgdefs.find_msg_text(type_name)
+    monkeypatch.setattr(msgdefs, '_share_dirs', lambda package: [])
     monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
-    embedded = record.find_msg_text(type_name)
-    assert embedded == record._EMBEDDED_MSG[type_name]
+    embedded = msgdefs.find_msg_text(type_name)
+    assert embedded == msgdefs._EMBEDDED_MSG[type_name]
     assert field_lines(embedded) == field_lines(installed)
 
 
@@ -149,15 +156,15 @@ def test_msg_found_through_ament_prefix_path(monkeypatch, tmp_path):
     folder.mkdir(parents=True)
     (folder / 'Thing.msg').write_text('float64 x\n')
     monkeypatch.setenv('AMENT_PREFIX_PATH', str(tmp_path))
-    assert record.find_msg_text('my_msgs/msg/Thing') == 'float64 x\n'
-    with pytest.raises(record.TypeNotFoundError):
-        record.find_msg_text('my_msgs/msg/Missing')
+    assert msgdefs.find_msg_text('my_msgs/msg/Thing') == 'float64 x\n'
+    with pytest.raises(TypeNotFoundError):
+        msgdefs.find_msg_text('my_msgs/msg/Missing')
 
 
 def test_serialize_has_the_exact_cdr_size():
     msg = joint_state(5, ['y'], [0.5])
     data = serialize(msg)
-    assert len(data) == record.cdr_size(msg)
+    assert len(data) == cdr.cdr_size(msg)
     assert as_values(deserialize_message(data, JointState)) == as_values(msg)
     assert cdr_stamp_ns(data) == 5
 
@@ -171,7 +178,7 @@ def test_mcap_reader_sees_rosbag2_layout(sample_run):
         summary = reader.get_summary()
         got = {topic: [] for topic in written}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
-            cls = record.message_class(schema.name)
+            cls = msgdefs.message_class(schema.name)
             got[channel.topic].append((message.log_time,
                                        as_values(deserialize_message(message.data, cls))))
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
@@ -192,7 +199,7 @@ def test_mcap_reader_sees_rosbag2_layout(sample_run):
     assert run['seed'] == '3' and run['mode'] == 'lockstep'
     assert json.loads(run['parameters']) == {'plant': {'seed': 3}}
     assert json.loads(run['plant_info'])['theta_star'] == [1.0, -2.0]
-    assert run['version'] == record.package_version()
+    assert run['version'] == writer.package_version()
     assert run['scenario'].startswith('/**:')
 
 
@@ -207,7 +214,7 @@ def test_rosbags_reads_the_bare_mcap(sample_run):
         assert sorted(got[topic]) == sorted((ns, as_values(msg)) for ns, msg in items)
 
 
-def test_read_run_decodes_with_rclpy(sample_run):
+def test_read_run_decodes_from_the_schemas_in_the_file(sample_run):
     path, written = sample_run
     run = read_run(str(path))
     assert not run.truncated
@@ -221,7 +228,21 @@ def test_read_run_decodes_with_rclpy(sample_run):
     assert run.find_topic('y') == '/y' and run.count('theta') == 40
 
 
-def test_run_arrays_align_by_stamp_not_arrival(tmp_path):
+def test_reading_a_record_needs_no_ros(sample_run):
+    """report/export read a record in a process that never imports rclpy."""
+    path, _ = sample_run
+    script = ('import sys; from rlses_ros.records.arrays import run_data; '
+              'from rlses_ros.records.reader import read_run; '
+              f'data = run_data(read_run({str(path)!r})); '
+              'assert "rclpy" not in sys.modules, "rclpy imported"; '
+              'print(len(data), data.theta.shape[1])')
+    out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ['40', '2']
+
+
+def test_run_data_aligns_by_stamp_not_arrival(tmp_path):
     path = tmp_path / 'order.mcap'
     with RunWriter(str(path)) as writer:
         # theta of step k+1 arrives before y of step k; one theta_hat is missing
@@ -232,7 +253,7 @@ def test_run_arrays_align_by_stamp_not_arrival(tmp_path):
                 k * STEP_NS, ['y_true', 'u_0'], [10 * k + 0.5, k]))
             if k != 2:
                 writer.write_message('/theta_hat', joint_state(k * STEP_NS, ['theta_0'], [-k]))
-    arrays = run_arrays(read_run(str(path)))
+    arrays = run_data(read_run(str(path)))
     assert arrays.t.tolist() == [k * STEP_NS / 1e9 for k in range(5)]
     assert arrays.y.tolist() == [0, 10, 20, 30, 40]
     assert arrays.y_true.tolist() == [0.5, 10.5, 20.5, 30.5, 40.5]
@@ -292,7 +313,8 @@ def test_unfinished_file_keeps_everything_flushed(tmp_path):
 
 WRITER_SCRIPT = """
 import sys, time
-from rlses_ros.record import RunWriter, serialize
+from rlses_ros.records.cdr import serialize
+from rlses_ros.records.writer import RunWriter
 from sensor_msgs.msg import JointState
 path, progress, rate = sys.argv[1], sys.argv[2], float(sys.argv[3])
 writer = RunWriter(path)

@@ -17,11 +17,12 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rlses_ros.analysis import export_main
-from rlses_ros.procs import find_executable, NodeGroup, ros_env, spawn, stop_all
-from rlses_ros.qos import es_qos, latched_qos
-from rlses_ros.record import read_run, RunWriter
-from rlses_ros.replay import replay_main
+from rlses_ros.analysis.export import export_main
+from rlses_ros.nodes.qos import es_qos, latched_qos
+from rlses_ros.records.reader import read_run
+from rlses_ros.records.writer import RunWriter
+from rlses_ros.tools.procs import find_executable, NodeGroup, ros_env, spawn, stop_all
+from rlses_ros.tools.replay import replay_main
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -372,11 +373,13 @@ def test_stop_all_escalates_to_sigkill(tmp_path):
     assert stop_all([stubborn, polite]) == codes        # stopping twice is harmless
 
 
-def test_find_executable_falls_back_to_the_module(monkeypatch):
+def test_find_executable_falls_back_to_the_entry_point(monkeypatch):
     monkeypatch.setenv('PATH', '')
-    assert find_executable('no_such_exe_rlses', module='json.tool') == [
-        sys.executable, '-m', 'json.tool']
-    with pytest.raises(FileNotFoundError):
+    monkeypatch.setattr(sys, 'executable', '/nonexistent/bin/python')
+    argv = find_executable('rlses')                     # no console script beside or on PATH
+    assert argv[:2] == ['/nonexistent/bin/python', '-c']
+    assert 'from rlses_ros.tools.cli import main' in argv[2]
+    with pytest.raises(FileNotFoundError, match='no_such_exe_rlses'):
         find_executable('no_such_exe_rlses')
 
 

@@ -1,0 +1,362 @@
+r"""
+Run metrics of SPEC section 8, as pure functions of per-step arrays (numpy only).
+
+The same functions serve ``rlses report`` and the offline simulator (both give a
+:class:`~rlses_ros.core.rundata.RunData`).  Conventions:
+
+* Times ``t`` are the step times in s; rows are steps.  Rows with a NaN in the signal a
+  metric uses are left out (a step that a topic did not record).
+* Tolerance bands are relative per component: :math:`|x_i - x^*_i| \le tol\,|x^*_i|`;
+  for a component with :math:`x^*_i = 0` the band is :math:`\pm tol` (absolute).
+* A settle time is the first step time from which the signal stays in its band up to the
+  last step considered; ``None`` if it is outside at that last step (never settles).
+* ``iae`` integrates the zero-order-held error over each step interval (left rectangle
+  rule): :math:`\sum_k \sum_i |\hat\theta_{k,i} - \theta^*_i| (t_{k+1} - t_k)`; the last
+  step has no interval and adds nothing.
+"""
+
+from typing import Any, Dict, Optional, Sequence
+
+import numpy as np
+from rlses_ros.core.braking import G, ideal_distance
+
+__all__ = [
+    'G', 'SETTLE_TOL', 'SLIP_TOL', 'Y_LOSS_FRACTION', 'compute_metrics', 'distance_ratio',
+    'final_error', 'iae', 'ideal_distance', 'is_abs', 'settle_time', 'slip_settle_time',
+    'stop_distance', 'stop_time', 'y_loss',
+]
+
+#: relative band of ``settle_time``
+SETTLE_TOL = 0.02
+#: relative band of ``slip_settle_time``
+SLIP_TOL = 0.05
+#: trailing fraction of the run that ``y_loss`` averages over
+Y_LOSS_FRACTION = 0.25
+
+
+def _rows(t: Sequence[float], x: Any) -> tuple:
+    """Return ``(t, x)`` as float arrays, x 2-D (K, N), without rows holding a NaN."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 1:
+        x = x[:, None]
+    if x.shape[0] != t.shape[0]:
+        raise ValueError(f'x: has {x.shape[0]} rows: must have one per time ({t.shape[0]})')
+    keep = np.all(np.isfinite(x), axis=1) & np.isfinite(t)
+    return t[keep], x[keep]
+
+
+def _band(target: Any, tol: float) -> np.ndarray:
+    """Return the half width of the tolerance band around each component of the target."""
+    target = np.atleast_1d(np.asarray(target, dtype=float))
+    return np.where(target == 0.0, tol, tol * np.abs(target))
+
+
+def _settle(t: np.ndarray, inside: np.ndarray) -> Optional[float]:
+    """Return the first time from which ``inside`` holds to the end; None if it does not."""
+    if inside.size == 0 or not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
+
+
+def settle_time(t: Sequence[float], theta_hat: Any, theta_star: Any,
+                tol: float = SETTLE_TOL) -> Optional[float]:
+    """
+    Return the first time after which every component of theta_hat stays within tol.
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    theta_hat : array (K,) or (K, N)
+        Estimate per step.
+    theta_star : float or array (N,)
+        Optimum.
+    tol : float
+        Relative band per component (0.02 = +-2 %).
+
+    Returns
+    -------
+    float or None
+        Settle time in s, None if the estimate is outside the band at the last step.
+
+    """
+    t, x = _rows(t, theta_hat)
+    inside = np.all(np.abs(x - np.asarray(theta_star, dtype=float)) <= _band(theta_star, tol),
+                    axis=1)
+    return _settle(t, inside)
+
+
+def final_error(theta_hat: Any, theta_star: Any) -> Optional[float]:
+    """
+    Return the Euclidean norm of theta_hat - theta_star at the last recorded step.
+
+    Parameters
+    ----------
+    theta_hat : array (K,) or (K, N)
+        Estimate per step.
+    theta_star : float or array (N,)
+        Optimum.
+
+    Returns
+    -------
+    float or None
+        ``||theta_hat_K - theta_star||``, None without a recorded step.
+
+    """
+    x = np.asarray(theta_hat, dtype=float)
+    _, x = _rows(np.zeros(x.shape[0]), x)
+    if x.shape[0] == 0:
+        return None
+    return float(np.linalg.norm(x[-1] - np.asarray(theta_star, dtype=float)))
+
+
+def y_loss(t: Sequence[float], y_true: Any, y_star: float,
+           fraction: float = Y_LOSS_FRACTION) -> Optional[float]:
+    """
+    Return the mean relative shortfall (y_star - y_true)/|y_star| over the end of the run.
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    y_true : array (K,)
+        Noise-free output per step.
+    y_star : float
+        Optimal output (non-zero).
+    fraction : float
+        Trailing fraction of the run's duration averaged over (steps with
+        ``t >= t_end - fraction (t_end - t_0)``).
+
+    Returns
+    -------
+    float or None
+        The mean, None without steps or with ``y_star == 0``.
+
+    """
+    t, y = _rows(t, y_true)
+    if t.size == 0 or y_star == 0.0:
+        return None
+    window = t >= t[-1] - fraction * (t[-1] - t[0])
+    return float(np.mean((y_star - y[window, 0]) / abs(y_star)))
+
+
+def iae(t: Sequence[float], theta_hat: Any, theta_star: Any) -> Optional[float]:
+    """
+    Return the integral of the absolute estimation error, summed over components.
+
+    The error is held over each step interval (left rectangle rule, see the module notes).
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    theta_hat : array (K,) or (K, N)
+        Estimate per step.
+    theta_star : float or array (N,)
+        Optimum.
+
+    Returns
+    -------
+    float or None
+        IAE in (units of theta) * s, None without steps.
+
+    """
+    t, x = _rows(t, theta_hat)
+    if t.size == 0:
+        return None
+    error = np.sum(np.abs(x - np.asarray(theta_star, dtype=float)), axis=1)
+    return float(np.sum(error[:-1] * np.diff(t)))
+
+
+# -- ABS ------------------------------------------------------------------------------------
+def _stop_index(v: np.ndarray, v_stop: Optional[float],
+                done: Optional[np.ndarray]) -> Optional[int]:
+    """Return the first row where ``done`` is set or ``v <= v_stop``; None if none."""
+    stopped = np.zeros(v.shape, dtype=bool)
+    if v_stop is not None:
+        stopped |= v <= v_stop
+    if done is not None:
+        stopped |= np.asarray(done, dtype=float) > 0.5
+    rows = np.flatnonzero(stopped)
+    return int(rows[0]) if rows.size else None
+
+
+def stop_time(t: Sequence[float], v: Any, v_stop: Optional[float] = None,
+              done: Any = None) -> Optional[float]:
+    """
+    Return the first time the wheel is stopped (``done`` set, or ``v <= v_stop``).
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    v : array (K,)
+        Vehicle speed in m/s.
+    v_stop : float, optional
+        Stop speed; without it only ``done`` counts.
+    done : array (K,), optional
+        The plant's done flag (1.0 once stopped).
+
+    Returns
+    -------
+    float or None
+        Stop time in s, None if the wheel does not stop in the run.
+
+    """
+    t = np.asarray(t, dtype=float)
+    index = _stop_index(np.asarray(v, dtype=float), v_stop,
+                        None if done is None else np.asarray(done, dtype=float))
+    return None if index is None else float(t[index])
+
+
+def stop_distance(t: Sequence[float], distance: Any,
+                  stop: Optional[float]) -> Optional[float]:
+    """
+    Return the distance travelled from the first step to the stop.
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    distance : array (K,)
+        Travelled distance in m.
+    stop : float or None
+        Stop time (:func:`stop_time`); None gives None.
+
+    Returns
+    -------
+    float or None
+        ``distance(stop) - distance(t_0)`` in m.
+
+    """
+    if stop is None:
+        return None
+    t, d = _rows(t, distance)
+    before = t <= stop
+    if not np.any(before):
+        return None
+    return float(d[before][-1, 0] - d[0, 0])
+
+
+def distance_ratio(distance: Optional[float], v0: float, v_stop: float, mu_max: float,
+                   g: float = G) -> Optional[float]:
+    """
+    Return stop_distance / ideal_distance (1 = braking at peak friction all the way).
+
+    Parameters
+    ----------
+    distance : float or None
+        Stop distance in m.
+    v0, v_stop, mu_max, g : float
+        See :func:`ideal_distance`.
+
+    Returns
+    -------
+    float or None
+        The ratio, None without a stop distance.
+
+    """
+    if distance is None:
+        return None
+    return float(distance / ideal_distance(v0, v_stop, mu_max, g))
+
+
+def slip_settle_time(t: Sequence[float], slip: Any, lambda_star: float,
+                     stop: Optional[float] = None, tol: float = SLIP_TOL) -> Optional[float]:
+    """
+    Return the first time from which the slip stays within tol of lambda_star until the stop.
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    slip : array (K,)
+        Wheel slip.
+    lambda_star : float
+        Optimal slip.
+    stop : float, optional
+        Stop time; steps after it are left out (default: up to the last step).
+    tol : float
+        Relative band (0.05 = +-5 %).
+
+    Returns
+    -------
+    float or None
+        Settle time in s, None if the slip is outside the band at the stop.
+
+    """
+    t, s = _rows(t, slip)
+    if stop is not None:
+        s, t = s[t <= stop], t[t <= stop]
+    return _settle(t, np.abs(s[:, 0] - lambda_star) <= _band(lambda_star, tol)[0])
+
+
+# -- all metrics of a run ---------------------------------------------------------------------
+def is_abs(arrays: Any) -> bool:
+    """Return True for a run of the ABS wheel (plant kind, or slip and v fields)."""
+    kind = str(arrays.plant_info.get('kind', '')).lower()
+    return 'abs' in kind or {'slip', 'v'} <= set(arrays.plant)
+
+
+def _abs_metrics(arrays: Any, t: np.ndarray) -> Dict[str, Optional[float]]:
+    """Return stop_time, stop_distance, distance_ratio and slip_settle_time of an ABS run."""
+    info, plant = arrays.plant_info, arrays.plant
+    v = plant.get('v', np.full(len(t), np.nan))
+    stop = stop_time(t, v, info.get('v_stop'), plant.get('done'))
+    distance = stop_distance(t, plant['distance'], stop) if 'distance' in plant else None
+    ratio = None
+    if distance is not None and info.get('mu_max') and info.get('v_stop') is not None:
+        v0 = info.get('v0', v[np.isfinite(v)][0] if np.any(np.isfinite(v)) else np.nan)
+        ratio = distance_ratio(distance, v0, info['v_stop'], info['mu_max'], info.get('g', G))
+    lambda_star = info.get('lambda_star')
+    if lambda_star is None and info.get('theta_star'):
+        lambda_star = info['theta_star'][0]
+    slip_settle = None
+    if lambda_star is not None and 'slip' in plant:
+        slip_settle = slip_settle_time(t, plant['slip'], lambda_star, stop)
+    # the paper's "slip ratio estimation" (Fig. ABS_dry_mu_lambda) is the ES estimate theta_hat
+    estimate_settle = None
+    if lambda_star is not None and np.size(arrays.theta_hat):
+        estimate_settle = slip_settle_time(t, arrays.theta_hat, lambda_star, stop)
+    return {'stop_time': stop, 'stop_distance': distance, 'distance_ratio': ratio,
+            'slip_settle_time': slip_settle, 'slip_estimate_settle_time': estimate_settle}
+
+
+def compute_metrics(arrays: Any) -> Dict[str, Any]:
+    """
+    Return every metric that applies to a run, picked by plant kind.
+
+    Parameters
+    ----------
+    arrays : RunData or similar
+        Needs attributes ``t``, ``theta_hat`` (K, N), ``y_true``, ``plant`` (dict of
+        arrays) and ``plant_info`` (dict with ``theta_star``, ``y_star``; ABS also
+        ``v0``, ``v_stop``, ``mu_max``, ``lambda_star``).
+
+    Returns
+    -------
+    dict
+        ``steps``, ``duration``, ``settle_time``, ``final_error``, ``y_loss``, ``iae``
+        (None where the optimum is unknown) and for ABS runs ``stop_time``,
+        ``stop_distance``, ``distance_ratio``, ``slip_settle_time``.
+
+    """
+    t = np.asarray(arrays.t, dtype=float)
+    if t.size and getattr(arrays, 'run_info', {}).get('mode') == 'realtime':
+        t = t - t[0]      # real time: stamps are clock times; times count from the first step
+    info = arrays.plant_info
+    theta_star, y_star = info.get('theta_star'), info.get('y_star')
+    known = theta_star is not None and np.size(arrays.theta_hat) > 0
+    metrics: Dict[str, Any] = {
+        'steps': int(t.size),
+        'duration': float(t[-1] - t[0]) if t.size else 0.0,
+        'settle_time': settle_time(t, arrays.theta_hat, theta_star) if known else None,
+        'final_error': final_error(arrays.theta_hat, theta_star) if known else None,
+        'y_loss': y_loss(t, arrays.y_true, y_star) if y_star is not None else None,
+        'iae': iae(t, arrays.theta_hat, theta_star) if known else None,
+    }
+    if is_abs(arrays):
+        metrics.update(_abs_metrics(arrays, t))
+    return metrics

@@ -1,0 +1,72 @@
+"""
+``rls_estimator``: its parameter table and the builder of its two models.
+
+``model: quadratic`` (default) builds the rlses_ros design
+(:class:`~rlses_ros.core.rls_quadratic.QuadraticRLSEstimator`); ``model: linear`` the
+paper's scheme (:class:`~rlses_ros.core.rls_linear.LinearRLSEstimator`).  Parameters of the
+other model are accepted and ignored, so one scenario can switch with ``model`` alone.
+"""
+
+from .errors import ParameterRangeError
+from .params import ParamSpec
+from .rls_linear import LinearRLSEstimator, REGRESSORS
+from .rls_quadratic import HESSIANS, OUTPUTS, QuadraticRLSEstimator
+
+__all__ = ['PARAMS', 'MODELS', 'build']
+
+#: 'linear': the paper's z = h' phi; 'quadratic': the local quadratic model
+MODELS = ('linear', 'quadratic')
+
+#: parameters of ``rls_estimator`` besides the common ones
+PARAMS = [
+    ParamSpec('forgetting', 0.05, 'forgetting factor beta in 1/s', low=0.0, low_open=True,
+              high=1000.0),
+    ParamSpec('initial_covariance', 1e6, 'P0: scalar (P0 = p0 I) or diagonal list',
+              'number_or_array', low=0.0, low_open=True),
+    ParamSpec('filter_frequency', 1.0, 'omega_l of the regressor filters s/(s+wl), rad/s',
+              low=0.0, low_open=True),
+    ParamSpec('covariance_max', 0.0, 'bound on tr(P)/N against wind-up (0: none)', low=0.0),
+    ParamSpec('initial_gradient', [], 'h_theta(0) (empty: zeros)', 'double_array'),
+    ParamSpec('regressor', 'filtered', "'filtered' (eq. z,phi) or 'difference' (eq. z_ydot)",
+              'string', choices=REGRESSORS),
+    ParamSpec('model', 'quadratic', "'linear': the paper's z = h' phi; 'quadratic': local "
+              'quadratic model y = c + g delta + delta H delta / 2 around theta_hat = '
+              'theta - S(t)', 'string', choices=MODELS),
+    ParamSpec('output', 'newton', "'gradient': publish h_theta (the paper); 'newton': "
+              "publish the safeguarded Newton step -H^-1 h_theta (model 'quadratic')",
+              'string', choices=OUTPUTS),
+    ParamSpec('hessian', 'full', "curvature terms of the quadratic model: 'full' or "
+              "'diagonal'", 'string', choices=HESSIANS),
+    ParamSpec('trust_radius', 4.0, 'cap on the Newton step, in dither amplitudes', low=0.0,
+              low_open=True),
+    ParamSpec('distance_forgetting', 0.3, 'quadratic model: extra forgetting per dither '
+              'amplitude that theta_hat moves (data far from theta_hat lose weight)',
+              low=0.0),
+    ParamSpec('input_lag', 0.0, 'quadratic model: time constant (s) of the input lag of a '
+              'dynamic plant; y is regressed on theta seen through 1/(tau s + 1) (0: static '
+              'map)', low=0.0),
+]
+
+
+def _given(values):
+    return values if values else None
+
+
+def build(p):
+    """Build the estimator of resolved ``rls_estimator`` parameters ``p``."""
+    n, T = len(p['theta0']), p['sample_time']
+    if p['model'] == 'linear':
+        if p['output'] == 'newton':
+            raise ParameterRangeError(
+                "output: 'newton' needs a curvature estimate: must be used with "
+                "model: 'quadratic'")
+        return LinearRLSEstimator(
+            n, T, forgetting=p['forgetting'], initial_covariance=p['initial_covariance'],
+            filter_frequency=p['filter_frequency'], covariance_max=p['covariance_max'] or None,
+            initial_gradient=_given(p['initial_gradient']), regressor=p['regressor'])
+    return QuadraticRLSEstimator(
+        n, T, forgetting=p['forgetting'], initial_covariance=p['initial_covariance'],
+        covariance_max=p['covariance_max'] or None,
+        initial_gradient=_given(p['initial_gradient']), output=p['output'],
+        hessian=p['hessian'], trust_radius=p['trust_radius'],
+        distance_forgetting=p['distance_forgetting'], input_lag=p['input_lag'])

@@ -1,0 +1,96 @@
+"""
+Offline simulator: a whole scenario (plant + estimator + controller) without ROS.
+
+It runs the lockstep sequence of the ROS nodes exactly (see docs/design.md): at step k the
+controller applies theta_k = theta_hat_k + S(t_k); the plant measures y_k and then advances
+to t_{k+1}; the estimator turns (y_k, theta_k and the dither sample theta_k carries) into
+its output h_k; the controller integrates theta_hat_{k+1} = theta_hat_k + T k h_k.  The core
+objects are built by the registry from the same parameter tables as the nodes, so a ROS run
+and an offline run of one scenario and seed agree to rounding (in practice: bit for bit).
+"""
+
+import numpy as np
+
+from .registry import build, executable
+from .rundata import RunData
+from .scenario import check_names, load_scenario, Scenario
+from .timebase import ns_to_time, step_ns
+
+__all__ = ['simulate', 'build_run']
+
+
+def build_run(scenario, seed=None, duration=None):
+    """
+    Resolve every node's parameters of ``scenario``; return (kinds, params).
+
+    Unknown parameter names (in node sections, ``/**`` or ``--set`` overrides) are errors
+    naming the closest valid name, raised before anything is built.
+    """
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    run = scenario.run_config()
+    kinds = {'plant': run['plant'], 'estimator': run['estimator'],
+             'controller': 'es_controller'}
+    roles = {'plant': 'plant', 'estimator': 'estimator', 'controller': 'controller'}
+    execs = {node: executable(kind, roles[node]) for node, kind in kinds.items()}
+    check_names(scenario, execs)
+    params = {}
+    for node, exe in execs.items():
+        over = scenario.params(node)
+        if node == 'plant':
+            if seed is not None:
+                over['seed'] = int(seed)
+            if duration is not None:
+                over['duration'] = float(duration)
+        params[node] = exe.resolve(over, node)
+    return kinds, params
+
+
+def simulate(scenario, seed=None, duration=None, overrides=()):
+    """Run ``scenario`` (a path or a Scenario) offline; return its :class:`RunData`."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    if overrides:
+        scenario = scenario.with_overrides(overrides)
+    kinds, params = build_run(scenario, seed, duration)
+    plant = build(kinds['plant'], params['plant'])
+    estimator = build(kinds['estimator'], params['estimator'])
+    controller = build('es_controller', params['controller'])
+    pp = params['plant']
+    dt = pp['sample_time']
+    dt_ns = step_ns(dt)
+    steps = int(round(pp['duration'] / dt)) if pp['duration'] > 0 else 0
+    if steps <= 0:
+        raise ValueError('duration: must be > 0 for an offline run')
+    n = controller.n
+    fields = ('y_true',) + tuple(plant.state_fields)
+    rec = {k: np.full(steps, np.nan) for k in ('t', 'y') + fields}
+    theta = np.full((steps, n), np.nan)
+    theta_hat = np.full((steps, n), np.nan)
+    grad = np.full((steps, n), np.nan)
+    last = steps
+    for k in range(steps):
+        t = ns_to_time(k * dt_ns)
+        th, dither = controller.output(t)               # theta_k = theta_hat_k + S(t_k)
+        theta[k], theta_hat[k] = th, controller.theta_hat
+        y, truth = plant.measure(t, th)                 # y_k, plant truth at step k
+        rec['t'][k], rec['y'][k] = t, y
+        for key in fields:
+            rec[key][k] = truth[key]
+        final = k == steps - 1 or plant.done
+        if not final:
+            plant.advance(t, th, dt)                    # state t_k -> t_{k+1}
+        grad[k] = estimator.update(t, y, th, dither)    # h_k from (y_k, theta_k, S_k)
+        if final:
+            last = k + 1
+            break
+        controller.update(grad[k])                      # theta_hat_{k+1}
+    cut = slice(0, last)
+    return RunData(
+        t=rec['t'][cut], y=rec['y'][cut], y_true=rec['y_true'][cut], theta=theta[cut],
+        theta_hat=theta_hat[cut], gradient=grad[cut],
+        plant={k: rec[k][cut] for k in plant.state_fields}, plant_info=plant.info(),
+        run_info={'mode': 'offline', 'kinds': kinds, 'parameters': params,
+                  'seed': pp['seed']},
+        names=[f'theta_{i}' for i in range(n)],
+        stamps=np.arange(last, dtype=np.int64) * dt_ns)

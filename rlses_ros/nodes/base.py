@@ -1,0 +1,231 @@
+"""
+The small base of the ES nodes: declared parameters, live changes, faults and diagnostics.
+
+Every node is a thin adapter: message -> array -> core call -> message.  What they share:
+
+- the parameters of the node's executable (:mod:`rlses_ros.core.registry`) are declared
+  with a ``ParameterDescriptor`` (description, allowed range; a closed numeric range also
+  as ``floating_point_range``/``integer_range``, so ``ros2 param describe`` shows it);
+  values from ``--params-file`` / ``-p`` are validated at start (a bad value ends the node
+  with exit code 2 and one line naming node, parameter, value and range, an undeclared name
+  given to this node the same way, with the closest valid name), and at run time in
+  ``add_on_set_parameters_callback`` (rejected with the reason, the old value stays) and
+  applied in ``add_post_set_parameters_callback`` without restarting the node;
+- every node counts what it received and dropped (by reason) and publishes it on
+  ``/diagnostics`` every ``diagnostics_period`` s of wall time (stamped with the node's
+  current step in lockstep, with its clock in real time), with a throttled log line per
+  fault.
+
+The start gate (:mod:`rlses_ros.nodes.gate`) and the process main
+(:mod:`rlses_ros.nodes.main`) are objects of their own.
+"""
+
+import collections
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rlses_ros.core.errors import ParameterRangeError, RlsesError
+from rlses_ros.core.params import check_known, validate
+from rlses_ros.core.registry import executable
+
+from .gate import StartGate
+from .main import node_overrides
+from .messages import plain, stamp_of
+from .qos import es_qos
+
+__all__ = ['ESNode', 'descriptor', 'declare_validated']
+
+
+def descriptor(spec):
+    """Return the ParameterDescriptor of a spec (description, range, read-only)."""
+    desc = ParameterDescriptor(
+        description=spec.description, dynamic_typing=True,
+        additional_constraints=f'allowed: {spec.range_text()}', read_only=spec.read_only)
+    closed = spec.closed_range()
+    if closed is not None and spec.kind == 'double':
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(closed[0]), to_value=float(closed[1]), step=0.0)]
+    elif closed is not None:
+        desc.integer_range = [IntegerRange(from_value=int(closed[0]), to_value=int(closed[1]),
+                                           step=0)]
+    return desc
+
+
+def declare_validated(node, specs, argv=None):
+    """
+    Declare ``specs`` on ``node``; return {name: validated value}.
+
+    Raises ParameterRangeError for a value out of range and UnknownParameterError for a
+    name that ``argv`` gives this node but no spec declares.
+    """
+    if argv is not None:
+        check_known(node_overrides(argv, node.get_fully_qualified_name()),
+                    [s.name for s in specs], node.get_name())
+    values = {}
+    overrides = node._parameter_overrides          # (rclpy keeps no public accessor)
+    for spec in specs:
+        if spec.name in overrides:              # our message, before rclpy's range check
+            validate(spec, plain(overrides[spec.name].value), node.get_name())
+        node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        values[spec.name] = validate(spec, plain(node.get_parameter(spec.name).value),
+                                     node.get_name())
+    return values
+
+
+class ESNode(Node):
+    """Base node: declared, validated, live-updatable parameters and diagnostics."""
+
+    #: executable whose parameter table this node declares (set by subclasses)
+    kind = None
+
+    def __init__(self, node_name, argv=None, **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.executable = executable(self.kind)
+        self.specs = {s.name: s for s in self.executable.all_specs}
+        self.p = declare_validated(self, list(self.specs.values()), argv)
+        self.mode = self.p['mode']
+        self.counters = collections.Counter()
+        self._last_log = {}
+        self._ticks = 0               # real-time timer ticks (for the achieved rate)
+        self._first_tick = None
+        self.qos = es_qos(self.mode)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_timer = self.create_timer(self.p['diagnostics_period'],
+                                            self.diagnostics_callback, clock=self.steady)
+        self.add_on_set_parameters_callback(self.validate_parameters_callback)
+        self.add_post_set_parameters_callback(self.apply_parameters_callback)
+        self.gate = StartGate(self, self.p['start_gate'])
+
+    # -- parameters -----------------------------------------------------------------------
+    def core_params(self, p=None):
+        """Return the parameters the core is built from (real time: T = 1/rate)."""
+        p = dict(self.p if p is None else p)
+        if p['mode'] == 'realtime':
+            p['sample_time'] = 1.0 / p['rate']
+        return p
+
+    def build_core(self, p=None):
+        """Build this node's core object from its parameters; name the node in an error."""
+        return self.checked(self.executable.build, self.core_params(p))
+
+    def validate_parameters_callback(self, params):
+        """Reject a run-time change that is out of range or inconsistent, with the reason."""
+        new = dict(self.p)
+        for param in params:
+            spec = self.specs.get(param.name)
+            if spec is None:
+                continue
+            try:
+                new[param.name] = validate(spec, plain(param.value), self.get_name())
+            except RlsesError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        try:
+            self.check_parameters(new)
+        except (RlsesError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def apply_parameters_callback(self, params):
+        """Apply accepted changes to the running core objects."""
+        changed = []
+        for param in params:
+            spec = self.specs.get(param.name)
+            if spec is not None:
+                self.p[param.name] = validate(spec, plain(param.value), self.get_name())
+                changed.append(param.name)
+        if 'diagnostics_period' in changed:
+            self.diag_timer.cancel()
+            self.destroy_timer(self.diag_timer)
+            self.diag_timer = self.create_timer(self.p['diagnostics_period'],
+                                                self.diagnostics_callback, clock=self.steady)
+        changed = [c for c in changed if c != 'diagnostics_period']
+        if changed:
+            self.apply_parameters(changed)
+            self.get_logger().info(f'parameters changed: {changed}')
+
+    def checked(self, build, *args):
+        """
+        Return ``build(*args)``; its ValueError becomes one naming this node.
+
+        Core constructors name the parameter (``theta_min: ... must be < theta_max``); the
+        node adds its own name, so the start-up error line and the reason of a rejected
+        run-time change say which node and which parameter.
+        """
+        try:
+            return build(*args)
+        except (RlsesError, ValueError) as exc:
+            msg = str(exc)
+            if not msg.startswith(f'{self.get_name()}.'):
+                msg = f'{self.get_name()}.{msg}'
+            raise ParameterRangeError(msg) from None
+
+    def check_parameters(self, p):
+        """Raise if the parameter set ``p`` cannot be used: build a core from it."""
+        if self.executable.build is not None:
+            self.build_core(p)
+
+    def apply_parameters(self, changed):
+        """Rebuild the core from ``self.p`` and continue from the old core's state."""
+
+    # -- faults and diagnostics -----------------------------------------------------------
+    def drop(self, topic, reason):
+        """Count a dropped message and log it, throttled to one line per 2 s per reason."""
+        key = f'dropped/{topic}/{reason}'
+        self.counters[key] += 1
+        now = self.steady.now().nanoseconds
+        if now - self._last_log.get(key, -1e18) > 2e9:
+            self._last_log[key] = now
+            self.get_logger().warning(
+                f'dropped a message on {topic}: {reason} ({self.counters[key]} so far)')
+
+    def count_tick(self):
+        """Count a real-time timer tick (for ``achieved_rate_hz`` in /diagnostics)."""
+        self._ticks += 1
+        if self._first_tick is None:
+            self._first_tick = self.steady.now().nanoseconds
+
+    def achieved_rate(self):
+        """Mean timer rate in Hz since the first real-time tick (None before two ticks)."""
+        if self._ticks < 2:
+            return None
+        span = (self.steady.now().nanoseconds - self._first_tick) / 1e9
+        return (self._ticks - 1) / span if span > 0 else None
+
+    def diagnostic_values(self):
+        """Extra key/values for /diagnostics (subclasses extend)."""
+        return {}
+
+    def diagnostics_callback(self):
+        """Publish counters and health on /diagnostics."""
+        status = DiagnosticStatus()
+        status.name = f'{self.get_name()}: rlses_ros {self.kind}'
+        status.hardware_id = self.get_fully_qualified_name()
+        values = {k: str(v) for k, v in sorted(self.counters.items())}
+        values.update({k: str(v) for k, v in self.diagnostic_values().items()})
+        if self.gate.waiting:
+            values['start_gate'] = self.gate.status()
+        rate = self.achieved_rate()
+        if rate is not None:
+            values['achieved_rate_hz'] = f'{rate:.1f}'
+        faults = sum(v for k, v in self.counters.items() if k.startswith(('dropped/', 'stale')))
+        status.level = DiagnosticStatus.WARN if faults else DiagnosticStatus.OK
+        status.message = f'{faults} faults' if faults else 'ok'
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray()
+        ns = self.diagnostics_stamp_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+        msg.status = [status]
+        self.diag_pub.publish(msg)
+
+    def diagnostics_stamp_ns(self):
+        """Stamp of /diagnostics: the node's clock (lockstep nodes: their current step)."""
+        return self.get_clock().now().nanoseconds
+
+    def shutdown(self):
+        """Release resources before the node is destroyed (subclasses)."""
+
+    stamp_of = staticmethod(stamp_of)

@@ -1,0 +1,275 @@
+"""
+Gradient estimator node (RLS or demodulation): (y_k, theta_k) -> gradient h_k.
+
+Subscribes ``y`` (JointState, one value) and ``theta`` (N values), publishes ``gradient``
+(N values) stamped like its inputs.  Lockstep: y and theta are paired by their stamps and
+processed in step order, exactly once per step; a non-finite or wrong-length input, or a
+repeated / out-of-order stamp, is counted and dropped and the estimate is held (published
+unchanged) for that step, so the loop never stalls and nothing bad reaches the estimate.
+Finite but absurd inputs (say y = 1e308) that would overflow the estimator's state reset it
+(counted as ``estimator_resets``) instead of poisoning every later estimate.
+
+Restart: a lockstep estimator started mid-run receives the transient-local history of y and
+theta (up to :data:`~rlses_ros.qos.LOCKSTEP_DEPTH` steps) and replays it in step order, so
+its state catches up to the current step (exactly, when the history reaches back to step 0).
+Steps are processed strictly in order, from the first valid theta on, so a pair that is
+complete before its turn (two bad messages stamped with a later step, say) waits for it.
+A replayed step whose successor theta_{k+1} is already buffered has been answered by the
+estimator that ran before: its gradient is not published again (``catch_up_steps``);
+otherwise (it depends on which history arrives first) the controller drops the repeat.
+
+Real-time: a timer at ``rate`` updates with the newest y and theta when both are fresh.
+"""
+
+import numpy as np
+from rlses_ros.core.dither import Dither
+from rlses_ros.core.errors import DimensionError, ParameterRangeError
+from rlses_ros.core.timebase import FINAL_FRAME, ns_to_time, step_ns
+from sensor_msgs.msg import JointState
+
+from .base import ESNode
+from .main import run_node
+from .messages import joint_state, read_vector
+
+__all__ = ['EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode', 'estimate',
+           'rls_main', 'demod_main']
+
+_BUFFER = 4096   # stamps kept while waiting for the partner message
+
+
+def estimate(core, t, y, theta, dither):
+    """
+    Update ``core`` with one validated step; return (output, None) or (held, reason).
+
+    If the update leaves a non-finite output or state (overflow from finite but absurd
+    inputs), the estimator is reset and its output before the update is returned.
+    """
+    held = core.output
+    out = core.update(t, y, theta, dither)
+    if np.isfinite(out).all() and core.finite():
+        return out, None
+    core.reset()
+    return held, 'overflow'
+
+
+class EstimatorNode(ESNode):
+    """Common node of ``rls_estimator`` and ``demod_estimator``."""
+
+    default_name = 'estimator'
+
+    def __init__(self, **kwargs):
+        super().__init__(self.default_name, **kwargs)
+        self.core = self.build_core()
+        self.n = len(self.p['theta0'])
+        self.dither = self.checked(self._dither)
+        self.names = [f'theta_{i}' for i in range(self.n)]
+        self.pub = self.create_publisher(JointState, 'gradient', self.qos)
+        self.y_sub = self.create_subscription(JointState, 'y', self.gate.wrap(self.y_callback),
+                                              self.qos)
+        self.theta_sub = self.create_subscription(JointState, 'theta',
+                                                  self.gate.wrap(self.theta_callback), self.qos)
+        self.gate.bind()          # inputs wait until `gradient` is matched (start_gate)
+        self.ys = {}          # stamp -> (y or None for a fault, frame_id)
+        self.thetas = {}      # stamp -> (theta or None for a fault, '')
+        self.last = -1        # last processed stamp (ns)
+        self.start = None     # stamp of the first step (the first valid theta)
+        self.latest_y = self.latest_theta = None
+        self.trace_peak = 0.0
+        self.dt_ns = step_ns(self.p['sample_time'])
+        if self.mode == 'realtime':
+            self.timer = self.create_timer(1.0 / self.p['rate'], self.timer_callback)
+
+    def _dither(self):
+        """Return the dither that theta carries (the scenario gives it under ``/**``)."""
+        p = self.p
+        dither = Dither(self.n, p['dither_amplitude'] or None, p['dither_frequency'] or None,
+                        p['dither_phase'] or None)
+        if getattr(self.core, 'model', '') == 'quadratic' and np.any(dither.amplitude <= 0):
+            raise ParameterRangeError(
+                "dither_amplitude: every entry must be > 0 with model: 'quadratic' "
+                '(the dither excites the local model and sets its units)')
+        return dither
+
+    def apply_parameters(self, changed):
+        """
+        Rebuild the core and continue from the old core's state.
+
+        The state is the estimate, the covariance, the filters and the input lag.  A new
+        ``initial_covariance`` or ``initial_gradient`` restarts the covariance from the new
+        P0; a change of the model's structure (``model``, ``hessian``: another
+        number of coefficients) starts the new estimator afresh.
+        """
+        old, new = self.core, self.build_core()
+        self.dither = self._dither()
+        fresh_p = bool({'initial_covariance', 'initial_gradient'} & set(changed))
+        if type(old) is not type(new):
+            self.get_logger().info('estimator model changed: starting afresh')
+        else:
+            try:
+                new.set_state(old.state(), covariance=not fresh_p)
+            except DimensionError:
+                self.get_logger().info('estimator model changed: starting afresh')
+        self.core = new
+
+    # -- inputs ---------------------------------------------------------------------------
+    def y_callback(self, msg):
+        """Keep y_k (or its fault) by stamp and process the steps that are complete."""
+        self.counters['received/y'] += 1
+        value, reason = read_vector(msg, 1)
+        ns = self.stamp_of(msg)
+        if reason:
+            self.drop('y', reason)
+        if self.mode == 'realtime':
+            if not reason:
+                self.latest_y = (value[0], ns, self.steady.now().nanoseconds)
+            return
+        if self.keep('y', self.ys, ns, None if reason else float(value[0]),
+                     msg.header.frame_id):
+            self.advance()
+
+    def theta_callback(self, msg):
+        """Keep theta_k (or its fault) by stamp and process the steps that are complete."""
+        self.counters['received/theta'] += 1
+        value, reason = read_vector(msg, self.n)
+        ns = self.stamp_of(msg)
+        if reason:
+            self.drop('theta', reason)
+        if self.mode == 'realtime':
+            if not reason:
+                self.latest_theta = (value, ns, self.steady.now().nanoseconds)
+            return
+        if self.keep('theta', self.thetas, ns, None if reason else value, ''):
+            if self.start is None and not reason:
+                self.start = ns                           # the run starts at the first theta
+            self.advance()
+
+    def keep(self, topic, buf, ns, value, frame):
+        """
+        Buffer an input of stamp ``ns`` (None: a fault); return False if it is dropped.
+
+        Dropped: a stamp already processed, off the step grid, or already buffered; a valid
+        value replaces a buffered fault of its stamp (a bad message does not take the slot
+        of the good one that follows).
+        """
+        old = buf.get(ns)
+        if ns <= self.last or ns % self.dt_ns or (old is not None and (
+                value is None or old[0] is not None)):
+            self.drop(topic, 'old_or_repeated' if ns % self.dt_ns == 0 else 'off_step')
+            return False
+        buf[ns] = (value, frame)
+        return True
+
+    def advance(self):
+        """
+        Process, in step order, every step whose y and theta are both there.
+
+        The first step is that of the first valid theta (step 0, or the oldest step of the
+        transient-local history after a restart); then k+1 follows k.  So a pair that
+        completes out of order, say two bad messages stamped with a later step, waits for
+        its turn instead of skipping the steps in between.
+        """
+        ns = self.start if self.last < 0 else self.last + self.dt_ns
+        while ns is not None and ns in self.ys and ns in self.thetas:
+            self.process(ns)
+            ns += self.dt_ns
+
+    def process(self, ns):
+        """Update the estimate with the pair of stamp ``ns`` and publish the gradient."""
+        y, frame = self.ys.pop(ns)
+        theta, _ = self.thetas.pop(ns)
+        if y is not None and theta is not None:
+            t = ns_to_time(ns)
+            grad, reason = estimate(self.core, t, y, theta, self.dither.sample(t))
+            if reason:
+                self.drop('estimate', reason)
+                self.counters['estimator_resets'] += 1
+            self.counters['updates'] += 1
+            self.note_covariance()
+        else:
+            grad = self.core.output                       # held: the fault is dropped
+        self.last = ns
+        following = self.thetas.get(ns + self.dt_ns)
+        if following is not None and following[0] is not None and frame != FINAL_FRAME:
+            self.counters['catch_up_steps'] += 1          # answered before a restart
+        else:
+            self.pub.publish(joint_state(ns, self.names, grad, frame))
+        if frame == FINAL_FRAME:
+            self.diagnostics_callback()                   # final counters right away
+        for name, buf in (('y', self.ys), ('theta', self.thetas)):
+            while buf and next(iter(buf)) < ns:           # oldest first (arrival order)
+                del buf[next(iter(buf))]
+                self.drop(name, 'unpaired')
+            while len(buf) > _BUFFER:
+                del buf[min(buf)]
+                self.drop(name, 'buffer_full')
+
+    def note_covariance(self):
+        """Keep the peak of tr(P) (RLS), reported in /diagnostics."""
+        rls = getattr(self.core, 'rls', None)
+        if rls is not None:
+            trace = float(np.trace(rls.P))
+            if trace > self.trace_peak:
+                self.trace_peak = trace
+
+    def timer_callback(self):
+        """Real-time update with the newest fresh pair."""
+        self.count_tick()
+        now = self.steady.now().nanoseconds
+        limit = self.p['stale_timeout'] * 1e9
+        if (self.latest_y is None or self.latest_theta is None or
+                now - self.latest_y[2] > limit or now - self.latest_theta[2] > limit):
+            self.counters['stale_input_ticks'] += 1
+            return
+        ns = self.latest_y[1]
+        if ns <= self.last:
+            return                                            # nothing new since last tick
+        t = ns_to_time(ns)
+        grad, reason = estimate(self.core, t, self.latest_y[0], self.latest_theta[0],
+                                self.dither.sample(t))
+        if reason:
+            self.drop('estimate', reason)
+            self.counters['estimator_resets'] += 1
+        self.counters['updates'] += 1
+        self.note_covariance()
+        self.last = ns
+        self.pub.publish(joint_state(ns, self.names, grad))
+
+    def diagnostics_stamp_ns(self):
+        """Lockstep: the time of the last step processed."""
+        if self.mode == 'lockstep':
+            return max(self.last, 0)
+        return super().diagnostics_stamp_ns()
+
+    def diagnostic_values(self):
+        """Estimate, and for RLS the covariance (now and its peak) and the excitation |phi|."""
+        out = {'gradient': np.array2string(self.core.output, precision=6)}
+        rls = getattr(self.core, 'rls', None)
+        if rls is not None:
+            out['covariance_trace'] = f'{np.trace(rls.P):.6g}'
+            out['covariance_trace_peak'] = f'{self.trace_peak:.6g}'
+            out['covariance_max_eig'] = f'{np.max(np.linalg.eigvalsh(rls.P)):.6g}'
+            out['excitation_phi_norm'] = f'{np.hypot.reduce(self.core.phi):.6g}'  # no overflow
+            out['forgetting_suspended_steps'] = rls.forgetting_suspended
+        return out
+
+
+class RLSEstimatorNode(EstimatorNode):
+    """``rls_estimator`` (eqs. siso_static_rls1-3, siso_static_rls11-31)."""
+
+    kind = 'rls_estimator'
+
+
+class DemodEstimatorNode(EstimatorNode):
+    """``demod_estimator``: the classical perturbation-based estimator (eqs. MISO-grad2)."""
+
+    kind = 'demod_estimator'
+
+
+def rls_main(args=None):
+    """Entry point of ``rls_estimator``."""
+    raise SystemExit(run_node(RLSEstimatorNode, args))
+
+
+def demod_main(args=None):
+    """Entry point of ``demod_estimator``."""
+    raise SystemExit(run_node(DemodEstimatorNode, args))

@@ -1,0 +1,126 @@
+"""
+The process main of every rlses_ros node: init, spin, stop on a signal, one-line errors.
+
+:func:`run_node` is the ``main()`` of each executable.  SIGINT and SIGTERM only set a flag
+that the spin loop checks every :data:`SPIN_PERIOD` s, so a node ends within that period
+(plus the callback that is running) with exit code 0, also in the middle of a busy lockstep
+run, and no exception is ever raised inside a callback or inside rclpy.
+(EventsExecutor.spin() of Jazzy ignores signals altogether, a second reason for the loop.)
+"""
+
+import fnmatch
+import signal
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
+from rlses_ros.core.errors import RlsesError
+import yaml
+
+__all__ = ['run_node', 'make_executor', 'node_overrides', 'SPIN_PERIOD']
+
+#: longest time (s) the spin loop waits before it looks at the stop flag again
+SPIN_PERIOD = 0.1
+
+
+def make_executor(name, context=None):
+    """Return the rclpy executor ``name`` ('events' or 'single_threaded')."""
+    if name == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
+
+
+def _ros_arguments(argv):
+    """Yield the tokens between ``--ros-args`` and ``--`` (or the end)."""
+    inside = False
+    for token in argv:
+        if token == '--ros-args':
+            inside = True
+        elif token == '--':
+            inside = False
+        elif inside:
+            yield token
+
+
+def node_overrides(argv, fully_qualified_name):
+    """
+    Return the parameter names that ``argv`` gives this node specifically.
+
+    That is every ``-p NAME:=VALUE`` and every key of a ``--params-file`` section whose
+    name matches the node (``plant``, ``/plant``, ``/ns/plant``, or a wildcard other than
+    ``/**``): those names must be declared by the node.  ``/**`` values reach every node of
+    a run, so they are checked by ``rlses run``, which knows all the nodes.
+    """
+    names = []
+    tokens = list(_ros_arguments(argv or []))
+    fqn = fully_qualified_name
+    bare = fqn.rsplit('/', 1)[-1]
+    for flag, value in zip(tokens, tokens[1:]):
+        if flag in ('-p', '--param') and ':=' in value:
+            key = value.split(':=', 1)[0]
+            if ':' in key:                           # 'node:name:=value' for one node only
+                node, key = key.split(':', 1)
+                if node.lstrip('/') not in (bare, fqn.lstrip('/')):
+                    continue
+            names.append(key)
+        elif flag == '--params-file':
+            try:
+                with open(value, encoding='utf-8') as f:
+                    data = yaml.safe_load(f) or {}
+            except (OSError, yaml.YAMLError):
+                continue                             # rcl reports an unreadable file itself
+            for section, body in data.items() if isinstance(data, dict) else ():
+                section = str(section)
+                pattern = section if section.startswith('/') else '/' + section
+                if pattern == '/**' or not isinstance(body, dict):
+                    continue
+                if fnmatch.fnmatchcase(fqn, pattern.replace('/**', '*')) or section == bare:
+                    names.extend((body.get('ros__parameters') or {}).keys())
+    return names
+
+
+def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
+    """
+    Run a node class as the ``main()`` of an executable; return the process exit code.
+
+    0 after SIGINT or SIGTERM, 2 with one line ``[<executable>] error: <node>.<parameter>:
+    <value> ...: must be <range>`` on stderr for a parameter that cannot be used, 1 (with a
+    traceback) for anything else.  ``errors``: the exception types reported as that one
+    line (the recorder adds its own).
+
+    A node with a ``drive(executor, stopped)`` method (the player: it publishes on its own
+    schedule) is driven by it first; ``stopped()`` is true once a signal arrived, and the
+    method spins the executor itself while it waits.  It returns True to go on spinning
+    until a signal, False to end with exit code 0.
+    """
+    stop = []
+    handlers = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    argv = sys.argv if args is None else args
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    try:
+        node = node_class(argv=argv, **kwargs)
+        executor = make_executor(getattr(node, 'p', {}).get('executor', 'single_threaded'))
+        executor.add_node(node)
+        drive = getattr(node, 'drive', None)
+        if drive is None or drive(executor, lambda: bool(stop)):
+            while not stop and rclpy.ok():
+                executor.spin_once(timeout_sec=SPIN_PERIOD)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except errors as exc:
+        print(f'[{node_class.kind}] error: {exc}', file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    return code

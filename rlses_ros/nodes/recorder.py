@@ -1,0 +1,355 @@
+"""
+``mcap_recorder``: record the topics of a run into an MCAP file (node ``recorder``).
+
+Messages are recorded as received (raw CDR of a raw subscription), with
+
+* log_time = the message's header stamp (JointState, DiagnosticArray) or Clock time,
+  i.e. the simulation time of the step it belongs to; for other types (``plant_info``,
+  std_msgs/String) the latest ``/clock`` time seen (else the latest stamp seen, else 0);
+* publish_time = the wall time of reception.
+
+Every 0.5 s (wall time) the node publishes on ``/diagnostics`` (stamped with the latest
+simulation time recorded, or its clock before the first stamp) one status named
+``recorder`` with key/values ``count/<topic>`` (messages recorded so far; ``<topic>`` is the
+configured name without a leading ``/``, e.g. ``count/y``, ``count/clock``), ``total``,
+``output`` and ``metadata`` (``written`` or ``pending``), so an orchestrator can tell when
+every step is in.  The file is flushed every 0.25 s, so SIGKILL loses at most that much.
+
+After start it fetches the parameters of ``node_names`` through their parameter services
+(asynchronously, at most ``param_timeout`` s) and writes the ``rlses_run`` metadata record
+once they and ``plant_info`` are known, or when the wait ends; at shutdown it writes the
+record again if something (e.g. a late ``plant_info``) changed it.  SIGINT / SIGTERM finish
+the file cleanly and exit 0.
+"""
+
+import dataclasses
+import json
+import os
+import sys
+import time
+from typing import Any, Callable, Dict, List, Optional
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rlses_ros.core.errors import ParameterRangeError, RecordError, TypeNotFoundError
+from rlses_ros.records.cdr import cdr_stamp_ns
+from rlses_ros.records.msgdefs import message_class
+from rlses_ros.records.writer import RunWriter
+from std_msgs.msg import String
+
+from .base import declare_validated
+from .main import run_node
+from .qos import es_qos, latched_qos, qos_to_yaml, REALTIME_DEPTH
+from .tables import DEFAULT_TOPICS, RECORDER_PARAMS
+
+__all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderNode', 'main', 'topic_key']
+
+#: message type by the last component of a topic name (others: looked up in the graph)
+KNOWN_TYPES = {
+    'y': 'sensor_msgs/msg/JointState',
+    'theta': 'sensor_msgs/msg/JointState',
+    'theta_hat': 'sensor_msgs/msg/JointState',
+    'gradient': 'sensor_msgs/msg/JointState',
+    'plant_state': 'sensor_msgs/msg/JointState',
+    'plant_info': 'std_msgs/msg/String',
+    'clock': 'rosgraph_msgs/msg/Clock',
+    'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+#: types whose CDR starts with a stamp (header or Clock time)
+STAMPED_TYPES = frozenset(('sensor_msgs/msg/JointState', 'rosgraph_msgs/msg/Clock',
+                           'diagnostic_msgs/msg/DiagnosticArray'))
+DIAGNOSTICS_PERIOD = 0.5
+FLUSH_PERIOD = 0.25
+POLL_PERIOD = 0.1
+
+
+def topic_key(name: str) -> str:
+    """Return the diagnostics key part of a configured topic name (no leading '/')."""
+    return name.lstrip('/')
+
+
+def topic_qos(key: str, mode: str) -> QoSProfile:
+    """
+    Return the subscription QoS of a topic.
+
+    Parameters
+    ----------
+    key : str
+        Topic name without leading '/'.
+    mode : str
+        'lockstep' or 'realtime'.
+
+    Returns
+    -------
+    QoSProfile
+        ``plant_info``: latched; ``clock``: best effort (matches any publisher) with a deep
+        history; ``diagnostics``: reliable, volatile; others: :func:`es_qos`.
+
+    """
+    last = key.rsplit('/', 1)[-1]
+    if last == 'plant_info':
+        return latched_qos()
+    if last == 'clock':
+        return QoSProfile(depth=REALTIME_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
+    if last == 'diagnostics':
+        return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    return es_qos(mode)
+
+
+@dataclasses.dataclass
+class _Topic:
+    """Recording state of one configured topic."""
+
+    name: str
+    qos: QoSProfile
+    type_name: Optional[str] = None
+    subscription: Any = None
+    channel: Optional[str] = None
+    count: int = 0
+
+
+@dataclasses.dataclass
+class _ParameterFetch:
+    """Progress of fetching one node's parameters through its parameter services."""
+
+    node: str
+    list_client: Any
+    get_client: Any
+    state: str = 'waiting'     # waiting -> listing -> getting -> done | failed
+    names: List[str] = dataclasses.field(default_factory=list)
+    values: Dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+class RecorderNode(Node):
+    """Node ``recorder``: raw subscriptions written into a :class:`RunWriter`."""
+
+    #: executable name in error lines (:func:`rlses_ros.nodes.main.run_node`)
+    kind = 'mcap_recorder'
+
+    def __init__(self, argv: Optional[List[str]] = None, **kwargs: Any) -> None:
+        super().__init__('recorder', **kwargs)
+        p = declare_validated(self, RECORDER_PARAMS, argv)
+        self.output, self.mode = p['output'], p['mode']
+        scenario = ''
+        if p['scenario_file']:
+            try:
+                with open(p['scenario_file'], encoding='utf-8') as stream:
+                    scenario = stream.read()
+            except OSError as err:
+                raise ParameterRangeError(f"recorder.scenario_file: {p['scenario_file']!r} "
+                                          f'cannot be read: {err}') from None
+        directory = os.path.dirname(os.path.abspath(self.output))
+        os.makedirs(directory, exist_ok=True)
+        self.writer = RunWriter(self.output)
+        self.writer.update_metadata(scenario=scenario, seed=p['seed'], mode=self.mode)
+        self.latest_ns: Optional[int] = None
+        self.latest_clock_ns: Optional[int] = None
+        self.plant_info: Optional[str] = None
+        self.topics = {topic_key(name): _Topic(name, topic_qos(topic_key(name), self.mode))
+                       for name in p['topics']}
+        for key, topic in self.topics.items():
+            topic.type_name = KNOWN_TYPES.get(key.rsplit('/', 1)[-1])
+            if topic.type_name:
+                self._subscribe(key, topic)
+        self.fetches = [self._parameter_fetch(name) for name in p['node_names']]
+        self.deadline = time.monotonic() + p['param_timeout']
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.diagnostics_pub = self.create_publisher(
+            DiagnosticArray, '/diagnostics', topic_qos('diagnostics', self.mode))
+        self.create_timer(DIAGNOSTICS_PERIOD, self.diagnostics_callback, clock=steady)
+        self.create_timer(FLUSH_PERIOD, self.flush_callback, clock=steady)
+        self.poll_timer = self.create_timer(POLL_PERIOD, self.poll_callback, clock=steady)
+
+    # -- recording ------------------------------------------------------------------------
+    def _subscribe(self, key: str, topic: _Topic) -> None:
+        """Create the raw subscription of a topic whose type is known."""
+        msg_type = message_class(topic.type_name)
+        topic.subscription = self.create_subscription(
+            msg_type, topic.name, self._record_callback(key), topic.qos, raw=True)
+
+    def _record_callback(self, key: str) -> Callable[[bytes], None]:
+        """Return the subscription callback of one topic."""
+        def callback(data: bytes) -> None:
+            self.record(key, data)
+        return callback
+
+    def _offered_qos(self, channel: str, fallback: QoSProfile) -> str:
+        """Return the publishers' offered QoS of a topic as rosbag2 YAML."""
+        infos = self.get_publishers_info_by_topic(channel)
+        return ''.join(qos_to_yaml(info.qos_profile) for info in infos) or qos_to_yaml(fallback)
+
+    def record(self, key: str, data: bytes) -> None:
+        """Write one received message (raw CDR) of a configured topic."""
+        topic = self.topics[key]
+        receive_ns = time.time_ns()
+        if topic.type_name in STAMPED_TYPES:
+            try:
+                log_ns = cdr_stamp_ns(data)
+            except RecordError as err:
+                self.get_logger().warning(f'{topic.name}: dropped a message: {err}')
+                return
+            if topic.type_name != 'diagnostic_msgs/msg/DiagnosticArray':
+                self.latest_ns = max(log_ns, self.latest_ns or 0)
+            if topic.type_name == 'rosgraph_msgs/msg/Clock':
+                self.latest_clock_ns = log_ns
+        else:
+            log_ns = self.latest_clock_ns if self.latest_clock_ns is not None else (
+                self.latest_ns or 0)
+        if topic.channel is None:
+            topic.channel = topic.subscription.topic_name
+            self.writer.add_channel(topic.channel, topic.type_name,
+                                    self._offered_qos(topic.channel, topic.qos))
+        self.writer.write(topic.channel, data, log_time=log_ns, publish_time=receive_ns)
+        topic.count += 1
+        if topic.type_name == 'std_msgs/msg/String' and key.endswith('plant_info'):
+            self._store_plant_info(data)
+
+    def _store_plant_info(self, data: bytes) -> None:
+        """Keep the plant description (JSON text) for the metadata."""
+        text = deserialize_message(data, String).data
+        try:
+            json.loads(text)
+        except ValueError:
+            self.get_logger().warning('plant_info is not JSON: stored as it is')
+        self.plant_info = text
+        self.writer.update_metadata(plant_info=text)
+
+    # -- parameters of the other nodes ------------------------------------------------------
+    def _parameter_fetch(self, name: str) -> _ParameterFetch:
+        """Create the service clients that fetch one node's parameters."""
+        if not name.startswith('/'):
+            name = self.get_namespace().rstrip('/') + '/' + name
+        return _ParameterFetch(
+            node=name,
+            list_client=self.create_client(ListParameters, f'{name}/list_parameters'),
+            get_client=self.create_client(GetParameters, f'{name}/get_parameters'))
+
+    def _advance_fetch(self, fetch: _ParameterFetch) -> None:
+        """Send the next request of a fetch once its service is available."""
+        if fetch.state == 'waiting' and fetch.list_client.service_is_ready():
+            fetch.state = 'listing'
+            future = fetch.list_client.call_async(ListParameters.Request())
+            future.add_done_callback(lambda f, fetch=fetch: self._listed(fetch, f))
+
+    def _listed(self, fetch: _ParameterFetch, future: Any) -> None:
+        """Ask for the values of the listed parameters."""
+        response = future.result()
+        if response is None:
+            fetch.state = 'failed'
+            return
+        fetch.names = sorted(response.result.names)
+        fetch.state = 'getting'
+        future = fetch.get_client.call_async(GetParameters.Request(names=fetch.names))
+        future.add_done_callback(lambda f, fetch=fetch: self._got(fetch, f))
+
+    def _got(self, fetch: _ParameterFetch, future: Any) -> None:
+        """Store the fetched parameter values."""
+        response = future.result()
+        if response is None:
+            fetch.state = 'failed'
+            return
+        fetch.values = {name: parameter_value_to_python(value)
+                        for name, value in zip(fetch.names, response.values)}
+        fetch.state = 'done'
+
+    def parameters_snapshot(self) -> Dict[str, Dict[str, Any]]:
+        """Return node name -> parameters of the recorder and every fetched node."""
+        own = self.get_parameters_by_prefix('')
+        nodes = {self.get_name(): {name: parameter.value for name, parameter in own.items()}}
+        for fetch in self.fetches:
+            if fetch.state == 'done':
+                nodes[fetch.node.rsplit('/', 1)[-1]] = fetch.values
+        return nodes
+
+    def _update_metadata(self) -> None:
+        """Put the current parameters and node status into the writer's metadata."""
+        missing = [f.node for f in self.fetches if f.state != 'done']
+        self.writer.update_metadata(
+            parameters=json.dumps(self.parameters_snapshot(), sort_keys=True, default=str),
+            nodes_missing=missing)
+
+    def poll_callback(self) -> None:
+        """Advance the parameter fetches and graph lookups; write the metadata once ready."""
+        for fetch in self.fetches:
+            self._advance_fetch(fetch)
+        self._resolve_from_graph()
+        fetched = all(f.state in ('done', 'failed') for f in self.fetches)
+        info_ready = self.plant_info is not None or not any(
+            key.endswith('plant_info') for key in self.topics)
+        if self.writer.metadata_written is None and (
+                (fetched and info_ready) or time.monotonic() >= self.deadline):
+            self._update_metadata()
+            self.writer.write_metadata()
+        subscribed = all(t.type_name is not None for t in self.topics.values())
+        if self.writer.metadata_written is not None and fetched and subscribed:
+            self.poll_timer.cancel()
+
+    def _resolve_from_graph(self) -> None:
+        """Subscribe topics of unknown type once a publisher shows their type."""
+        pending = {key: t for key, t in self.topics.items() if t.type_name is None}
+        if not pending:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        for key, topic in pending.items():
+            types = graph.get(self.resolve_topic_name(topic.name))
+            if types:
+                topic.type_name = types[0]
+                try:
+                    self._subscribe(key, topic)
+                except TypeNotFoundError as err:
+                    self.get_logger().error(f'{topic.name}: not recorded: {err}')
+                    topic.type_name = ''     # resolved, but not recordable
+
+    # -- health and flushing -----------------------------------------------------------------
+    def diagnostics_callback(self) -> None:
+        """Publish the per-topic message counts on /diagnostics."""
+        total = sum(t.count for t in self.topics.values())
+        values = [KeyValue(key=f'count/{key}', value=str(t.count))
+                  for key, t in self.topics.items()]
+        values += [KeyValue(key='total', value=str(total)),
+                   KeyValue(key='output', value=self.output),
+                   KeyValue(key='metadata',
+                            value='written' if self.writer.metadata_written else 'pending')]
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name='recorder',
+                                  message=f'recorded {total} messages', values=values)
+        array = DiagnosticArray(status=[status])
+        if self.latest_ns is None:
+            array.header.stamp = self.get_clock().now().to_msg()
+        else:  # the simulation time recorded so far keeps the file on one timeline
+            array.header.stamp.sec, array.header.stamp.nanosec = divmod(
+                self.latest_ns, 1_000_000_000)
+        self.diagnostics_pub.publish(array)
+
+    def flush_callback(self) -> None:
+        """Hand the data written so far to the OS (bounds what a SIGKILL loses)."""
+        self.writer.flush()
+
+    def shutdown(self) -> None:
+        """Finish the file before the node is destroyed (called by run_node)."""
+        self.finish()
+
+    def finish(self) -> None:
+        """Write the final metadata, summary and footer; safe to call twice."""
+        if self.writer.finished:
+            return
+        self._update_metadata()
+        self.writer.write_metadata()
+        self.writer.finish()
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Run the recorder until SIGINT / SIGTERM (the file is finished); return the status."""
+    return run_node(RecorderNode, args,
+                    errors=(ParameterException, ParameterRangeError, RecordError, OSError))
+
+
+if __name__ == '__main__':
+    sys.exit(main())
