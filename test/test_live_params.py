@@ -33,7 +33,7 @@ SECTIONS = {
 
 
 def params(node, kind):
-    """The parameters a node of SECTIONS runs with."""
+    """Return the parameters a node of SECTIONS runs with."""
     return resolve_params(kind, dict(SECTIONS['/**'], **SECTIONS.get(node, {})), node)
 
 
@@ -60,8 +60,8 @@ def offline(changes, keep_state=True):
     return np.array(out)
 
 
-def test_live_changes_of_forgetting_and_input_lag_keep_the_estimator_state(nodes, probe,
-                                                                            tmp_path):
+def test_live_changes_of_forgetting_and_input_lag_keep_the_estimator_state(
+        nodes, probe, tmp_path):
     path = write_scenario(tmp_path / 'dynamic.yaml', SECTIONS)
     theta = probe.listen('theta')
     gradient = probe.listen('gradient')

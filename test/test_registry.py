@@ -89,18 +89,18 @@ def test_closed_ranges_are_in_the_ros_descriptors():
 
 
 @pytest.mark.parametrize('sections, extra, words', [
-    ({'controller': {'gian': 3.0}}, [], ["controller.gian", "did you mean 'gain'"]),
-    ({}, ['--set', 'controller.gian=3'], ["controller.gian", "did you mean 'gain'"]),
+    ({'controller': {'gian': 3.0}}, [], ['controller.gian', "did you mean 'gain'"]),
+    ({}, ['--set', 'controller.gian=3'], ['controller.gian', "did you mean 'gain'"]),
     ({'/**': {'dither_amplitud': [0.02]}}, [],
-     ["/**.dither_amplitud", "did you mean 'dither_amplitude'"]),
-    ({'plant': {'u_start': [0.2]}}, [], ["plant.u_start", "did you mean 'u_star'"]),
+     ['/**.dither_amplitud', "did you mean 'dither_amplitude'"]),
+    ({'plant': {'u_start': [0.2]}}, [], ['plant.u_start', "did you mean 'u_star'"]),
     ({'controler': {'gain': 3.0}}, [], ["'controler'", "did you mean 'controller'"]),
     ({'rlses_run': {'estimater': 'rls_estimator'}}, [],
      ['rlses_run.estimater', "did you mean 'estimator'"]),
 ])
 @pytest.mark.parametrize('command', ['simulate', 'run'])
-def test_a_misspelt_parameter_stops_the_run_before_anything_starts(command, sections, extra,
-                                                                    words, ros_env, tmp_path):
+def test_a_misspelt_parameter_stops_the_run_before_anything_starts(
+        command, sections, extra, words, ros_env, tmp_path):
     scenario = {'/**': {'theta0': [0.1]}, 'plant': {'duration': 1.0}}
     for node, params in sections.items():
         scenario.setdefault(node, {}).update(params)
@@ -134,8 +134,8 @@ def test_a_node_started_by_hand_rejects_an_undeclared_parameter(nodes, probe, sp
     process = spawn_piped('controller', node_argv('es_controller', 'controller', bad))
     _, err = process.communicate(timeout=TIMEOUT)
     assert process.returncode == 2, err
-    assert "controller.rate_limt: is not a parameter of controller: did you mean " \
-           "'rate_limit'?" in err.decode()
+    assert ('controller.rate_limt: is not a parameter of controller: did you mean '
+            "'rate_limit'?") in err.decode()
 
 
 # -- plug-in maps ----------------------------------------------------------------------------
