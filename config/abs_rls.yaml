@@ -9,15 +9,14 @@
 # - dither 0.005: the wheel slip must stay within +-5 % of lambda* (+-0.0066), so the dither
 #   on the slip reference must be smaller than that band.
 # - gain 20 1/s: the stop lasts under 4 s, the slip must reach lambda* in about 1 s.
-# - dither 7 rad/s, trust_radius 2 (defaults 30 rad/s, 4): measured (20 seeds) with trust
-#   radius 4 the stop is shorter (distance ratio 1.028) but the slip estimate settles at
-#   2.1 s instead of 1.1 s (30 rad/s: 1.6 s): the wheel's slip loop (50 1/s) lags the dither.
+# - dither 7 rad/s, trust_radius 2 (defaults 30 rad/s, 4): the wheel's slip loop (50 1/s)
+#   lags a faster dither, and larger Newton steps make the slip estimate leave the band
+#   again (the alternatives measured: docs/paper_reproduction.md).
 # - forgetting 0.2 1/s (default 0.05): the whole stop lasts under 4 s, so the long memory
-#   at rest that the default buys for the static maps is never reached; measured (20 seeds)
-#   with 0.05: slip estimate 1.15 s instead of 1.13 s, distance ratio 1.035 vs 1.034, and
-#   theta_hat no longer within +-2 % at the end of the stop (3.58 s with 0.2).
-# Measured (20 seeds): distance_ratio median 1.034; slip estimate within +-5 % of lambda*
-# after 1.13 s (classical: 3.39 s).
+#   at rest that the default buys for the static maps is never reached.
+# Measured (20 seeds, benchmarks/monte_carlo.py --seeds 20): distance_ratio median 1.034,
+# worst 1.036; slip estimate within +-5 % of lambda* after 1.13 s (worst 3.76 s; the tuned
+# classical: 0.51 s).
 /**:
   ros__parameters:
     sample_time: 0.01

@@ -1,13 +1,12 @@
-# Classical ES (section III, eqs. MISO, grad1, grad2) tuned for the fairest comparison:
-# M = (2/a) sin(w t) (section III; the paper's own M are in config/paper/). Tuned by
-# 'benchmarks/monte_carlo.py --tune-classical' (grid: k = k0 * {0.5, 1, 2, 4, 8}, dither
-# amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7, 20, 30} rad/s, wh in {0.6, 2, 6},
-# wl in {0.8, 2, 4}: 540 points, 6 seeds, criterion: median settle time (ABS: wheel slip
-# settle); ties: final error). The first grid (w in {3, 7}, wh in {0.6, 2}, wl in {0.8, 2})
-# found 4.3 s (k 0.002, a 0.04, w 7, wh 2, wl 2);
-# a faster dither allows faster filters, the freedom the RLS design uses too.
-# Best: k 0.002, a 0.04, w 7, wh 6, wl 2 (median settle 3.21 s on 6 seeds).
-# '--wide-grid' (w 30-60 rad/s, wh 6-12): best 19.2 s on 6 seeds: not adopted.
+# Classical ES (section III, eqs. MISO, grad1, grad2) tuned for the fairest comparison: M = (2/a)
+# sin(w t) (section III; the paper's own numbers are in config/paper/). Tuned by
+# 'benchmarks/monte_carlo.py --tune-classical' (grid: k = 0.002 * {0.5, 1, 2, 4, 8}, dither
+# amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7, 20, 30} rad/s, wh in {0.6, 2, 6}, wl in
+# {0.8, 2, 4}: 540 points, seeds 1..6, criterion: median settle time; ties: final error). A faster
+# dither allows faster filters, the freedom the RLS design uses too.
+# Best: k 0.002, a 0.04, w 7, wh 6, wl 2. Measured (20 seeds, benchmarks/monte_carlo.py --seeds
+# 20): settle median 3.29 s, worst never, y_loss 0.339 %. docs/paper_reproduction.md, "Classical
+# tuning".
 /**:
   ros__parameters:
     sample_time: 0.01

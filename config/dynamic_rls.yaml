@@ -4,13 +4,13 @@
 # The default design of scalar_rls.yaml, with two choices for the lag:
 # - input_lag 0.1 s: the estimator regresses y on theta seen through 1/(tau s + 1), the
 #   designer's estimate of the plant's time constant (as a classical ES design uses the
-#   plant's bandwidth to place its dither and filters). Measured sensitivity (20 seeds): with
-#   input_lag 0.05 the median run never settles within +-2 %, with 0.2 it settles slowly
-#   (median 12 s); both stay near the optimum (y_loss 0.12-0.16 %). docs/paper_reproduction.md.
+#   plant's bandwidth to place its dither and filters). Measured sensitivity (20 seeds,
+#   benchmarks/monte_carlo.py --lag-sensitivity): input_lag 0 and 0.05 never settle within
+#   +-2 %, 0.2 settles slowly (median 11.95 s); y_loss 0.12-0.31 %.
 # - dither 3 rad/s (phase lag 17 deg through the plant) instead of the default 30 rad/s (72 deg).
 # - trust_radius 2 dither amplitudes (default 4): the larger Newton steps drive the lag into
 #   a limit cycle around the optimum (measured, 20 seeds: never settles, final error 0.008).
-# Measured (20 seeds): settle median 1.06 s, worst 2.65 s.
+# Measured (20 seeds): settle median 1.06 s, worst 2.65 s, y_loss 0.12 %.
 /**:
   ros__parameters:
     sample_time: 0.01

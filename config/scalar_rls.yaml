@@ -20,11 +20,9 @@
 #   for a quadratic fit of this exponential map but far too fast to average the noise at
 #   rest) plus distance_forgetting 0.3 per dither amplitude theta_hat moves: memory is short
 #   while moving (the local model stays local) and long at rest (20 s: noise is averaged).
-#   beta 0.2 (until 2026-12-12) gave the same median but a worst case of 17.8 s: a noise
-#   excursion out of the +-2 % band late in the run; 0.05: worst 1.3 s (20 seeds).
 # - P0 = 1e6 I: a vague prior (the paper's p0 = 1e3 belongs to its linear model).
-# Measured (20 seeds, benchmarks/monte_carlo.py): settle (+-2 %) median 0.48 s, worst 1.26 s,
-# y_loss 0.13 %.
+# Measured (20 seeds, benchmarks/monte_carlo.py --seeds 20): settle (+-2 %) median 0.21 s,
+# worst 0.21 s, y_loss 0.127 %.
 /**:
   ros__parameters:
     sample_time: 0.01

@@ -1,14 +1,14 @@
-# Classical ES (section III, eqs. MISO, grad1, grad2) tuned for the fairest comparison:
-# M = (2/a) sin(w t) (section III; the paper's own M are in config/paper/). Tuned by
-# 'benchmarks/monte_carlo.py --tune-classical' (grid: k = k0 * {0.5, 1, 2, 4, 8}, dither
-# amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7, 20, 30} rad/s (components: w,
-# 1.37 w), wh in {0.6, 2, 6}, wl in {0.8, 2, 4}: 540 points, 6 seeds, criterion: median
-# settle time; ties: final error): k 0.004, a 0.02, w [20, 27.4], wh 6, wl 2 (4.28 s on 6
-# seeds, 4.09 s on 20). Its winner sat on the grid's edge, so '--tune-classical --wide-grid'
-# (w in {30, 45, 60}, wh in {6, 12}, wl in {2, 4, 8}) searched on: k 0.004, a 0.02,
-# w [60, 82.2], wh 12, wl 2: 3.81 s on 6 seeds, 3.78 s (worst 23.9 s) on 20: adopted.
-# (The first grid, w in {3, 7}: 5.6 s.) A faster dither allows faster filters, the freedom
-# the RLS design uses too.
+# Classical ES (section III, eqs. MISO, grad1, grad2) tuned for the fairest comparison: M = (2/a)
+# sin(w t) (section III; the paper's own numbers are in config/paper/). Tuned by
+# 'benchmarks/monte_carlo.py --tune-classical' (grid: k = 0.002 * {0.5, 1, 2, 4, 8}, dither
+# amplitude a in {0.01, 0.02, 0.04}, frequency w in {3, 7, 20, 30} rad/s (components w and 1.37 w),
+# wh in {0.6, 2, 6}, wl in {0.8, 2, 4}: 540 points, seeds 1..6, criterion: median settle time;
+# ties: final error). Its winner sat on the grid's edge; '--tune-classical --wide-grid' (w in {30,
+# 45, 60}, wh in {6, 12}, wl in {2, 4, 8}) searched on. A faster dither allows faster filters, the
+# freedom the RLS design uses too.
+# Best: k 0.004, a 0.02, w [60, 82.2], wh 12, wl 2. Measured (20 seeds, benchmarks/monte_carlo.py
+# --seeds 20): settle median 3.78 s, worst 23.9 s, y_loss 0.162 %. docs/paper_reproduction.md,
+# "Classical tuning".
 /**:
   ros__parameters:
     sample_time: 0.01

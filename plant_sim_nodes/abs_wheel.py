@@ -19,7 +19,7 @@ as :math:`\lambda = (R\omega - v)/v`: a slip that is negative while braking, so 
 odd map (krsticmu) μ < 0 and the wheel is slowed only by a negative τ (a traction
 convention), while the slip reference λ* > 0, μ_max > 0 and the braking plots of its
 Fig. "ABS" use positive slip, friction and torque. This module uses the braking convention
-of Ariyur & Krstić and of SPEC §6 throughout: λ = (v − Rω)/v ≥ 0, μ ≥ 0 and τ ≥ 0 while
+of Ariyur & Krstić throughout: λ = (v − Rω)/v ≥ 0, μ ≥ 0 and τ ≥ 0 while
 braking, with the signs of eq. (model) flipped accordingly (the two are the same physics
 under λ → −λ, μ → −μ, τ → −τ).
 
@@ -333,7 +333,7 @@ class ABSWheel(Plant):
                 f'lambda_star={self.lambda_star}, x={self.x.tolist()}, done={self._done})')
 
 
-#: parameters of ``abs_wheel_plant`` (SPEC section 6; noise on the measured acceleration)
+#: parameters of ``abs_wheel_plant`` (names are a contract; noise on the measured acceleration)
 ABS_PARAMS = [s for s in PLANT_PARAMS if s.name != 'noise_sigma'] + [
     ParamSpec('noise_sigma', 0.1, 'noise on the measured acceleration dv/dt (m/s^2)', low=0.0),
     ParamSpec('mass', 400.0, 'quarter-car mass m (kg)', low=0.0, low_open=True),

@@ -218,7 +218,7 @@ class StaticMapPlant(Plant):
         return d
 
 
-#: the map parameters of ``static_map_plant`` and ``dynamic_plant`` (SPEC section 6)
+#: the map parameters of ``static_map_plant`` and ``dynamic_plant`` (names are a contract)
 MAP_PARAMS = [
     ParamSpec('map', 'paper_scalar', 'static map (entry point group rlses_ros.maps)', 'string',
               choices=available_maps(), read_only=True),

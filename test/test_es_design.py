@@ -1,4 +1,4 @@
-"""Seeded tests that pin the ES design (issue 5): default RLS-ES, literal paper, classical."""
+"""Seeded tests that pin the ES design: default RLS-ES, the literal paper, classical ES."""
 
 import os
 

@@ -198,9 +198,8 @@ def test_start_gate_holds_the_first_step_until_the_gated_readers_match(nodes, pr
     """
     The plant holds theta_0 until ``plant_state`` has a matched reader (``start_gate``).
 
-    A reader can see a writer in the graph more than a second before that writer matches
-    it (found on this machine: the monitor of ``rlses run`` got no plant_state in 1.2 s
-    of a running loop); only the writer knows, so the writer waits.  The loop here is
+    A reader can see a writer in the graph long before that writer matches it (see
+    docs/design.md, "Start"); only the writer knows, so the writer waits.  The loop here is
     complete without a plant_state reader, so without the gate it would run to the end.
     """
     sections = quadratic_scenario(duration=0.5, plant={'start_gate': ['plant_state:1']})

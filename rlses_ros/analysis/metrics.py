@@ -1,5 +1,5 @@
 r"""
-Run metrics of SPEC section 8, as pure functions of per-step arrays (numpy only).
+Run metrics (README, "Records"), as pure functions of per-step arrays (numpy only).
 
 The same functions serve ``rlses report`` and the offline simulator (both give a
 :class:`~rlses_ros.core.rundata.RunData`).  Conventions:

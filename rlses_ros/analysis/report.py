@@ -19,7 +19,7 @@ _ABS_COLUMNS = ('stop_time', 'stop_distance', 'distance_ratio', 'slip_settle_tim
 
 def report_rows(paths: Sequence[str]) -> List[Dict[str, Any]]:
     """
-    Return one dict per run: run, label, truncated and the metrics of SPEC section 8.
+    Return one dict per run: run, label, truncated and the metrics of its kind.
 
     Parameters
     ----------

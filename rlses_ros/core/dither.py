@@ -15,11 +15,8 @@ __all__ = ['Dither', 'DitherSample', 'DITHER_PARAMS', 'default_frequencies', 'ex
 
 #: base frequency (rad/s) and ratio of the derived defaults: 30, 39, 50.7, ... rad/s.
 #: A geometric ratio of 1.3 keeps every pair distinct, and no frequency equals another's sum
-#: or difference for N <= 5.  The paper's examples dither at 7 and 10 rad/s; 30 rad/s (21
-#: samples a period at T = 0.01 s) gives the RLS about 5 dither periods per second of data,
-#: so the local model is identified while theta_hat approaches (measured on the
-#: generalisation sweep and the paper's static maps: docs/paper_reproduction.md).  A plant
-#: with a lag needs a slower dither (config/dynamic_rls.yaml: 3 rad/s).
+#: or difference for N <= 5.  30 rad/s is 21 samples a period at T = 0.01 s and about 5
+#: dither periods per second of data (why that default: docs/paper_reproduction.md).
 DEFAULT_BASE_FREQUENCY = 30.0
 DEFAULT_FREQUENCY_RATIO = 1.3
 DEFAULT_AMPLITUDE = 0.02

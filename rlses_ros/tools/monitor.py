@@ -72,8 +72,8 @@ class RunMonitor:
         for topic, store in self.live.items():
             self.node.create_subscription(JointState, topic, self._keeper(topic, store), qos)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diag, 50)
-        # the EventsExecutor costs a third of the CPU per message of the single-threaded
-        # one, CPU that the nodes of the run need on a small machine
+        # the EventsExecutor takes less CPU per message than the single-threaded one: CPU
+        # that the nodes of the run need
         self.executor = make_executor('events', context=self.context)
         self.executor.add_node(self.node)
         self.thread = None
