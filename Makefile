@@ -66,10 +66,12 @@ colcon: venv
 	@missing=0; \
 	for f in $(addprefix install/$(PKG)/lib/$(PKG)/,$(EXECUTABLES)) \
 	    install/$(PKG)/share/ament_index/resource_index/packages/$(PKG) \
-	    install/$(PKG)/share/$(PKG)/package.xml; do \
+	    install/$(PKG)/share/$(PKG)/package.xml \
+	    install/$(PKG)/share/$(PKG)/launch/scalar_rls.launch.xml \
+	    install/$(PKG)/share/$(PKG)/config/foxglove/rlses.json install/setup.bash; do \
 	  [ -e "$$f" ] || { echo "colcon: missing $$f" >&2; missing=1; }; \
 	done; \
-	[ $$missing -eq 0 ] && echo "colcon: all $(words $(EXECUTABLES)) executables and the ament index marker are installed"
+	[ $$missing -eq 0 ] && echo "colcon: all $(words $(EXECUTABLES)) executables, the ament index marker, the launch files and install/setup.bash are installed"
 
 clean:
 	rm -rf build install log *.egg-info .pytest_cache

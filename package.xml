@@ -23,6 +23,10 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- `ros2 launch rlses_ros <scenario>.launch.xml` (share/rlses_ros/launch/, XML frontend). -->
+  <exec_depend>ros2launch</exec_depend>
+  <exec_depend>launch_xml</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <!-- System Python packages (rosdep keys from rosdistro's rosdep/python.yaml). -->
   <exec_depend>python3-numpy</exec_depend>
@@ -36,6 +40,8 @@
     (install_requires) and requirements.txt, and installed with pip:
         pip install mcap mcap-ros2-support
     If a key appears in rosdistro later, add e.g. <exec_depend>python3-mcap-pip</exec_depend>.
+    The same holds for foxglove-sdk (the optional live view of rlses run, pip install
+    foxglove-sdk).
   -->
 
   <test_depend>ament_flake8</test_depend>

@@ -23,11 +23,13 @@ setup(
         ('share/' + package_name, ['package.xml']),
         _share('config', 'config/*.yaml'),
         _share('config/paper', 'config/paper/*.yaml'),
+        _share('config/foxglove', 'config/foxglove/*.json'),
+        _share('launch', 'launch/*.launch.xml'),
     ],
     # rclpy and the message packages come from ROS (apt on a ROS machine, the ros-jazzy-*
     # wheels in requirements.txt here), so they are deliberately not listed.
     install_requires=['numpy', 'pyyaml', 'mcap', 'mcap-ros2-support'],
-    extras_require={'plot': ['matplotlib']},
+    extras_require={'plot': ['matplotlib'], 'foxglove': ['foxglove-sdk']},
     python_requires='>=3.10',
     zip_safe=True,
     maintainer='rlses_ros maintainers',

@@ -136,7 +136,7 @@ class PlantNode(ESNode):
             self.theta = values
         final = self.emit(ns, self.theta, self.steps and self.step == self.steps - 1)
         if final:
-            self.finished = True
+            self.finished = self.completed = True
             self.get_logger().info(f'run complete after {self.step + 1} steps')
             self.diagnostics_callback()                   # final counters right away
             return

@@ -91,7 +91,14 @@ def write_scenario(path, sections):
 
 
 def node_argv(executable, name, *params_files, remaps=(), params=None):
-    """Return the command of one node: parameter files, ``__node`` name, remaps, ``-p``."""
+    """
+    Return the command of one node: parameter files, ``__node`` name, remaps, ``-p``.
+
+    The node keeps running after the last step (``exit_when_done:=false``, as in ``rlses
+    run``), so a test can look at it then; pass ``params={'exit_when_done': 'true'}`` for
+    the default of a hand-started node.
+    """
+    params = dict({'exit_when_done': 'false'}, **(params or {}))
     argv = find_executable(executable) + ['--ros-args']
     for f in params_files:
         argv += ['--params-file', str(f)]

@@ -163,6 +163,9 @@ NODE_MACHINERY = [
     _p('start_gate', [], "entries 'TOPIC:N': the node's first output waits until its "
        'publisher of TOPIC has at least N matched subscribers, so that observers such as the '
        'recorder miss nothing ([]: no wait)', 'string_array', read_only=True),
+    _p('exit_when_done', True, 'lockstep: exit 0 once the last step of the run is through and '
+       "every subscriber acknowledged this node's messages (false: keep running until "
+       'stopped; `rlses run` sets false and stops the nodes itself)', 'bool'),
 ]
 
 #: parameters rclpy declares on every node (accepted in scenarios, never ours to check)

@@ -40,6 +40,9 @@ class RunData:
         Component names of theta.
     stamps : ndarray of int64, shape (K,)
         Step stamps in ns (records: header stamps; offline: k * T in ns).
+    gradient_estimate : ndarray, shape (K, N), optional
+        The gradient estimate h_theta itself, where ``gradient`` is the estimator's output
+        (the Newton step with ``output: newton``); NaN where not recorded.
 
     """
 
@@ -54,6 +57,7 @@ class RunData:
     run_info: Dict[str, Any] = field(default_factory=dict)
     names: List[str] = field(default_factory=list)
     stamps: np.ndarray = None
+    gradient_estimate: np.ndarray = None
 
     def __len__(self):
         """Return the number of steps."""

@@ -68,6 +68,7 @@ def simulate(scenario, seed=None, duration=None, overrides=()):
     theta = np.full((steps, n), np.nan)
     theta_hat = np.full((steps, n), np.nan)
     grad = np.full((steps, n), np.nan)
+    estimate = np.full((steps, n), np.nan)
     last = steps
     for k in range(steps):
         t = ns_to_time(k * dt_ns)
@@ -81,6 +82,7 @@ def simulate(scenario, seed=None, duration=None, overrides=()):
         if not final:
             plant.advance(t, th, dt)                    # state t_k -> t_{k+1}
         grad[k] = estimator.update(t, y, th, dither)    # h_k from (y_k, theta_k, S_k)
+        estimate[k] = estimator.gradient                # (the output may be a Newton step)
         if final:
             last = k + 1
             break
@@ -93,4 +95,4 @@ def simulate(scenario, seed=None, duration=None, overrides=()):
         run_info={'mode': 'offline', 'kinds': kinds, 'parameters': params,
                   'seed': pp['seed']},
         names=[f'theta_{i}' for i in range(n)],
-        stamps=np.arange(last, dtype=np.int64) * dt_ns)
+        stamps=np.arange(last, dtype=np.int64) * dt_ns, gradient_estimate=estimate[cut])

@@ -28,7 +28,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rlses_ros.core.errors import ParameterRangeError, RlsesError
-from rlses_ros.core.params import check_known, validate
+from rlses_ros.core.params import check_known, COMMON, NODE_MACHINERY, validate
 from rlses_ros.core.registry import executable
 
 from .gate import StartGate
@@ -99,6 +99,28 @@ class ESNode(Node):
         self.add_on_set_parameters_callback(self.validate_parameters_callback)
         self.add_post_set_parameters_callback(self.apply_parameters_callback)
         self.gate = StartGate(self, self.p['start_gate'])
+        self.completed = False        # lockstep: the last step of the run is through
+
+    # -- start and end --------------------------------------------------------------------
+    def start_line(self):
+        """
+        Return the line a node logs on start: role, mode, timeline, dimension, key parameters.
+
+        The key parameters are those of the executable's own table (not the shared timeline
+        and process parameters) whose value differs from the default.
+        """
+        p = self.p
+        timeline = (f"T={p['sample_time']:g} s" if self.mode == 'lockstep'
+                    else f"rate={p['rate']:g} Hz")
+        shared = {s.name for s in COMMON + NODE_MACHINERY}
+        key = [f'{s.name}={p[s.name]}' for s in self.executable.specs
+               if s.name not in shared and p.get(s.name) != s.default]
+        return (f'{self.get_name()} ({self.kind}, {self.executable.role}): {self.mode}, '
+                f"{timeline}, theta0={p['theta0']}" + (', ' + ', '.join(key) if key else ''))
+
+    def run_complete(self):
+        """Return True once a lockstep run is through and the node should exit by itself."""
+        return self.completed and self.mode == 'lockstep' and self.p['exit_when_done']
 
     # -- parameters -----------------------------------------------------------------------
     def core_params(self, p=None):

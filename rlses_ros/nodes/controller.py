@@ -115,7 +115,7 @@ class ControllerNode(ESNode):
             if reason:
                 self.drop('gradient', reason)
         if msg.header.frame_id == FINAL_FRAME:
-            self.finished = True
+            self.finished = self.completed = True
             self.diagnostics_callback()
             return
         self.step += 1

@@ -2,7 +2,10 @@
 Gradient estimator node (RLS or demodulation): (y_k, theta_k) -> gradient h_k.
 
 Subscribes ``y`` (JointState, one value) and ``theta`` (N values), publishes ``gradient``
-(N values) stamped like its inputs.  Lockstep: y and theta are paired by their stamps and
+(N values) stamped like its inputs: ``position`` is the estimator's output, what the
+controller integrates (the gradient estimate, or the Newton step with ``output: newton``),
+``velocity`` the gradient estimate itself (the same as ``position`` unless the output is the
+Newton step), so a record and a live view show both.  Lockstep: y and theta are paired by their stamps and
 processed in step order, exactly once per step; a non-finite or wrong-length input, or a
 repeated / out-of-order stamp, is counted and dropped and the estimate is held (published
 unchanged) for that step, so the loop never stalls and nothing bad reaches the estimate.
@@ -192,8 +195,9 @@ class EstimatorNode(ESNode):
         if following is not None and following[0] is not None and frame != FINAL_FRAME:
             self.counters['catch_up_steps'] += 1          # answered before a restart
         else:
-            self.pub.publish(joint_state(ns, self.names, grad, frame))
+            self.pub.publish(joint_state(ns, self.names, grad, frame, self.core.gradient))
         if frame == FINAL_FRAME:
+            self.completed = True
             self.diagnostics_callback()                   # final counters right away
         for name, buf in (('y', self.ys), ('theta', self.thetas)):
             while buf and next(iter(buf)) < ns:           # oldest first (arrival order)
@@ -232,7 +236,7 @@ class EstimatorNode(ESNode):
         self.counters['updates'] += 1
         self.note_covariance()
         self.last = ns
-        self.pub.publish(joint_state(ns, self.names, grad))
+        self.pub.publish(joint_state(ns, self.names, grad, velocity=self.core.gradient))
 
     def diagnostics_stamp_ns(self):
         """Lockstep: the time of the last step processed."""

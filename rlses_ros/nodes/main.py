@@ -6,6 +6,12 @@ that the spin loop checks every :data:`SPIN_PERIOD` s, so a node ends within tha
 (plus the callback that is running) with exit code 0, also in the middle of a busy lockstep
 run, and no exception is ever raised inside a callback or inside rclpy.
 (EventsExecutor.spin() of Jazzy ignores signals altogether, a second reason for the loop.)
+
+On start a node logs one line saying what it is (``start_line()``: role, mode, key
+parameters).  A node whose ``run_complete()`` turns true (the lockstep ES nodes and the
+recorder with ``exit_when_done``, once the last step of the run is through) ends the loop:
+the process waits until every subscriber has acknowledged its publishers' messages (at most
+:data:`ACK_TIMEOUT` s), so nothing it published is lost, and exits 0.
 """
 
 import fnmatch
@@ -13,15 +19,28 @@ import signal
 import sys
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 from rlses_ros.core.errors import RlsesError
 import yaml
 
-__all__ = ['run_node', 'make_executor', 'node_overrides', 'SPIN_PERIOD']
+__all__ = ['run_node', 'make_executor', 'node_overrides', 'wait_acked', 'SPIN_PERIOD',
+           'ACK_TIMEOUT']
 
 #: longest time (s) the spin loop waits before it looks at the stop flag again
 SPIN_PERIOD = 0.1
+#: s a node that completed its run waits for the acknowledgements of its messages at most
+ACK_TIMEOUT = 5.0
+
+
+def wait_acked(node, timeout=ACK_TIMEOUT):
+    """Wait until every subscriber acknowledged the messages of ``node``'s publishers."""
+    for publisher in list(node.publishers):
+        try:
+            publisher.wait_for_all_acked(Duration(seconds=timeout))
+        except Exception:  # noqa: BLE001 (a publisher being destroyed: nothing to wait for)
+            pass
 
 
 def make_executor(name, context=None):
@@ -107,10 +126,18 @@ def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
         node = node_class(argv=argv, **kwargs)
         executor = make_executor(getattr(node, 'p', {}).get('executor', 'single_threaded'))
         executor.add_node(node)
+        start_line = getattr(node, 'start_line', None)
+        if start_line is not None:
+            node.get_logger().info(start_line())
         drive = getattr(node, 'drive', None)
+        complete = getattr(node, 'run_complete', lambda: False)
         if drive is None or drive(executor, lambda: bool(stop)):
             while not stop and rclpy.ok():
                 executor.spin_once(timeout_sec=SPIN_PERIOD)
+                if complete():
+                    node.get_logger().info('run complete: exiting (exit_when_done)')
+                    wait_acked(node)
+                    break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except errors as exc:

@@ -16,14 +16,21 @@ from sensor_msgs.msg import JointState
 __all__ = ['joint_state', 'read_vector', 'plain', 'stamp_of']
 
 
-def joint_state(ns, names, values, frame_id=''):
-    """Return a JointState stamped with integer nanoseconds ``ns``."""
+def joint_state(ns, names, values, frame_id='', velocity=None):
+    """
+    Return a JointState stamped with integer nanoseconds ``ns``.
+
+    ``velocity``: a second vector of the same components (the ``gradient`` topic carries
+    the gradient estimate there when ``position`` is the Newton step).
+    """
     msg = JointState()
     msg.header.stamp.sec = int(ns // 1_000_000_000)
     msg.header.stamp.nanosec = int(ns % 1_000_000_000)
     msg.header.frame_id = frame_id
     msg.name = list(names)
     msg.position = [float(v) for v in values]
+    if velocity is not None:
+        msg.velocity = [float(v) for v in velocity]
     return msg
 
 

@@ -4,9 +4,15 @@
 Messages are recorded as received (raw CDR of a raw subscription), with
 
 * log_time = the message's header stamp (JointState, DiagnosticArray) or Clock time,
-  i.e. the simulation time of the step it belongs to; for other types (``plant_info``,
-  std_msgs/String) the latest ``/clock`` time seen (else the latest stamp seen, else 0);
+  i.e. the simulation time of the step it belongs to (lockstep) or the stamping node's
+  clock (real time); for other types (``plant_info``, std_msgs/String) the latest
+  ``/clock`` time seen, else the latest stamp seen, else the recorder's own ROS clock
+  (lockstep, ``use_sim_time``: 0 before the first /clock; real time: the wall clock, on
+  the time line of the real-time stamps), so a record never spans from 1970 to today;
 * publish_time = the wall time of reception.
+
+Each channel carries rosbag2's metadata: ``offered_qos_profiles`` and ``topic_type_hash``,
+both as the topic's publishers announce them (``get_publishers_info_by_topic``).
 
 Every 0.5 s (wall time) the node publishes on ``/diagnostics`` (stamped with the latest
 simulation time recorded, or its clock before the first stamp) one status named
@@ -19,7 +25,10 @@ After start it fetches the parameters of ``node_names`` through their parameter 
 (asynchronously, at most ``param_timeout`` s) and writes the ``rlses_run`` metadata record
 once they and ``plant_info`` are known, or when the wait ends; at shutdown it writes the
 record again if something (e.g. a late ``plant_info``) changed it.  SIGINT / SIGTERM finish
-the file cleanly and exit 0.
+the file cleanly and exit 0.  With ``exit_when_done`` (lockstep) the recorder also ends by
+itself once the step marked ``final`` has arrived on every recorded topic that carries the
+mark (``y``, ``plant_state``, ``gradient``) and :data:`QUIET_PERIOD` s passed without a
+message: what a hand-started or launched run needs to end on its own.
 """
 
 import dataclasses
@@ -38,7 +47,8 @@ from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rlses_ros.core.errors import ParameterRangeError, RecordError, TypeNotFoundError
-from rlses_ros.records.cdr import cdr_stamp_ns
+from rlses_ros.core.timebase import FINAL_FRAME
+from rlses_ros.records.cdr import cdr_frame_id, cdr_stamp_ns
 from rlses_ros.records.msgdefs import message_class
 from rlses_ros.records.writer import RunWriter
 from std_msgs.msg import String
@@ -64,6 +74,10 @@ KNOWN_TYPES = {
 #: types whose CDR starts with a stamp (header or Clock time)
 STAMPED_TYPES = frozenset(('sensor_msgs/msg/JointState', 'rosgraph_msgs/msg/Clock',
                            'diagnostic_msgs/msg/DiagnosticArray'))
+#: topics whose last step carries ``header.frame_id = 'final'``
+FINAL_TOPICS = ('y', 'plant_state', 'gradient')
+#: s without a message after the last final mark before the recorder exits by itself
+QUIET_PERIOD = 0.5
 DIAGNOSTICS_PERIOD = 0.5
 FLUSH_PERIOD = 0.25
 POLL_PERIOD = 0.1
@@ -159,6 +173,10 @@ class RecorderNode(Node):
             topic.type_name = KNOWN_TYPES.get(key.rsplit('/', 1)[-1])
             if topic.type_name:
                 self._subscribe(key, topic)
+        self.exit_when_done = p['exit_when_done'] and self.mode == 'lockstep'
+        self.finals = {key for key in self.topics if key.rsplit('/', 1)[-1] in FINAL_TOPICS}
+        self.exit_when_done = self.exit_when_done and bool(self.finals)
+        self.last_receive = time.monotonic()
         self.fetches = [self._parameter_fetch(name) for name in p['node_names']]
         self.deadline = time.monotonic() + p['param_timeout']
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -181,15 +199,18 @@ class RecorderNode(Node):
             self.record(key, data)
         return callback
 
-    def _offered_qos(self, channel: str, fallback: QoSProfile) -> str:
-        """Return the publishers' offered QoS of a topic as rosbag2 YAML."""
+    def _publisher_metadata(self, channel: str, fallback: QoSProfile) -> tuple:
+        """Return (offered QoS as rosbag2 YAML, RIHS01 type hash) of a topic's publishers."""
         infos = self.get_publishers_info_by_topic(channel)
-        return ''.join(qos_to_yaml(info.qos_profile) for info in infos) or qos_to_yaml(fallback)
+        qos = ''.join(qos_to_yaml(info.qos_profile) for info in infos) or qos_to_yaml(fallback)
+        hashes = [str(info.topic_type_hash) for info in infos]
+        return qos, (hashes[0] if hashes else None)
 
     def record(self, key: str, data: bytes) -> None:
         """Write one received message (raw CDR) of a configured topic."""
         topic = self.topics[key]
         receive_ns = time.time_ns()
+        self.last_receive = time.monotonic()
         if topic.type_name in STAMPED_TYPES:
             try:
                 log_ns = cdr_stamp_ns(data)
@@ -200,13 +221,18 @@ class RecorderNode(Node):
                 self.latest_ns = max(log_ns, self.latest_ns or 0)
             if topic.type_name == 'rosgraph_msgs/msg/Clock':
                 self.latest_clock_ns = log_ns
+            elif key in self.finals and cdr_frame_id(data) == FINAL_FRAME:
+                self.finals.discard(key)
+        elif self.latest_clock_ns is not None:
+            log_ns = self.latest_clock_ns
+        elif self.latest_ns is not None:
+            log_ns = self.latest_ns
         else:
-            log_ns = self.latest_clock_ns if self.latest_clock_ns is not None else (
-                self.latest_ns or 0)
+            log_ns = max(0, self.get_clock().now().nanoseconds)
         if topic.channel is None:
             topic.channel = topic.subscription.topic_name
-            self.writer.add_channel(topic.channel, topic.type_name,
-                                    self._offered_qos(topic.channel, topic.qos))
+            qos, type_hash = self._publisher_metadata(topic.channel, topic.qos)
+            self.writer.add_channel(topic.channel, topic.type_name, qos, type_hash)
         self.writer.write(topic.channel, data, log_time=log_ns, publish_time=receive_ns)
         topic.count += 1
         if topic.type_name == 'std_msgs/msg/String' and key.endswith('plant_info'):
@@ -307,6 +333,19 @@ class RecorderNode(Node):
                 except TypeNotFoundError as err:
                     self.get_logger().error(f'{topic.name}: not recorded: {err}')
                     topic.type_name = ''     # resolved, but not recordable
+
+    def start_line(self) -> str:
+        """Return the line logged on start (run_node): output, mode and topics."""
+        return (f'recorder (mcap_recorder): {self.mode}, output={self.output}, '
+                f'topics={[t.name for t in self.topics.values()]}')
+
+    def run_complete(self) -> bool:
+        """Return True once every final step is recorded and the topics are quiet."""
+        if not (self.exit_when_done and not self.finals and
+                time.monotonic() - self.last_receive >= QUIET_PERIOD):
+            return False
+        self.diagnostics_callback()          # the final counts, acknowledged before the exit
+        return True
 
     # -- health and flushing -----------------------------------------------------------------
     def diagnostics_callback(self) -> None:

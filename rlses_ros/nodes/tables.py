@@ -35,6 +35,9 @@ RECORDER_PARAMS = _read_only([
               'nodes whose parameters go into the metadata', 'string_array'),
     ParamSpec('param_timeout', 10.0, 's to wait for those parameters and plant_info before '
               'the metadata is written', low=0.0),
+    ParamSpec('exit_when_done', True, "lockstep: finish the file and exit 0 once the 'final' "
+              'step of every recorded y, plant_state and gradient is in (false: record until '
+              'stopped; `rlses run` sets false and stops the recorder itself)', 'bool'),
 ])
 
 #: parameters of ``mcap_player``

@@ -32,6 +32,18 @@ def _joint_states(record: RunRecord, name: str) -> Dict[int, Tuple[List[str], Li
     return samples
 
 
+def _velocities(record: RunRecord, name: str) -> Dict[int, Tuple[List[str], List[float]]]:
+    """Return stamp (ns) -> (names, velocity) of a JointState topic, where velocity is set."""
+    topic = record.find_topic(name)
+    samples = {}
+    for msg in record.messages[topic] if topic is not None else ():
+        velocity = list(getattr(msg, 'velocity', ()) or ())
+        if velocity:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            samples[stamp] = (list(msg.name), velocity)
+    return samples
+
+
 def _vector_column(samples: Dict[int, Tuple[List[str], List[float]]],
                    stamps: np.ndarray, width: int, hold: bool = False) -> np.ndarray:
     """
@@ -131,6 +143,7 @@ def run_data(record: RunRecord) -> RunData:
         theta=_vector_column(signals['theta'], stamps, width, hold),
         theta_hat=_vector_column(signals['theta_hat'], stamps, width, hold),
         gradient=_vector_column(signals['gradient'], stamps, width, hold),
+        gradient_estimate=_vector_column(_velocities(record, 'gradient'), stamps, width, hold),
         plant=plant_columns,
         plant_info=_latest_plant_info(record),
         run_info=record.run_info,

@@ -11,7 +11,7 @@ from typing import Any
 
 from rlses_ros.core.errors import RecordError
 
-__all__ = ['cdr_stamp_ns', 'cdr_size', 'serialize']
+__all__ = ['cdr_stamp_ns', 'cdr_frame_id', 'cdr_size', 'serialize']
 
 
 def cdr_stamp_ns(data: bytes) -> int:
@@ -38,6 +38,20 @@ def cdr_stamp_ns(data: bytes) -> int:
         raise RecordError(f'CDR message of {len(data)} bytes is too short for a stamp')
     sec, nanosec = struct.unpack_from('<iI' if data[1] & 1 else '>iI', data, 4)
     return max(0, sec * 1_000_000_000 + nanosec)
+
+
+def cdr_frame_id(data: bytes) -> str:
+    """
+    Return ``header.frame_id`` of a CDR message that starts with a ``std_msgs/Header``.
+
+    After the stamp comes the string: ``uint32`` length (with the terminating NUL), then
+    its bytes.  '' when the message is too short to hold one.
+    """
+    if len(data) < 16:
+        return ''
+    (length,) = struct.unpack_from('<I' if data[1] & 1 else '>I', data, 12)
+    text = data[16:16 + max(0, length - 1)]
+    return bytes(text).decode('utf-8', 'replace') if len(text) == max(0, length - 1) else ''
 
 
 _CDR_PRIMITIVE_SIZE = {

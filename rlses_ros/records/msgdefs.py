@@ -4,11 +4,14 @@ Message types of a record: names, ``.msg`` definitions as rosbag2 writes them, c
 A ``ros2msg`` schema is the type's ``.msg`` text, then for each dependency (recursively,
 sorted, each once) a line of 80 ``=``, a line ``MSG: pkg/Type`` and its text.  The text is
 found in the ``share`` folders of the installed message packages, else in the definitions
-embedded here for the types rlses_ros records.
+embedded here for the types rlses_ros records.  The type's RIHS01 hash (what rclpy reports as
+``topic_type_hash`` and rosbag2 writes into the channel metadata) comes from the
+``<pkg>/msg/<Type>.json`` type description beside the ``.msg`` file.
 """
 
 import importlib
 import importlib.util
+import json
 import os
 import re
 import sys
@@ -16,7 +19,8 @@ from typing import List, Tuple
 
 from rlses_ros.core.errors import RecordError, TypeNotFoundError
 
-__all__ = ['split_type_name', 'find_msg_text', 'message_definition', 'message_class']
+__all__ = ['split_type_name', 'find_msg_text', 'message_definition', 'message_class',
+           'type_hash']
 
 _DELIMITER = '=' * 80
 _PRIMITIVES = frozenset((
@@ -181,3 +185,39 @@ def message_class(type_name: str) -> type:
         return getattr(importlib.import_module(f'{package}.{namespace}'), name)
     except (ImportError, AttributeError):
         raise TypeNotFoundError(f'message type {type_name} cannot be imported') from None
+
+
+def type_hash(type_name: str) -> str:
+    """
+    Return the RIHS01 type hash of a message type ('' when no type description is found).
+
+    The hash is read from the ``<pkg>/msg/<Type>.json`` type description that rosidl installs
+    beside the ``.msg`` file: the same string that rclpy reports for a topic of that type
+    (``get_publishers_info_by_topic(...)[i].topic_type_hash``).
+
+    Parameters
+    ----------
+    type_name : str
+        ``pkg/msg/Type`` or ``pkg/Type``.
+
+    Returns
+    -------
+    str
+        ``RIHS01_<64 hex digits>``, or '' if unknown.
+
+    """
+    package, namespace, name = split_type_name(type_name)
+    full = f'{package}/{namespace}/{name}'
+    for share in _share_dirs(package):
+        path = os.path.join(share, package, namespace, name + '.json')
+        if not os.path.isfile(path):
+            continue
+        try:
+            with open(path, encoding='utf-8') as stream:
+                hashes = json.load(stream).get('type_hashes', [])
+        except (OSError, ValueError, AttributeError):
+            continue
+        for entry in hashes:
+            if isinstance(entry, dict) and entry.get('type_name') == full:
+                return str(entry.get('hash_string', ''))
+    return ''

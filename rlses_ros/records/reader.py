@@ -64,6 +64,8 @@ class RunRecord:
         Topic -> int64 array of publish times (ns).
     qos : dict
         Topic -> ``offered_qos_profiles`` text.
+    type_hashes : dict
+        Topic -> ``topic_type_hash`` (RIHS01) of its channel ('' when not recorded).
     metadata : dict
         Metadata record name -> dict of strings (the last record of each name).
     profile, library : str
@@ -81,6 +83,7 @@ class RunRecord:
     log_times: Dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     publish_times: Dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     qos: Dict[str, str] = dataclasses.field(default_factory=dict)
+    type_hashes: Dict[str, str] = dataclasses.field(default_factory=dict)
     metadata: Dict[str, Dict[str, str]] = dataclasses.field(default_factory=dict)
     profile: str = ''
     library: str = ''
@@ -169,6 +172,7 @@ def read_run(path: str, *, decode: bool = True,
                         schema = schemas.get(channel.schema_id)
                         record.types[topic] = schema.name if schema else ''
                         record.qos[topic] = channel.metadata.get('offered_qos_profiles', '')
+                        record.type_hashes[topic] = channel.metadata.get('topic_type_hash', '')
                         columns[topic] = ([], [], [])
                     data = item.data
                     if decoders is not None:

@@ -1,10 +1,13 @@
 """
 Writing a run: an MCAP file in rosbag2's ``ros2`` profile, crash safe.
 
-One ``ros2msg`` schema per message type, one channel per topic with the
-``offered_qos_profiles`` metadata, CDR messages, and a metadata record ``rlses_run`` that
-holds the scenario text, every node's parameters, the seed, the package version, the mode
-and the plant description.
+What rosbag2 (Jazzy, MCAP storage) writes: one ``ros2msg`` schema per message type, one
+channel per topic with the metadata ``offered_qos_profiles`` and ``topic_type_hash`` (the
+RIHS01 hash of the type), CDR messages, a metadata record ``rosbag2`` with ``ROS_DISTRO``,
+and a summary with the statistics record (message counts per channel, first and last log
+time) that rosbag2's reader takes its topic list from.  Besides, a metadata record
+``rlses_run`` holds the scenario text, every node's parameters, the seed, the package
+version, the mode and the plant description.
 
 Crash safety: the writer groups messages in small uncompressed chunks
 (:data:`DEFAULT_CHUNK_SIZE`) and *flushes* at least every :data:`DEFAULT_FLUSH_INTERVAL`
@@ -16,6 +19,7 @@ which rosbags needs to read messages whose log times are not in arrival order.
 
 import importlib
 import json
+import os
 import time
 from typing import Any, BinaryIO, Dict, List, Optional
 
@@ -23,10 +27,10 @@ from mcap.writer import CompressionType, Writer
 from rlses_ros.core.errors import RecordError
 
 from .cdr import cdr_stamp_ns, serialize
-from .msgdefs import message_definition, split_type_name
+from .msgdefs import message_definition, split_type_name, type_hash
 
 __all__ = ['DEFAULT_CHUNK_SIZE', 'DEFAULT_FLUSH_INTERVAL', 'RUN_METADATA_NAME', 'LIBRARY',
-           'RunWriter', 'package_version']
+           'ROSBAG2_METADATA_NAME', 'RunWriter', 'package_version', 'ros_distro']
 
 #: bytes after which a chunk is closed even if the flush interval has not passed
 DEFAULT_CHUNK_SIZE = 64 * 1024
@@ -36,6 +40,13 @@ DEFAULT_FLUSH_INTERVAL = 0.25
 RUN_METADATA_NAME = 'rlses_run'
 #: library string written into the MCAP header
 LIBRARY = 'rlses_ros'
+#: name of rosbag2's metadata record (key ``ROS_DISTRO``)
+ROSBAG2_METADATA_NAME = 'rosbag2'
+
+
+def ros_distro() -> str:
+    """Return ``ROS_DISTRO`` of the environment, else ``'jazzy'`` (the distribution targeted)."""
+    return os.environ.get('ROS_DISTRO') or 'jazzy'
 
 
 def package_version() -> str:
@@ -83,9 +94,12 @@ class RunWriter:
         self.flush_interval = float(flush_interval)
         self._stream: BinaryIO = open(self.path, 'wb')
         self._writer = Writer(self._stream, chunk_size=chunk_size,
-                              compression=CompressionType.NONE)
+                              compression=CompressionType.NONE, use_statistics=True)
         self._writer.start(profile='ros2',
                            library=library or f'{LIBRARY} {package_version()}')
+        # rosbag2 writes this record when it closes the bag; here it comes first, so that a
+        # file cut short has it too
+        self._writer.add_metadata(ROSBAG2_METADATA_NAME, {'ROS_DISTRO': ros_distro()})
         self._stream.flush()   # a valid (empty) MCAP from the start
         self._schemas: Dict[str, int] = {}
         self._channels: Dict[str, int] = {}
@@ -118,7 +132,8 @@ class RunWriter:
         if self._finished:
             raise RecordError(f'{self.path}: writer is finished')
 
-    def add_channel(self, topic: str, type_name: str, qos_yaml: str = '') -> int:
+    def add_channel(self, topic: str, type_name: str, qos_yaml: str = '',
+                    topic_type_hash: Optional[str] = None) -> int:
         """
         Register a topic (and its type's schema); return the channel id.
 
@@ -129,7 +144,11 @@ class RunWriter:
         type_name : str
             ``pkg/msg/Type``.
         qos_yaml : str
-            ``offered_qos_profiles`` metadata (see :func:`rlses_ros.qos.qos_to_yaml`).
+            ``offered_qos_profiles`` metadata (see :func:`rlses_ros.nodes.qos.qos_to_yaml`).
+        topic_type_hash : str, optional
+            ``topic_type_hash`` metadata: the RIHS01 hash the publishers announce (the
+            recorder passes what rclpy reports); default: the hash of the installed type
+            description (:func:`~rlses_ros.records.msgdefs.type_hash`).
 
         Returns
         -------
@@ -148,7 +167,8 @@ class RunWriter:
                 data=message_definition(full_type).encode('utf-8'))
         self._channels[topic] = self._writer.register_channel(
             topic=topic, message_encoding='cdr', schema_id=self._schemas[full_type],
-            metadata={'offered_qos_profiles': qos_yaml})
+            metadata={'offered_qos_profiles': qos_yaml,
+                      'topic_type_hash': topic_type_hash or type_hash(full_type)})
         self._sequence[topic] = 0
         return self._channels[topic]
 

@@ -23,6 +23,7 @@ commands:
   simulate SCENARIO.yaml [--seed N] [--duration S] [--set ...] [--json]   (offline, no ROS)
   demo [--out DIR] [--offline]     the paper's comparisons, RLS against classical
   params [EXECUTABLE ...]          the declared parameters (defaults, ranges) as Markdown
+  launch-files [--check]           write launch/*.launch.xml from config/ (developers)
 
 `rlses COMMAND -h` shows the options of a command."""
 
@@ -45,6 +46,9 @@ def _command(name):
     if name == 'demo':
         from .demo import demo_main
         return demo_main
+    if name == 'launch-files':
+        from .launchgen import launch_files_main
+        return launch_files_main
     return None
 
 

@@ -126,6 +126,7 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
         resolved = params.get(node, {})
         over.update({k: resolved[k] for k in scenario.params(node) if k in resolved})
         over.update(common)
+        over['exit_when_done'] = False      # the run stops its nodes once everything is in
         if node == 'plant':
             over['seed'] = params['plant']['seed']
             over['duration'] = params['plant']['duration']
