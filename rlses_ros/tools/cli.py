@@ -24,6 +24,7 @@ commands:
   demo [--out DIR] [--offline]     the paper's comparisons, RLS against classical
   params [EXECUTABLE ...]          the declared parameters (defaults, ranges) as Markdown
   launch-files [--check]           write launch/*.launch.xml from config/ (developers)
+  foxglove-layout [-o FILE]        write the Foxglove layout config/foxglove/rlses.json
 
 `rlses COMMAND -h` shows the options of a command."""
 
@@ -46,6 +47,9 @@ def _command(name):
     if name == 'demo':
         from .demo import demo_main
         return demo_main
+    if name == 'foxglove-layout':
+        from .foxglove_layout import foxglove_layout_main
+        return foxglove_layout_main
     if name == 'launch-files':
         from .launchgen import launch_files_main
         return launch_files_main

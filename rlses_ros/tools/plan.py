@@ -36,19 +36,21 @@ LOOP_TOPICS = {'theta': ('controller', 2), 'theta_hat': ('controller', 0),
                'gradient': ('estimator', 1)}
 
 
-def reader_counts(recorded=(), recorder_clock=False, watch=()):
+def reader_counts(recorded=(), recorder_clock=False, watch=(), observers=()):
     """
     Return {topic: N}: the readers each publisher of the loop must have matched at the start.
 
     The nodes of the loop, the recorder (``recorded``: its topics; ``recorder_clock``: it
-    also reads /clock as its time source) and an in-process monitor (``watch``: its topics).
+    also reads /clock as its time source), an in-process monitor (``watch``: its topics) and
+    further observers (``observers``: one collection of topics per observer, e.g. the
+    Foxglove bridge of ``rlses run --foxglove``).
     """
     recorded = {t.lstrip('/') for t in recorded}
-    watch = {t.lstrip('/') for t in watch}
+    readers_of = [{t.lstrip('/') for t in group} for group in (watch, *observers)]
     counts = {}
     for topic, (_, readers) in LOOP_TOPICS.items():
         name = topic.lstrip('/')
-        counts[topic] = readers + (name in recorded) + (name in watch) + (
+        counts[topic] = readers + (name in recorded) + sum(name in g for g in readers_of) + (
             name == 'clock' and name in recorded and recorder_clock)
     return counts
 
@@ -81,7 +83,7 @@ def merge_gates(node, *gate_lists):
 
 
 def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir=None,
-                  watch=()):
+                  watch=(), observers=()):
     """
     Return ({node name: argv}, kinds, params) for the run of ``scenario``.
 
@@ -93,8 +95,9 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
     not beat a node section of the file), so the nodes run with exactly the values of
     :func:`rlses_ros.core.simulator.simulate`.  The run starts (theta_0) once every publisher
     of the loop has matched its readers (:func:`start_gates`): the nodes, the recorder
-    (with ``record``) and an in-process monitor that subscribes to the topics ``watch``
-    (that of :func:`run_scenario`), so none of them misses a step.
+    (with ``record``), an in-process monitor that subscribes to the topics ``watch``
+    (that of :func:`run_scenario`) and the ``observers`` (see :func:`reader_counts`), so
+    none of them misses a step.
     """
     kinds, params = build_run(scenario, seed, duration)     # validates before any start
     kinds['controller'] = 'es_controller'
@@ -116,7 +119,8 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
     recorded = ()
     if record:
         recorded = execs['recorder'].resolve(scenario.params('recorder'), 'recorder')['topics']
-    counts = reader_counts(recorded, recorder_clock=mode == 'lockstep', watch=watch)
+    counts = reader_counts(recorded, recorder_clock=mode == 'lockstep', watch=watch,
+                           observers=observers)
     gates = _gates_of(counts)
     cmds = {}
     for node in ('plant', 'estimator', 'controller') + (('recorder',) if record else ()):

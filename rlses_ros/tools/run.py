@@ -48,22 +48,27 @@ class RunResult:
 
 def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False,
                  record=True, progress=True, domain_id=None, log_dir=None, timeout=None,
-                 live_topics=()):
+                 live_topics=(), foxglove=None, foxglove_host=None):
     """
     Run ``scenario`` through the node processes; return a :class:`RunResult`.
 
     ``live_topics``: further JointState topics (``y``, ``theta``, ``gradient``) that the
     in-process monitor keeps; they appear in ``RunResult.arrays`` beside ``t``,
-    ``theta_hat`` and ``plant_state``.
+    ``theta_hat`` and ``plant_state``.  ``foxglove``: a port to serve every topic of the run
+    on over the Foxglove WebSocket protocol (:mod:`rlses_ros.tools.foxglove_bridge`; a
+    lockstep run starts once a client has subscribed).
     """
     mode = 'realtime' if realtime else 'lockstep'
     if record and output is None:
         os.makedirs('runs', exist_ok=True)
         output = os.path.join('runs', f'{scenario.name}_{time.strftime("%Y%m%d_%H%M%S")}.mcap')
     log_dir = log_dir or tempfile.mkdtemp(prefix='rlses_run_')
+    from rlses_ros.nodes.tables import DEFAULT_TOPICS
     cmds, kinds, params = node_commands(scenario, mode, seed, duration,
                                         output if record else None, log_dir,
-                                        watch=DEFAULT_WATCH + tuple(live_topics))
+                                        watch=DEFAULT_WATCH + tuple(live_topics),
+                                        observers=[DEFAULT_TOPICS] if foxglove is not None
+                                        else ())
     pp = params['plant']
     dt = pp['sample_time'] if mode == 'lockstep' else 1.0 / pp['rate']
     total = int(round(pp['duration'] / dt)) if pp['duration'] else None
@@ -78,10 +83,15 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     old_handlers = {s: signal.signal(s, lambda *a: interrupted.append(a[0]))
                     for s in (signal.SIGINT, signal.SIGTERM)}
     monitor = RunMonitor(mode, DEFAULT_WATCH + tuple(live_topics)).start()
+    bridge = None
+    line = _ProgressLine(progress)
     try:
+        if foxglove is not None:
+            bridge = _serve_foxglove(mode, foxglove, foxglove_host, interrupted)
         with NodeGroup(env=env, log_dir=log_dir) as group:
             procs = {node: group.start(node, cmds[node])
                      for node in ('recorder', 'plant', 'estimator', 'controller') if node in cmds}
+            t_start = time.monotonic()
             last_print = 0.0
             final_seen = None
             limit = timeout if timeout is not None else (
@@ -95,7 +105,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
                         f'{n} (exit {c}): {_tail(procs[n].log_path)}' for n, c in dead.items()))
                 if progress and now - last_print > 0.5:
                     last_print = now
-                    _progress(monitor, total, dt, now - t_start)
+                    line.show(_progress(monitor, total, dt, now - t_start, procs))
                 done = monitor.final_stamp is not None or (realtime and monitor.diagnostics.get(
                     'plant', {}).get('finished') == 'true')     # (volatile: may be missed)
                 if done and not realtime:                 # the monitor's topics complete
@@ -127,6 +137,8 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
             codes = group.stop([procs['recorder']] if 'recorder' in procs else [])
     finally:
         monitor.close()
+        if bridge is not None:
+            bridge.close()
         for s, h in old_handlers.items():
             signal.signal(s, h)
         for k, v in saved.items():
@@ -135,7 +147,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
             else:
                 os.environ[k] = v
     if progress:
-        _progress(monitor, total, dt, time.monotonic() - t_start, end='\n')
+        line.show(_progress(monitor, total, dt, time.monotonic() - t_start, {}), final=True)
     wall = time.monotonic() - t_start
     arrays = _live_arrays(monitor, dt)
     return RunResult(output if record else None, arrays, codes, len(monitor.state), wall,
@@ -152,15 +164,76 @@ def _tail(path, lines=3):
         return '(no log)'
 
 
-def _progress(monitor, total, dt, elapsed, end='\r'):
+class _ProgressLine:
+    """
+    The progress line on stderr: overwritten in place on a terminal, else one line a while.
+
+    Not a terminal (a log file, a pipe): a new line when the text changes its kind (waiting
+    / stepping) or every :data:`LOG_PERIOD` s, so a log holds no carriage returns.
+    """
+
+    LOG_PERIOD = 5.0
+
+    def __init__(self, enabled, stream=None):
+        self.enabled = enabled
+        self.stream = stream or sys.stderr
+        self.tty = bool(getattr(self.stream, 'isatty', lambda: False)())
+        self.width = 0
+        self.last_kind, self.last_time = None, -1e9
+
+    def show(self, text, final=False):
+        """Show ``text`` (``final``: the last line of the run)."""
+        if not self.enabled:
+            return
+        if self.tty:
+            self.stream.write('\r' + text.ljust(self.width) + ('\n' if final else ''))
+            self.width = 0 if final else len(text)
+        else:
+            kind = text.split(' ', 1)[0]
+            now = time.monotonic()
+            if final or kind != self.last_kind or now - self.last_time >= self.LOG_PERIOD:
+                self.stream.write(text + '\n')
+                self.last_kind, self.last_time = kind, now
+        self.stream.flush()
+
+
+def _progress(monitor, total, dt, elapsed, procs):
+    """Return the progress text: what the run waits for at start, then its steps."""
     steps = len(monitor.state)
+    if steps == 0 and procs:
+        with monitor.lock:
+            waiting = [f'{name} {values["start_gate"]}'
+                       for name, values in sorted(monitor.diagnostics.items())
+                       if 'start_gate' in values]
+        text = f'starting {len(procs)} nodes ({", ".join(procs)}) ...'
+        return text + ('  waiting: ' + '; '.join(waiting) if waiting else '')
     th = monitor.theta_hat[max(monitor.theta_hat)] if monitor.theta_hat else []
     of = f'/{total}' if total else ''
     rate = steps / elapsed if elapsed > 0 else 0.0
-    sys.stderr.write(f'step {steps}{of}  t={steps * dt:7.2f} s  theta_hat='
-                     f'{np.array2string(np.asarray(th), precision=4)}  '
-                     f'({rate:.0f} steps/s)   {end}')
-    sys.stderr.flush()
+    return (f'step {steps}{of}  t={steps * dt:7.2f} s  theta_hat='
+            f'{np.array2string(np.asarray(th), precision=4)}  ({rate:.0f} steps/s)')
+
+
+def _serve_foxglove(mode, port, host, interrupted):
+    """Start the Foxglove bridge; in lockstep wait for a client (see foxglove_bridge)."""
+    try:
+        from .foxglove_bridge import DEFAULT_HOST, FoxgloveBridge
+        import foxglove  # noqa: F401 (the optional dependency: say so if it is missing)
+    except ImportError:
+        raise RlsesError('--foxglove needs the foxglove-sdk package: pip install '
+                         'foxglove-sdk') from None
+    try:
+        bridge = FoxgloveBridge(mode, port=port, host=host or DEFAULT_HOST)
+    except (OSError, RuntimeError) as exc:
+        raise RlsesError(f'--foxglove: cannot serve on {host}:{port}: {exc}') from None
+    if mode == 'lockstep':
+        sys.stderr.write(f'foxglove: serving on {bridge.url}; the lockstep run starts once a '
+                         'client subscribes (Foxglove: Open connection > Foxglove WebSocket)\n')
+        sys.stderr.flush()
+        bridge.wait_for_client(lambda: bool(interrupted))
+    else:
+        sys.stderr.write(f'foxglove: serving on {bridge.url}\n')
+    return bridge
 
 
 def _live_arrays(monitor, dt):
@@ -204,11 +277,18 @@ def run_main(argv=None):
     ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: env or random)')
     ap.add_argument('--quiet', action='store_true', help='no progress line')
     ap.add_argument('--json', action='store_true', help='print the metrics as JSON')
+    ap.add_argument('--foxglove', nargs='?', type=int, const=8765, metavar='PORT',
+                    help='serve every topic live over the Foxglove WebSocket protocol on PORT '
+                         '(default 8765; lockstep: the run starts once a client subscribes)')
+    ap.add_argument('--foxglove-host', default='127.0.0.1', metavar='HOST',
+                    help='address the Foxglove server binds (default 127.0.0.1, this machine '
+                         'only)')
     args = ap.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario).with_overrides(args.set)
         result = run_scenario(scenario, args.output, args.seed, args.duration, args.realtime,
-                              not args.no_record, not args.quiet, args.domain_id)
+                              not args.no_record, not args.quiet, args.domain_id,
+                              foxglove=args.foxglove, foxglove_host=args.foxglove_host)
     except RlsesError as exc:
         print(f'rlses run: error: {exc}', file=sys.stderr)
         return 2
