@@ -234,6 +234,11 @@ class ABSWheel(Plant):
             'distance': distance, 'torque': 0.0, 'done': 1.0 if self._done else 0.0,
         }
 
+    def steady_output(self, t, u):
+        """Return mu(lambda = u): the friction the slip controller settles at for reference u."""
+        return float(_mu_scalar(float(np.asarray(u).reshape(-1)[0]), self.mu_max,
+                                self.lambda_star))
+
     def _add_noise(self, truth, noise):
         # v'_meas = v'_true + sigma n = -g mu + sigma n; y = mu_meas = -m v'_meas / N
         dv_meas = -G * truth['y_true'] + noise

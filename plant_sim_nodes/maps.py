@@ -200,6 +200,10 @@ class StaticMapPlant(Plant):
         """Noise-free y at input u (time t)."""
         return self.model.value(np.asarray(u, dtype=float), t, self.params)
 
+    def steady_output(self, t, u):
+        """Return h(u, t): the map (behind the lag of a dynamic plant, x = u at rest)."""
+        return float(self.value(u, t))
+
     def _measure_true(self, t, theta):
         if theta.size != self.dimension:
             raise PlantParameterError(

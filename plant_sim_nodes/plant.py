@@ -80,6 +80,15 @@ class Plant:
     def advance(self, t, theta, dt):
         """Move the state from ``t`` to ``t + dt`` with ``theta`` held (static maps: no-op)."""
 
+    def steady_output(self, t, u):
+        """
+        Return the noise-free output at equilibrium with input ``u`` held (the map y = h(u)).
+
+        What an ES loop climbs; its gradient is the true gradient the estimators estimate
+        (``rlses plot`` draws it).  None: unknown for this plant.
+        """
+        return None
+
     @property
     def done(self):
         """Return True once the experiment is over (the ABS wheel has stopped)."""

@@ -3,6 +3,7 @@
 import csv
 import json
 import math
+from pathlib import Path
 import struct
 
 from builtin_interfaces.msg import Time
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 from rlses_ros.analysis import metrics
 from rlses_ros.analysis.export import export_main
-from rlses_ros.analysis.plot import FIGURE_DPI, FIGURE_SIZE, plot_main
+from rlses_ros.analysis.plot import FIGURE_DPI, FIGURE_WIDTH, plot_main
 from rlses_ros.analysis.report import report_main
 from rlses_ros.records.writer import RunWriter
 from sensor_msgs.msg import JointState
@@ -156,8 +157,47 @@ def test_report_json_values(es_run, tmp_path, capsys):
 def test_report_table_has_a_row_per_run(es_run, capsys):
     assert report_main([str(es_run), str(es_run)]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert lines[0].split()[:3] == ['label', 'truncated', 'steps']
+    assert lines[0].split()[:4] == ['run', 'steps', 'duration', '(s)']
     assert len(lines) == 3 and lines[1].startswith('es_rls (rls)')
+
+
+def test_report_shows_every_metric_of_the_kind_with_units(es_run, tmp_path, capsys):
+    abs_path = tmp_path / 'abs.mcap'
+    write_abs_run(abs_path, steps=200)                # past 1.5 s: slip_in_band is defined
+    assert report_main([str(es_run), str(abs_path)]) == 0
+    head, es, brake = capsys.readouterr().out.strip().splitlines()
+    for column in ('settle_time (s)', 'y_loss (%)', 'stop_distance (m)',
+                   'slip_estimate_settle_time (s)', 'slip_in_band (%)', 'iae (θ s)'):
+        assert column in head, column
+    names = [c.strip() for c in head.split('  ') if c.strip()][1:]
+    es_cells = dict(zip(names, es.split()[2:]))          # after 'es_rls (rls)'
+    brake_cells = dict(zip(names, brake.split()[1:]))
+    t = np.arange(STEPS) * STEP_NS / 1e9
+    loss = np.mean([(Y_STAR - y_true_of(k)) / Y_STAR for k in range(STEPS)
+                    if t[k] >= 0.75 * t[-1]])
+    assert es_cells['y_loss (%)'] == f'{100 * loss:.4g}'          # percent, 4 digits
+    assert es_cells['stop_time (s)'] == '-'                      # not an ABS run
+    assert brake_cells['slip_estimate_settle_time (s)'] == '0.09'
+    assert brake_cells['slip_in_band (%)'] == '-'        # the wheel stops before 1.5 s
+    assert 'None' not in es + brake
+
+
+def test_slip_in_band_is_the_share_of_steps_in_the_band_until_the_stop():
+    t = np.arange(10) * 0.5                              # 0 .. 4.5 s
+    slip = np.array([0.0, 0.0, 0.0, 0.1, 0.104, 0.2, 0.1, 0.096, 0.5, 0.5])
+    # window 1.5 .. 3.5 s (stop): 0.1, 0.104, 0.2, 0.1, 0.096 -> 4 of 5 within +-5 %
+    assert metrics.slip_in_band(t, slip, 0.1, stop=3.5) == pytest.approx(0.8)
+    assert metrics.slip_in_band(t, slip, 0.1, stop=1.0) is None
+
+
+def test_time_metrics_that_never_came_say_never():
+    from rlses_ros.analysis.units import format_metric
+    assert format_metric('settle_time', None) == 'never'
+    assert format_metric('resettle_time', None) == 'never'      # a new metric, by its name
+    assert format_metric('y_loss', 0.00127) == '0.127 %'
+    assert format_metric('stop_distance', 59.2463) == '59.25 m'
+    assert format_metric('distance_ratio', None) == '-'
+    assert format_metric('time_in_band', 0.5) == '50 %'
 
 
 def test_report_of_a_missing_file_fails(tmp_path, capsys):
@@ -165,25 +205,129 @@ def test_report_of_a_missing_file_fails(tmp_path, capsys):
     assert 'missing.mcap' in capsys.readouterr().err
 
 
-# -- plot -------------------------------------------------------------------------------------
-EXPECTED_PIXELS = (int(FIGURE_SIZE[0] * FIGURE_DPI), int(FIGURE_SIZE[1] * FIGURE_DPI))
+# -- plot: what is drawn ------------------------------------------------------------------------
+REPO = Path(__file__).resolve().parent.parent
 
 
-def test_plot_writes_a_png_of_the_fixed_size(es_run, tmp_path):
+@pytest.fixture(scope='module')
+def pyplot():
+    """Return matplotlib's pyplot on the Agg backend."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib import pyplot as plt
+    return plt
+
+
+def labels(axis):
+    """Return the legend labels of an axis."""
+    return axis.get_legend_handles_labels()[1]
+
+
+def offline(name, duration):
+    """Return an offline run of a shipped scenario (a RunData, like a record's)."""
+    from rlses_ros.core.simulator import simulate
+    return simulate(str(REPO / 'config' / f'{name}.yaml'), duration=duration)
+
+
+def line_data(axis, label):
+    """Return the y data of the line labelled ``label``."""
+    return [line for line in axis.get_lines() if line.get_label() == label][0].get_ydata()
+
+
+def test_plot_draws_the_band_theta_star_once_settle_markers_and_a_title(es_run, tmp_path,
+                                                                          pyplot):
+    from rlses_ros.analysis.plot import plot_figure
+    from rlses_ros.analysis.runs import load_run
     other = tmp_path / 'es_demod.mcap'
     write_es_run(other, missing_gradient=3)
-    out = tmp_path / 'fig.png'
-    assert plot_main([str(es_run), str(other), '-o', str(out)]) == 0
-    assert out.stat().st_size > 10_000
-    assert png_size(out) == EXPECTED_PIXELS
+    runs = [(str(es_run), load_run(str(es_run))[1]), (str(other), load_run(str(other))[1])]
+    figure = plot_figure(runs)
+    try:
+        theta, y, gradient = figure.axes[:3]
+        assert labels(theta).count('θ*') == 1 and labels(theta).count('±2 % band') == 1
+        assert labels(y).count('y*') == 1
+        assert len(theta.patches) == 2               # a band per component, drawn once
+        for band, star in zip(theta.patches, THETA_STAR):
+            box = band.get_path().get_extents(band.get_patch_transform())
+            assert (box.y0, box.y1) == (pytest.approx(star - 0.02 * abs(star)),
+                                        pytest.approx(star + 0.02 * abs(star)))
+        settle = metrics.settle_time(np.arange(STEPS) * STEP_NS / 1e9,
+                                     [theta_hat_of(k) for k in range(STEPS)], THETA_STAR)
+        assert [lab for lab in labels(theta) if 'settles at' in lab] == [
+            f'es_rls settles at {settle:.3g} s', f'es_demod settles at {settle:.3g} s']
+        assert 'es_rls: θ̂0' in labels(theta) and 'es_demod: θ̂1' in labels(theta)
+        assert line_data(gradient, 'es_rls: ĥθ0')[5] == 5.0
+        assert theta.get_ylabel().startswith('θ') and 'unit' in gradient.get_ylabel()
+        assert figure.axes[2].get_xlabel() == 't (s)'
+        title = figure._suptitle.get_text()
+        assert 'es_rls: RLS (linear, gradient output), seed 1' in title
+        assert 'es_demod' in title
+        figure.canvas.draw()                           # legends right of the data
+        for axis in figure.axes[:3]:
+            legend = axis.get_legend()
+            assert legend.get_window_extent().x0 >= axis.get_window_extent().x1
+    finally:
+        pyplot.close(figure)
 
 
-def test_plot_abs_run(tmp_path):
+def test_plot_estimator_panel_true_gradient_newton_step_and_zoom(pyplot):
+    from rlses_ros.analysis.plot import plot_figure
+    runs = [('scalar_rls', offline('scalar_rls', 2.0)),
+            ('scalar_classical', offline('scalar_classical', 1.0))]
+    figure = plot_figure(runs)
+    try:
+        theta, y, gradient, newton = figure.axes[:4]
+        assert 'scalar_classical: ĥθ' in labels(gradient)
+        truth = line_data(gradient, 'scalar_rls: true ∇h(θ̂)')
+        # h'(u) = 10 (1.05 * 23 e^{-23 u} - 0.52) at theta_hat_0 = 0.01, about 0 at the optimum
+        assert truth[0] == pytest.approx(10 * (1.05 * 23 * np.exp(-0.23) - 0.52), rel=1e-6)
+        assert abs(truth[-1]) < 0.01 * abs(truth[0])
+        estimate = line_data(gradient, 'scalar_rls: ĥθ')
+        assert estimate[-1] == pytest.approx(truth[-1], abs=2.0)    # the estimate tracks it
+        assert labels(newton) == ['scalar_rls: Newton step']        # only RLS outputs one
+        assert 'units of θ' in newton.get_ylabel()
+        step = newton.get_lines()[0].get_ydata()
+        assert 0 < np.nanmax(np.abs(step)) <= 4 * 0.02 + 1e-12      # within the trust radius
+        assert theta.get_xlim() == (0.0, pytest.approx(1.99))         # the longer run
+        lengths = sorted(len(line.get_xdata()) for line in theta.get_lines()
+                         if line.get_label().endswith('θ̂'))
+        assert lengths == [100, 200]
+        assert theta.child_axes == []          # the classical run never settles: no zoom
+    finally:
+        pyplot.close(figure)
+    run = offline('scalar_rls', 2.0)
+    figure = plot_figure([('scalar_rls', run)])
+    try:
+        (zoom,) = figure.axes[0].child_axes                              # the transient
+        settle = metrics.settle_time(run.t, run.theta_hat, run.theta_star)
+        assert zoom.get_label() == 'zoom' and zoom.get_xlim() == (0.0, 3 * settle)
+    finally:
+        pyplot.close(figure)
+
+
+def test_plot_abs_run_slip_band_and_panels(tmp_path, pyplot):
+    from rlses_ros.analysis.plot import plot_figure
+    from rlses_ros.analysis.runs import load_run
     path = tmp_path / 'abs.mcap'
     write_abs_run(path)
-    out = tmp_path / 'abs.png'
-    assert plot_main([str(path), '-o', str(out)]) == 0
-    assert png_size(out) == EXPECTED_PIXELS
+    figure = plot_figure([(str(path), load_run(str(path))[1])])
+    try:
+        slip, mu, v, torque = figure.axes[:4]
+        assert labels(slip).count('λ*') == 1 and '±5 % band' in labels(slip)
+        (band,) = slip.patches
+        box = band.get_path().get_extents(band.get_patch_transform())
+        assert (box.y0, box.y1) == (pytest.approx(0.095), pytest.approx(0.105))
+        assert 'abs: θ̂ (slip reference)' in labels(slip)
+        assert labels(mu) == ['abs: μ', 'μ_max']
+        assert v.get_ylabel() == 'speed v (m/s)' and torque.get_ylabel() == 'torque τ (N m)'
+    finally:
+        pyplot.close(figure)
+
+
+def test_plot_main_writes_the_figure(es_run, tmp_path):
+    out = tmp_path / 'fig.png'
+    assert plot_main([str(es_run), '-o', str(out)]) == 0
+    assert png_size(out)[0] == int(FIGURE_WIDTH * FIGURE_DPI)
 
 
 T0_SEC = 1_800_000_000

@@ -57,8 +57,9 @@ def export_main(argv: Optional[Sequence[str]] = None) -> int:
     """
     parser = argparse.ArgumentParser(prog='rlses export',
                                      description='Export a run as CSV, one row per plant step.')
-    parser.add_argument('run', metavar='RUN.mcap')
-    parser.add_argument('-o', '--output', required=True, metavar='OUT.csv')
+    parser.add_argument('run', metavar='RUN.mcap', help='MCAP record of a run')
+    parser.add_argument('-o', '--output', required=True, metavar='OUT.csv',
+                        help='CSV file to write (t, y, y_true, theta_<i>, ..., plant_<field>)')
     args = parser.parse_args(argv)
     try:
         _, arrays = load_run(args.run)

@@ -22,8 +22,8 @@ from rlses_ros.core.braking import G, ideal_distance
 
 __all__ = [
     'G', 'SETTLE_TOL', 'SLIP_TOL', 'Y_LOSS_FRACTION', 'compute_metrics', 'distance_ratio',
-    'final_error', 'iae', 'ideal_distance', 'is_abs', 'settle_time', 'slip_settle_time',
-    'stop_distance', 'stop_time', 'y_loss',
+    'final_error', 'iae', 'ideal_distance', 'is_abs', 'settle_time', 'slip_in_band',
+    'slip_settle_time', 'stop_distance', 'stop_time', 'y_loss', 'IN_BAND_FROM',
 ]
 
 #: relative band of ``settle_time``
@@ -32,6 +32,8 @@ SETTLE_TOL = 0.02
 SLIP_TOL = 0.05
 #: trailing fraction of the run that ``y_loss`` averages over
 Y_LOSS_FRACTION = 0.25
+#: start (s) of the window of ``slip_in_band`` (the approach to lambda* is left out)
+IN_BAND_FROM = 1.5
 
 
 def _rows(t: Sequence[float], x: Any) -> tuple:
@@ -293,6 +295,45 @@ def slip_settle_time(t: Sequence[float], slip: Any, lambda_star: float,
     return _settle(t, np.abs(s[:, 0] - lambda_star) <= _band(lambda_star, tol)[0])
 
 
+def slip_in_band(t: Sequence[float], slip: Any, lambda_star: float,
+                 stop: Optional[float] = None, start: float = IN_BAND_FROM,
+                 tol: float = SLIP_TOL) -> Optional[float]:
+    """
+    Return the share of steps from ``start`` to the stop with the slip within tol of lambda*.
+
+    The wheel slip carries the dither and the slip controller's noise, so it rarely stays in
+    the band without a break, and :func:`slip_settle_time` is then late or never; this share
+    says how well the slip is held.
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    slip : array (K,)
+        Wheel slip.
+    lambda_star : float
+        Optimal slip.
+    stop : float, optional
+        Stop time; steps after it are left out (default: up to the last step).
+    start : float
+        First time of the window (s).
+    tol : float
+        Relative band (0.05 = +-5 %).
+
+    Returns
+    -------
+    float or None
+        Share in [0, 1], None without steps in the window.
+
+    """
+    t, s = _rows(t, slip)
+    end = t[-1] if stop is None and t.size else stop
+    window = (t >= start) & (t <= end) if t.size else np.zeros(0, dtype=bool)
+    if not np.any(window):
+        return None
+    return float(np.mean(np.abs(s[window, 0] - lambda_star) <= _band(lambda_star, tol)[0]))
+
+
 # -- all metrics of a run ---------------------------------------------------------------------
 def is_abs(arrays: Any) -> bool:
     """Return True for a run of the ABS wheel (plant kind, or slip and v fields)."""
@@ -313,15 +354,17 @@ def _abs_metrics(arrays: Any, t: np.ndarray) -> Dict[str, Optional[float]]:
     lambda_star = info.get('lambda_star')
     if lambda_star is None and info.get('theta_star'):
         lambda_star = info['theta_star'][0]
-    slip_settle = None
+    slip_settle = in_band = None
     if lambda_star is not None and 'slip' in plant:
         slip_settle = slip_settle_time(t, plant['slip'], lambda_star, stop)
+        in_band = slip_in_band(t, plant['slip'], lambda_star, stop)
     # the paper's "slip ratio estimation" (Fig. ABS_dry_mu_lambda) is the ES estimate theta_hat
     estimate_settle = None
     if lambda_star is not None and np.size(arrays.theta_hat):
         estimate_settle = slip_settle_time(t, arrays.theta_hat, lambda_star, stop)
     return {'stop_time': stop, 'stop_distance': distance, 'distance_ratio': ratio,
-            'slip_settle_time': slip_settle, 'slip_estimate_settle_time': estimate_settle}
+            'slip_settle_time': slip_settle, 'slip_estimate_settle_time': estimate_settle,
+            'slip_in_band': in_band}
 
 
 def compute_metrics(arrays: Any) -> Dict[str, Any]:
@@ -340,7 +383,8 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
     dict
         ``steps``, ``duration``, ``settle_time``, ``final_error``, ``y_loss``, ``iae``
         (None where the optimum is unknown) and for ABS runs ``stop_time``,
-        ``stop_distance``, ``distance_ratio``, ``slip_settle_time``.
+        ``stop_distance``, ``distance_ratio``, ``slip_settle_time``,
+        ``slip_estimate_settle_time`` and ``slip_in_band``.
 
     """
     t = np.asarray(arrays.t, dtype=float)

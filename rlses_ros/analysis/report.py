@@ -10,11 +10,12 @@ from rlses_ros.core.errors import RecordError
 
 from .metrics import compute_metrics
 from .runs import load_run, run_label
+from .units import format_metric, header
 
-__all__ = ['report_main', 'report_rows']
+__all__ = ['report_main', 'report_rows', 'report_table']
 
-_TABLE_COLUMNS = ('steps', 'duration', 'settle_time', 'final_error', 'y_loss', 'iae')
-_ABS_COLUMNS = ('stop_time', 'stop_distance', 'distance_ratio', 'slip_settle_time')
+#: row keys that are not metrics
+_NOT_METRICS = ('run', 'label', 'truncated')
 
 
 def report_rows(paths: Sequence[str]) -> List[Dict[str, Any]]:
@@ -42,23 +43,25 @@ def report_rows(paths: Sequence[str]) -> List[Dict[str, Any]]:
     return rows
 
 
-def _cell(value: Any) -> str:
-    """Format one table cell: '-' for None, 4 significant digits for floats."""
-    if value is None:
-        return '-'
-    if isinstance(value, float):
-        return f'{value:.4g}'
-    return str(value)
+def report_table(rows: List[Dict[str, Any]]) -> str:
+    """
+    Return the report table: one row per run, one column per metric of the runs' kinds.
 
-
-def _table(rows: List[Dict[str, Any]]) -> str:
-    """Return the report table (fixed-width text, one row per run)."""
-    columns = ['label', 'truncated', *_TABLE_COLUMNS]
-    if any('stop_time' in row for row in rows):
-        columns += _ABS_COLUMNS
-    cells = [columns] + [[_cell(row.get(c)) for c in columns] for row in rows]
-    widths = [max(len(line[i]) for line in cells) for i in range(len(columns))]
-    return '\n'.join('  '.join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip()
+    Columns are every metric any row has (in the order computed), with units in the
+    header; a time that never came is 'never', a metric a run does not define '-'.  A
+    truncated record is marked after its label.
+    """
+    metrics: List[str] = []
+    for row in rows:
+        metrics += [k for k in row if k not in _NOT_METRICS and k not in metrics]
+    cells = [['run'] + [header(m) for m in metrics]]
+    for row in rows:
+        label = row['label'] + (' (truncated)' if row.get('truncated') else '')
+        cells.append([label] + [format_metric(m, row.get(m), unit=False) if m in row
+                                else '-' for m in metrics])
+    widths = [max(len(line[i]) for line in cells) for i in range(len(cells[0]))]
+    return '\n'.join('  '.join(cell.rjust(w) if i else cell.ljust(w)
+                               for i, (cell, w) in enumerate(zip(line, widths))).rstrip()
                      for line in cells)
 
 
@@ -84,10 +87,14 @@ def report_main(argv: Optional[Sequence[str]] = None) -> int:
         0, or 1 if a file cannot be read.
 
     """
-    parser = argparse.ArgumentParser(prog='rlses report',
-                                     description='Metrics of recorded runs, one row per run.')
-    parser.add_argument('runs', nargs='+', metavar='RUN.mcap')
-    parser.add_argument('--json', action='store_true', help='print a JSON list of rows')
+    parser = argparse.ArgumentParser(
+        prog='rlses report',
+        description='Metrics of recorded runs, one row per run: every metric of the run\'s '
+                    'kind (ABS runs: the stop and slip metrics too), with units; y_loss and '
+                    'shares in percent, a time that never came as "never".')
+    parser.add_argument('runs', nargs='+', metavar='RUN.mcap', help='MCAP records of runs')
+    parser.add_argument('--json', action='store_true',
+                        help='print a JSON list of rows (raw values: seconds, fractions)')
     args = parser.parse_args(argv)
     try:
         rows = report_rows(args.runs)
@@ -98,5 +105,5 @@ def report_main(argv: Optional[Sequence[str]] = None) -> int:
         print(json.dumps([{k: _json_safe(v) for k, v in row.items()} for row in rows],
                          indent=2))
     else:
-        print(_table(rows))
+        print(report_table(rows))
     return 0

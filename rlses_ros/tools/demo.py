@@ -112,7 +112,9 @@ def demo_main(argv=None):
     ap.add_argument('--out', default='runs/demo', help='folder for records and figures')
     ap.add_argument('--offline', action='store_true', help='offline simulator, no ROS')
     ap.add_argument('--seed', type=int, default=None, help='noise seed (default: scenario)')
-    ap.add_argument('--studies', nargs='*', default=[s[0] for s in STUDIES])
+    ap.add_argument('--studies', nargs='*', default=[s[0] for s in STUDIES],
+                    metavar='STUDY', help='studies to run (default: all of '
+                    f'{[s[0] for s in STUDIES]})')
     ap.add_argument('--config', default=None, help='scenario folder (default: config/)')
     args = ap.parse_args(argv)
     cfg = args.config or config_dir()
@@ -162,11 +164,12 @@ def simulate_main(argv=None):
     """``rlses simulate SCENARIO.yaml [--seed N] [--duration S] [--set ...] [--json]``."""
     ap = argparse.ArgumentParser(prog='rlses simulate',
                                  description='Run a scenario in the offline simulator.')
-    ap.add_argument('scenario')
-    ap.add_argument('--seed', type=int)
-    ap.add_argument('--duration', type=float)
-    ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE')
-    ap.add_argument('--json', action='store_true')
+    ap.add_argument('scenario', help='scenario YAML file (ROS 2 parameter-file format)')
+    ap.add_argument('--seed', type=int, help='noise seed of the plant')
+    ap.add_argument('--duration', type=float, help='simulated seconds')
+    ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                    help='override a parameter (VALUE is YAML), e.g. plant.u_star=[0.5,-1]')
+    ap.add_argument('--json', action='store_true', help='print the metrics as JSON')
     args = ap.parse_args(argv)
     try:
         run = simulate(args.scenario, args.seed, args.duration, args.set)

@@ -17,7 +17,9 @@ process:
 
 so the estimator runs open loop on the recorded y and theta, and OUT.mcap holds its gradient
 beside the replayed data.  The replay ends when every replayed y has a recorded gradient
-(or no new gradient came for ``--idle-timeout`` s); then every process is stopped.
+(or no new gradient came for ``--idle-timeout`` s, or a process failed); then every process
+is stopped.  A progress line on stderr says what is starting, then how many steps have a
+gradient; a process that fails is named with the line of its log that says why.
 """
 
 import argparse
@@ -33,6 +35,7 @@ from rlses_ros.core.errors import RecordError
 from rlses_ros.records.reader import read_run
 
 from .procs import find_executable, NodeGroup, ros_env
+from .progress import error_line, ProgressLine
 
 __all__ = ['ESTIMATORS', 'player_command', 'replay_main', 'ros_args']
 
@@ -96,7 +99,7 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
         prog='rlses replay',
         description='Republish a recorded run; optionally run an estimator on it into a new '
                     'record.')
-    parser.add_argument('run', metavar='RUN.mcap')
+    parser.add_argument('run', metavar='RUN.mcap', help='the record to republish')
     parser.add_argument('--rate', type=float, default=1.0,
                         help='time factor (0: as fast as possible; default 1)')
     parser.add_argument('--topics', nargs='+', help='topics to replay (default: all)')
@@ -105,9 +108,13 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
                              'e.g. y:=y_old or __ns:=/replay')
     parser.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
                         help='start once every replayed topic has N subscribers (at most 10 s)')
-    parser.add_argument('--estimator', choices=sorted(ESTIMATORS))
-    parser.add_argument('--params-file', metavar='SCENARIO.yaml')
-    parser.add_argument('-o', '--output', metavar='OUT.mcap')
+    parser.add_argument('--estimator', choices=sorted(ESTIMATORS),
+                        help='run this estimator open loop on the recorded y and theta')
+    parser.add_argument('--params-file', metavar='SCENARIO.yaml',
+                        help='scenario whose parameters the estimator gets (with --estimator)')
+    parser.add_argument('-o', '--output', metavar='OUT.mcap',
+                        help='record of the estimator run (with --estimator)')
+    parser.add_argument('--quiet', action='store_true', help='no progress line')
     parser.add_argument('--idle-timeout', type=float, default=10.0,
                         help='s without a new gradient after the player ended (default 10)')
     parser.add_argument('--log-dir', help='folder for the process logs')
@@ -119,12 +126,25 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     return args
 
 
+def _failures(group: NodeGroup) -> List[str]:
+    """Return 'NAME exited with code C: <its error line>' for every process that failed."""
+    return [f'{p.name} exited with code {p.returncode}: {error_line(p.log_path)}'.rstrip(': ')
+            for p in group.processes if p.poll() not in (None, 0)]
+
+
 def _play(args: argparse.Namespace, group: NodeGroup) -> int:
     """Run the player alone until it ends; return its exit code."""
     extra = {'wait_subscribers': args.wait_subscribers} if args.wait_subscribers else {}
+    record = read_run(args.run, decode=False)
+    total = sum(len(v) for v in record.messages.values())
+    print(f'rlses replay: playing {args.run} ({total} messages, rate {args.rate:g}) ...',
+          file=sys.stderr, flush=True)
     player = group.start('player', player_command(args.run, args.rate, args.topics, extra,
                                                   args.remap))
-    return player.wait()
+    code = player.wait()
+    for line in _failures(group):
+        print(f'rlses replay: {line}', file=sys.stderr)
+    return code
 
 
 def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
@@ -144,12 +164,25 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
         args.remap))
     from .monitor import RunMonitor
     monitor = RunMonitor(topics=(), recorder_output=args.output, name='rlses_replay')
+    line = ProgressLine(not args.quiet)
+    started = time.monotonic()
     try:
         last, idle_since = -1, None
         while True:
             monitor.spin_once(0.1)
             gradients = monitor.recorded.get('gradient', 0)
-            if gradients >= steps or recorder.poll() is not None:
+            with monitor.lock:
+                waiting = [f'{name} {values["start_gate"]}'
+                           for name, values in sorted(monitor.diagnostics.items())
+                           if 'start_gate' in values]
+            if gradients == 0:
+                line.show(f'starting {len(group.processes)} processes (recorder, estimator, '
+                          'player) ...' + ('  waiting: ' + '; '.join(waiting) if waiting
+                                           else ''))
+            else:
+                rate = gradients / max(time.monotonic() - started, 1e-9)
+                line.show(f'step {gradients}/{steps} have a gradient  ({rate:.0f} steps/s)')
+            if gradients >= steps or recorder.poll() is not None or _failures(group):
                 break
             if player.poll() is None:
                 continue
@@ -163,12 +196,19 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
         player.wait(timeout=PLAYER_EXIT_TIMEOUT)   # it exits once its data is acknowledged
     except subprocess.TimeoutExpired:
         pass
+    failures = _failures(group)          # before stop: SIGINT exits are no failures
     codes = group.stop([p for p in group.processes if p is not recorder])
     codes.update(group.stop([recorder]))
-    gradients = monitor.recorded.get('gradient', 0)
+    try:
+        gradients = read_run(args.output, decode=False).count('gradient')
+    except (OSError, RecordError):
+        gradients = 0
+    line.show(f'step {gradients}/{steps} have a gradient', final=True)
+    for failure in failures:
+        print(f'rlses replay: {failure}', file=sys.stderr)
     print(f'{args.output}: {gradients} of {steps} steps have a gradient '
           f"(exit codes: {', '.join(f'{k} {v}' for k, v in codes.items())})")
-    return 0 if gradients >= steps and codes.get('recorder') == 0 else 1
+    return 0 if gradients >= steps and codes.get('recorder') == 0 and not failures else 1
 
 
 def replay_main(argv: Optional[Sequence[str]] = None) -> int:

@@ -26,6 +26,7 @@ from .dds import discovery_env
 from .monitor import DEFAULT_WATCH, RunMonitor
 from .plan import node_commands
 from .procs import NodeGroup, ros_env
+from .progress import ProgressLine
 
 __all__ = ['run_main', 'run_scenario', 'RunResult', 'summarize', 'format_summary']
 
@@ -84,7 +85,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
                     for s in (signal.SIGINT, signal.SIGTERM)}
     monitor = RunMonitor(mode, DEFAULT_WATCH + tuple(live_topics)).start()
     bridge = None
-    line = _ProgressLine(progress)
+    line = ProgressLine(progress)
     try:
         if foxglove is not None:
             bridge = _serve_foxglove(mode, foxglove, foxglove_host, interrupted)
@@ -162,39 +163,6 @@ def _tail(path, lines=3):
             return ' | '.join(f.read().strip().splitlines()[-lines:])
     except (OSError, TypeError):
         return '(no log)'
-
-
-class _ProgressLine:
-    """
-    The progress line on stderr: overwritten in place on a terminal, else one line a while.
-
-    Not a terminal (a log file, a pipe): a new line when the text changes its kind (waiting
-    / stepping) or every :data:`LOG_PERIOD` s, so a log holds no carriage returns.
-    """
-
-    LOG_PERIOD = 5.0
-
-    def __init__(self, enabled, stream=None):
-        self.enabled = enabled
-        self.stream = stream or sys.stderr
-        self.tty = bool(getattr(self.stream, 'isatty', lambda: False)())
-        self.width = 0
-        self.last_kind, self.last_time = None, -1e9
-
-    def show(self, text, final=False):
-        """Show ``text`` (``final``: the last line of the run)."""
-        if not self.enabled:
-            return
-        if self.tty:
-            self.stream.write('\r' + text.ljust(self.width) + ('\n' if final else ''))
-            self.width = 0 if final else len(text)
-        else:
-            kind = text.split(' ', 1)[0]
-            now = time.monotonic()
-            if final or kind != self.last_kind or now - self.last_time >= self.LOG_PERIOD:
-                self.stream.write(text + '\n')
-                self.last_kind, self.last_time = kind, now
-        self.stream.flush()
 
 
 def _progress(monitor, total, dt, elapsed, procs):
@@ -337,8 +305,9 @@ def format_summary(summary):
             f'{name} {rate:.1f}' for name, rate in sorted(summary['achieved_rate_hz'].items())))
     if 'theta_hat_final' in summary:
         lines.append(f"  theta_hat: {summary['theta_hat_first']} -> {summary['theta_hat_final']}")
+    from rlses_ros.analysis.units import format_metric
     for key, value in (summary.get('metrics') or {}).items():
-        lines.append(f'  {key}: {value}')
+        lines.append(f'  {key}: {format_metric(key, value)}')
     if summary.get('record'):
         lines.append(f"record: {summary['record']}")
     return '\n'.join(lines)
