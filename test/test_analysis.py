@@ -234,8 +234,8 @@ def line_data(axis, label):
     return [line for line in axis.get_lines() if line.get_label() == label][0].get_ydata()
 
 
-def test_plot_draws_the_band_theta_star_once_settle_markers_and_a_title(es_run, tmp_path,
-                                                                          pyplot):
+def test_plot_draws_the_band_theta_star_once_settle_markers_and_a_title(
+        es_run, tmp_path, pyplot):
     from rlses_ros.analysis.plot import plot_figure
     from rlses_ros.analysis.runs import load_run
     other = tmp_path / 'es_demod.mcap'

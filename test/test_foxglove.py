@@ -14,8 +14,8 @@ import struct
 import time
 
 from conftest import quadratic_scenario, TIMEOUT, write_scenario
-from mcap_ros2.decoder import DecoderFactory
 from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
 import pytest
 from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.records.reader import read_run

@@ -89,7 +89,7 @@ def report_main(argv: Optional[Sequence[str]] = None) -> int:
     """
     parser = argparse.ArgumentParser(
         prog='rlses report',
-        description='Metrics of recorded runs, one row per run: every metric of the run\'s '
+        description="Metrics of recorded runs, one row per run: every metric of the run's "
                     'kind (ABS runs: the stop and slip metrics too), with units; y_loss and '
                     'shares in percent, a time that never came as "never".')
     parser.add_argument('runs', nargs='+', metavar='RUN.mcap', help='MCAP records of runs')

@@ -5,12 +5,13 @@ Subscribes ``y`` (JointState, one value) and ``theta`` (N values), publishes ``g
 (N values) stamped like its inputs: ``position`` is the estimator's output, what the
 controller integrates (the gradient estimate, or the Newton step with ``output: newton``),
 ``velocity`` the gradient estimate itself (the same as ``position`` unless the output is the
-Newton step), so a record and a live view show both.  Lockstep: y and theta are paired by their stamps and
-processed in step order, exactly once per step; a non-finite or wrong-length input, or a
-repeated / out-of-order stamp, is counted and dropped and the estimate is held (published
-unchanged) for that step, so the loop never stalls and nothing bad reaches the estimate.
-Finite but absurd inputs (say y = 1e308) that would overflow the estimator's state reset it
-(counted as ``estimator_resets``) instead of poisoning every later estimate.
+Newton step), so a record and a live view show both.  Lockstep: y and theta are paired by
+their stamps and processed in step order, exactly once per step; a non-finite or
+wrong-length input, or a repeated / out-of-order stamp, is counted and dropped and the
+estimate is held (published unchanged) for that step, so the loop never stalls and nothing
+bad reaches the estimate.  Finite but absurd inputs (say y = 1e308) that would overflow the
+estimator's state reset it (counted as ``estimator_resets``) instead of poisoning every later
+estimate.
 
 Restart: a lockstep estimator started mid-run receives the transient-local history of y and
 theta (up to :data:`~rlses_ros.qos.LOCKSTEP_DEPTH` steps) and replays it in step order, so

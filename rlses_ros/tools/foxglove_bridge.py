@@ -9,9 +9,10 @@ text with its dependencies, as in the records) and the received ``cdr`` bytes, s
 decodes it like a ROS 2 connection; log times are the recorder's (the header stamp, else the
 latest stamp seen), so the live view and the record share one time line.  Besides, a JSON
 channel ``/rlses/plant_state`` carries ``plant_state`` by field name (``y_true``, ``slip``,
-``theta_star_0`` ..., and its ``header.stamp``), with ``theta_star_<i>`` and ``y_star`` taken from ``plant_info`` where
-the plant does not publish them: JointState values are positional, names are what a layout
-(``config/foxglove/rlses.json``) can rely on for every plant.
+``theta_star_0`` ..., and its ``header.stamp``), with ``theta_star_<i>`` and ``y_star``
+taken from ``plant_info`` where the plant does not publish them: JointState values are
+positional, names are what a layout (``config/foxglove/rlses.json``) can rely on for every
+plant.
 
 Lockstep runs last seconds, so ``rlses run`` first waits (:meth:`FoxgloveBridge.
 wait_for_client`) until a client has subscribed and its subscriptions have settled; the

@@ -44,7 +44,7 @@ def _plot(fl, title, series, ylabel, right_label=None):
 
 
 def layout():
-    """Return the layout (a ``foxglove.layouts.Layout``)."""
+    """Return the rlses_ros Foxglove layout, a ``foxglove.layouts.Layout`` object."""
     import foxglove.layouts as fl
     theta, y, estimator = [], [], []
     for i in range(COMPONENTS):
