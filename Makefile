@@ -36,7 +36,7 @@ $(BIN)/python:
 # Reinstalls only when a requirements file or the package metadata changed.
 $(STAMP): $(BIN)/python requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
 	$(BIN)/python -m pip install -r requirements.txt -r requirements-dev.txt
-	$(BIN)/python -m pip install -e .
+	$(BIN)/python -m pip install --use-pep517 -e .
 	touch $@
 
 # the paper's comparisons through the node processes (one seed, records and figures), then
