@@ -179,7 +179,13 @@ def _wait_all(processes: Sequence[subprocess.Popen], timeout: float) -> None:
             pass
 
 
-def stop_all(processes: Sequence[subprocess.Popen], timeout: float = 2.0) -> List[int]:
+#: s a process gets after SIGINT (and after SIGTERM) before the next signal: a node ends
+#: within a fraction of a second, but its shutdown can take seconds on a loaded machine
+STOP_TIMEOUT = 10.0
+
+
+def stop_all(processes: Sequence[subprocess.Popen],
+             timeout: float = STOP_TIMEOUT) -> List[int]:
     """
     Stop processes: SIGINT, then SIGTERM, then SIGKILL, each to the whole process group.
 
@@ -234,7 +240,7 @@ class NodeGroup:
     """
 
     def __init__(self, env: Optional[Mapping[str, str]] = None,
-                 log_dir: Optional[str] = None, timeout: float = 2.0) -> None:
+                 log_dir: Optional[str] = None, timeout: float = STOP_TIMEOUT) -> None:
         self.env = dict(env) if env is not None else ros_env()
         self.log_dir = log_dir or self.env.get('ROS_LOG_DIR')
         self.timeout = timeout
