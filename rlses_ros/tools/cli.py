@@ -4,7 +4,8 @@ The ``rlses`` command: run, report, export, plot, replay, simulate, demo.
 ``rlses run`` starts the nodes of a scenario as processes (:mod:`rlses_ros.tools.run`);
 ``report`` / ``export`` / ``plot`` read MCAP records (:mod:`rlses_ros.analysis`);
 ``replay`` republishes a record (:mod:`rlses_ros.tools.replay`); ``simulate`` runs a
-scenario in the offline simulator; ``demo`` runs the paper's comparisons
+scenario in the offline simulator; ``sweep`` runs it over seeds and a parameter grid
+(:mod:`rlses_ros.tools.sweep`); ``demo`` runs the paper's comparisons
 (:mod:`rlses_ros.tools.demo`); ``params`` prints the parameter tables of the registry.
 """
 
@@ -21,6 +22,7 @@ commands:
   plot RUN.mcap [RUN.mcap ...] -o FIG.png
   replay RUN.mcap [--rate R] [--estimator rls|demod --params-file S.yaml -o OUT.mcap]
   simulate SCENARIO.yaml [--seed N] [--duration S] [--set ...] [--json]   (offline, no ROS)
+  sweep SCENARIO.yaml --seeds 1-20 [--grid NODE.PARAM=[v1,v2]]... [--engine local|ray] -o DIR
   demo [--out DIR] [--offline]     the paper's comparisons, RLS against classical
   params [EXECUTABLE ...]          the declared parameters (defaults, ranges) as Markdown
   launch-files [--check]           write launch/*.launch.xml from config/ (developers)
@@ -42,6 +44,9 @@ def _command(name):
     if name == 'simulate':
         from .demo import simulate_main
         return simulate_main
+    if name == 'sweep':
+        from .sweep import sweep_main
+        return sweep_main
     if name == 'params':
         return params_main
     if name == 'demo':

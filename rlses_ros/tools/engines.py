@@ -1,0 +1,174 @@
+"""
+Where a sweep's tasks run: a local pool of worker processes, or a Ray cluster.
+
+Both engines take a function and a list of tasks and yield ``(task index, result, error)``
+as tasks finish, in whatever order they finish; the caller puts results in order.  Neither
+changes what a task computes: a task carries its whole definition (scenario text,
+overrides, seeds) and returns metrics, so results do not depend on the engine.
+
+- :class:`LocalEngine`: ``workers`` processes started with the ``spawn`` method (forking a
+  process that runs DDS threads can deadlock), each ignoring SIGINT so that Ctrl-C reaches
+  the sweep alone, which then stops the pool and keeps what finished.
+- :class:`RayEngine`: every task a Ray task of one CPU (``ray.init(address=...)``; ``auto``:
+  the cluster started on this host with ``ray start``).  Ray is an optional dependency
+  (``pip install 'rlses_ros[ray]'``); the package must be installed on every node of the
+  cluster.  A loopback address (``127.0.0.2:PORT``) also makes the driver use that address,
+  so that no connection leaves the host.
+"""
+
+import ipaddress
+import multiprocessing
+import os
+import signal
+
+from .sweep_plan import SweepError
+
+__all__ = ['LocalEngine', 'RayEngine', 'make_engine', 'ENGINES']
+
+ENGINES = ('local', 'ray')
+
+
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _call(item):
+    """Run ``func(task)`` in a worker; return (index, result, error text)."""
+    func, index, task = item
+    try:
+        return index, func(task), None
+    except Exception as exc:   # noqa: BLE001 (reported for every run of the task)
+        return index, None, f'{type(exc).__name__}: {exc}'.splitlines()[0]
+
+
+class LocalEngine:
+    """A pool of ``workers`` local processes (``spawn`` start method)."""
+
+    name = 'local'
+
+    def __init__(self, workers=None):
+        workers = (os.cpu_count() or 1) if workers is None else int(workers)
+        if workers < 1:
+            raise SweepError(f'--workers {workers}: must be >= 1')
+        self.workers = workers
+        self.pool = None
+
+    def describe(self):
+        """Return the engine's description for sweep.yaml."""
+        return {'engine': self.name, 'workers': self.workers}
+
+    def imap(self, func, tasks):
+        """Yield (index, result, error) of ``func(task)`` for every task, as they finish."""
+        if not tasks:
+            return
+        ctx = multiprocessing.get_context('spawn')
+        self.pool = ctx.Pool(min(self.workers, len(tasks)), initializer=_ignore_sigint)
+        items = [(func, i, task) for i, task in enumerate(tasks)]
+        yield from self.pool.imap_unordered(_call, items, chunksize=1)
+        self.close()
+
+    def close(self, cancel=False):
+        """Stop the pool (``cancel``: now, dropping unfinished tasks; else when idle)."""
+        pool, self.pool = self.pool, None
+        if pool is None:
+            return
+        if cancel:
+            pool.terminate()
+        else:
+            pool.close()
+        pool.join()
+
+
+def _loopback_host(address):
+    host = address.rsplit(':', 1)[0].strip('[]')
+    try:
+        return host if ipaddress.ip_address(host).is_loopback else None
+    except ValueError:
+        return 'localhost' if host == 'localhost' else None
+
+
+class RayEngine:
+    """Every task a Ray task (one CPU each) on the cluster at ``address``."""
+
+    name = 'ray'
+
+    def __init__(self, address=None, workers=None):
+        try:
+            import ray
+        except ImportError:
+            raise SweepError("--engine ray: Ray is not installed: pip install "
+                             "'rlses_ros[ray]'") from None
+        self.ray = ray
+        self.address = address
+        self.workers = workers
+        self.refs = {}
+        self.started = False
+
+    def describe(self):
+        """Return the engine's description for sweep.yaml (with the cluster's CPU count)."""
+        out = {'engine': self.name, 'address': self.address, 'ray': self.ray.__version__}
+        if self.started:
+            out['cluster_cpus'] = float(self.ray.cluster_resources().get('CPU', 0))
+        return out
+
+    def start(self):
+        """Connect to the cluster (``address`` None: Ray starts a local one for the sweep)."""
+        if self.started:
+            return
+        kwargs = {'log_to_driver': False, 'include_dashboard': False}
+        if self.address:
+            kwargs['address'] = self.address
+            host = _loopback_host(self.address)
+            if host and host != 'localhost':
+                kwargs['_node_ip_address'] = host
+        elif self.workers:
+            kwargs['num_cpus'] = int(self.workers)
+        try:
+            self.ray.init(**kwargs)
+        except Exception as exc:   # noqa: BLE001 (Ray raises several kinds)
+            raise SweepError(f'--address {self.address}: cannot connect to the Ray cluster: '
+                             f'{str(exc).strip().splitlines()[0] if str(exc) else exc!r}') \
+                from None
+        self.started = True
+
+    def imap(self, func, tasks):
+        """Yield (index, result, error) of ``func(task)`` for every task, as they finish."""
+        if not tasks:
+            return
+        self.start()
+        ray = self.ray
+        remote = ray.remote(num_cpus=1, max_retries=0)(_call)
+        self.refs = {remote.remote((func, i, task)): i for i, task in enumerate(tasks)}
+        while self.refs:
+            done, _ = ray.wait(list(self.refs), num_returns=1)
+            for ref in done:
+                index = self.refs.pop(ref)
+                try:
+                    yield ray.get(ref)
+                except Exception as exc:   # noqa: BLE001 (a worker died, a task failed)
+                    yield index, None, f'{type(exc).__name__}: {exc}'.splitlines()[0]
+        self.close()
+
+    def close(self, cancel=False):
+        """Cancel what is still running (``cancel``) and disconnect."""
+        if cancel:
+            for ref in list(self.refs):
+                try:
+                    self.ray.cancel(ref)      # KeyboardInterrupt in the task: nodes stop
+                except Exception:   # noqa: BLE001, S110 (already finished or gone)
+                    pass
+        self.refs = {}
+        if self.started:
+            self.ray.shutdown()
+            self.started = False
+
+
+def make_engine(name, workers=None, address=None):
+    """Return the engine called ``name`` ('local' or 'ray')."""
+    if name == 'local':
+        if address:
+            raise SweepError('--address: is an option of --engine ray')
+        return LocalEngine(workers)
+    if name == 'ray':
+        return RayEngine(address, workers)
+    raise SweepError(f'--engine {name!r}: must be one of {list(ENGINES)}')
