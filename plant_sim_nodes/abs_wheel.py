@@ -77,9 +77,10 @@ import numpy as np
 from rlses_ros.core.braking import G, ideal_distance
 from rlses_ros.core.params import ParamSpec
 from rlses_ros.core.registry import Executable
+from rlses_ros.core.stacking import plain, stacked
 
-from .plant import Plant, PLANT_PARAMS, PlantParameterError
-from .wheel_model import (_clip_reference, _derivatives, _mu_scalar, _torque, abs_update,
+from .plant import Plant, PLANT_PARAMS, PlantParameterError, stack_plants
+from .wheel_model import (_clip_reference, _mu_scalar, _rk4_substep, _torque, abs_update,
                           braking_torque, BURCKHARDT, friction, ROAD_PRESETS, slip, V_MIN)
 
 __all__ = [
@@ -226,12 +227,13 @@ class ABSWheel(Plant):
 
     # -- lockstep semantics ----------------------------------------------------------------
     def _measure_true(self, t, theta):
-        v, omega, distance = (float(value) for value in self.x)
+        v, omega, distance = (plain(self.x[..., i]) for i in range(3))
         lam = slip(v, omega, self.radius)
         mu = _mu_scalar(lam, self.mu_max, self.lambda_star)
+        done = np.where(self._done, 1.0, 0.0) if np.ndim(self._done) else float(self._done)
         return {
             'y_true': mu, 'v': v, 'omega': omega, 'slip': lam, 'mu': mu,
-            'distance': distance, 'torque': 0.0, 'done': 1.0 if self._done else 0.0,
+            'distance': distance, 'torque': 0.0 * done, 'done': done,
         }
 
     def steady_output(self, t, u):
@@ -242,7 +244,7 @@ class ABSWheel(Plant):
     def _add_noise(self, truth, noise):
         # v'_meas = v'_true + sigma n = -g mu + sigma n; y = mu_meas = -m v'_meas / N
         dv_meas = -G * truth['y_true'] + noise
-        return float(-self.mass * dv_meas / (self.mass * G))
+        return plain(-self.mass * dv_meas / (self.mass * G))
 
     def measure(self, t, theta):
         """
@@ -255,10 +257,12 @@ class ABSWheel(Plant):
         y, truth = super().measure(t, theta)
         self.mu_meas = y
         self.time = float(t)
-        if not self._done:
-            truth['torque'] = _torque(
-                truth['v'], truth['omega'], self.mu_meas, _clip_reference(theta[0]),
+        if np.ndim(self._done) or not self._done:
+            torque = _torque(
+                truth['v'], truth['omega'], self.mu_meas, _clip_reference(theta[..., 0]),
                 self.mass, self.radius, self.inertia, self.bearing_friction, self.slip_gain)
+            truth['torque'] = np.where(self._done, 0.0, torque) if np.ndim(self._done) \
+                else torque
         return y, truth
 
     def advance(self, t, theta, dt):
@@ -268,45 +272,79 @@ class ABSWheel(Plant):
         if not math.isfinite(dt) or dt <= 0.0:
             raise ValueError(f'dt: {dt!r} is out of range: must be > 0')
         self.time = float(t) + dt
+        if np.ndim(self._done):
+            self._advance_batch(_clip_reference(theta[..., 0]), dt)
+            return
         if self._done:
             return
         ref = _clip_reference(theta[0])
-        m, r, inertia, b = self.mass, self.radius, self.inertia, self.bearing_friction
-        mu_max, lam_star, c, mu_hat = self.mu_max, self.lambda_star, self.slip_gain, self.mu_meas
         v, omega, s = (float(value) for value in self.x)
         h, n = self._step_size(v, dt)
-
-        def rhs(v, omega):
-            tau = _torque(v, omega, mu_hat, ref, m, r, inertia, b, c)
-            dv, domega, ds, _ = _derivatives(v, omega, tau, m, r, inertia, b, mu_max, lam_star)
-            return dv, domega, ds
-
         for _ in range(n):
-            # classical RK4 on x = [v, omega, s], tau recomputed at every stage
-            k1 = rhs(v, omega)
-            k2 = rhs(v + 0.5 * h * k1[0], omega + 0.5 * h * k1[1])
-            k3 = rhs(v + 0.5 * h * k2[0], omega + 0.5 * h * k2[1])
-            k4 = rhs(v + h * k3[0], omega + h * k3[1])
-            v += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            omega += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-            s += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-            omega = max(omega, 0.0)          # a friction brake cannot reverse the wheel
+            v, omega, s = _rk4_substep(v, omega, s, h, self.mu_meas, ref, *self._model())
             if v <= self.v_stop:
                 self._done = True
                 break
         self.x = np.array([v, omega, s])
 
+    def _model(self):
+        return (self.mass, self.radius, self.inertia, self.bearing_friction, self.mu_max,
+                self.lambda_star, self.slip_gain)
+
+    def _advance_batch(self, ref, dt):
+        """:meth:`advance` of B wheels: each its own number of substeps, frozen once stopped."""
+        v, omega, s = (self.x[:, i].copy() for i in range(3))
+        h, n = self._step_size(v, dt)
+        n = np.where(self._done, 0, n)
+        done = self._done.copy()
+        for j in range(int(n.max(initial=0))):
+            on = j < n                                   # rows with substeps left
+            v1, omega1, s1 = _rk4_substep(v, omega, s, h, self.mu_meas, ref, *self._model())
+            v, omega, s = np.where(on, v1, v), np.where(on, omega1, omega), np.where(on, s1, s)
+            stop = on & (v <= self.v_stop)
+            done |= stop
+            n = np.where(stop, 0, n)                     # a stopped wheel takes no more
+        self._done = done
+        self.x = np.stack([v, omega, s], axis=1)
+
     def _step_size(self, v, dt):
         """Return (h, n): n >= substeps RK4 steps of size h = dt/n with h * rate <= 1."""
         # fastest slip rate: c + (R N/(v I) + g/v) max|mu'| + B/I, max|mu'| = 2 mu_max/lambda*
-        ve = max(v - G * self.mu_max * dt, 0.5 * self.v_stop, V_MIN)
+        if np.ndim(v):
+            ve = np.maximum(np.maximum(v - G * self.mu_max * dt, 0.5 * self.v_stop), V_MIN)
+        else:
+            ve = max(v - G * self.mu_max * dt, 0.5 * self.v_stop, V_MIN)
         rate = (self.slip_gain + self.bearing_friction / self.inertia
                 + (self.radius * self.mass * G / (ve * self.inertia) + G / ve)
                 * 2.0 * self.mu_max / self.lambda_star)
+        if np.ndim(v):
+            steps = np.ceil(np.nan_to_num(dt * rate, nan=0.0, posinf=1e9))
+            n = np.maximum(self.substeps, np.minimum(steps, 100000)).astype(np.int64)
+            return dt / n, n
         n = max(self.substeps, min(int(math.ceil(dt * rate)), 100000))
         return dt / n, n
 
+    def batch_key(self):
+        """Return the layout of this plant (every wheel stacks with every other)."""
+        return ('ABSWheel',)
+
+    @classmethod
+    def stack(cls, wheels):
+        """Return B wheels as one (state (B, 3), parameters (B,))."""
+        out = stack_plants(wheels, arrays=(
+            'mass', 'radius', 'inertia', 'bearing_friction', 'mu_max', 'lambda_star', 'v0',
+            'v_stop', 'slip_gain', 'substeps', 'x', 'mu_meas'))
+        out.substeps = out.substeps.astype(np.int64)
+        out._done = np.array([w._done for w in wheels], dtype=bool)
+        return out
+
     def _check_theta(self, theta):
+        if np.ndim(self._done):                          # a batch of wheels: theta (B, 1)
+            theta = np.asarray(theta, dtype=float)
+            if theta.shape != (self._done.size, 1):
+                raise ValueError(f'theta: expected shape ({self._done.size}, 1), got '
+                                 f'{theta.shape}')
+            return theta
         theta = np.ravel(np.asarray(theta, dtype=float))
         if theta.shape != (1,):
             raise ValueError(f'theta: expected 1 component (slip reference), got {theta.size}')

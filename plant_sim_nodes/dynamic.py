@@ -13,6 +13,7 @@ the sample: :math:`x_{k+1} = x_k + (1 - e^{-T/\tau})(\theta_k - x_k)`.  Any map 
 import numpy as np
 from rlses_ros.core.params import ParamSpec
 from rlses_ros.core.registry import Executable
+from rlses_ros.core.stacking import plain, stacked
 
 from .maps import map_arguments, MAP_PARAMS, StaticMapPlant
 from .plant import PLANT_PARAMS, PlantParameterError
@@ -53,14 +54,22 @@ class DynamicPlant(StaticMapPlant):
         self.x = np.array(state['x'], dtype=float)
 
     def _measure_true(self, t, theta):
-        truth = {'y_true': float(self.value(self.x, t))}       # y = h(x)
-        truth.update({f'x_{i}': float(v) for i, v in enumerate(self.x)})
+        truth = {'y_true': plain(self.value(self.x, t))}       # y = h(x)
+        truth.update({f'x_{i}': plain(self.x[..., i]) for i in range(self.dimension)})
         return truth
 
     def advance(self, t, theta, dt):
         """x_{k+1} = x_k + (1 - e^{-T/tau}) (theta_k - x_k), exact for theta held."""
-        theta = np.asarray(theta, dtype=float).reshape(self.dimension)
+        theta = np.asarray(theta, dtype=float).reshape(self.x.shape)
         self.x = self.x + (-np.expm1(-dt / self.tau)) * (theta - self.x)
+
+    @classmethod
+    def stack(cls, plants):
+        """Return B plants of one layout as one (state x (B, N), tau (B, 1))."""
+        out = super().stack(plants)
+        out.x, out.x0 = stacked([p.x for p in plants]), stacked([p.x0 for p in plants])
+        out.tau = stacked([p.tau for p in plants], 1)
+        return out
 
     def info(self):
         """Plant description including tau."""

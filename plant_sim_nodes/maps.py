@@ -27,8 +27,9 @@ from typing import Callable, Dict
 import numpy as np
 from rlses_ros.core.params import ParamSpec
 from rlses_ros.core.registry import Executable
+from rlses_ros.core.stacking import plain, stacked
 
-from .plant import Plant, PLANT_PARAMS, PlantParameterError
+from .plant import Plant, PLANT_PARAMS, PlantParameterError, stack_plants
 
 __all__ = ['MAP_GROUP', 'MapModel', 'StaticMapPlant', 'available_maps', 'load_map',
            'MAP_PARAMS', 'STATIC_MAP_PLANT', 'paper_scalar', 'paper_vector', 'quadratic',
@@ -59,7 +60,8 @@ class MapModel:
     ``defaults`` are the parameters and their default values (names of plant
     parameters); ``value(u, t, p)`` evaluates the map, ``optimum(p)`` returns
     (u_star array, y_star) and ``check(p)`` raises PlantParameterError for an unusable p
-    and returns the dimension N.
+    and returns the dimension N.  ``batched``: ``value`` also takes a batch, u (B, N) and
+    every parameter with a leading axis (B, ...), and returns (B,) (the built-in maps do).
     """
 
     name: str
@@ -67,6 +69,7 @@ class MapModel:
     value: Callable
     optimum: Callable
     check: Callable
+    batched: bool = False
 
 
 def _check_scalar(p):
@@ -79,7 +82,7 @@ def _check_scalar(p):
 
 
 def _scalar_value(u, t, p):
-    uu = u[0]
+    uu = u[..., 0]
     return p['gain'] * (p['k1'] * (1.0 - np.exp(-p['k2'] * uu)) - p['k3'] * uu)
 
 
@@ -98,7 +101,8 @@ def _check_vector(p):
 def _vector_value(u, t, p):
     us = np.asarray(p['u_star'], dtype=float)
     ms = np.broadcast_to(np.asarray(p['m_star'], dtype=float), us.shape)
-    return float(np.sum(p['a'] * 2.0 * ms * us * u / (us ** 2 + u ** 2)))
+    a = np.asarray(p['a'], dtype=float)[..., None]
+    return plain(np.sum(a * 2.0 * ms * us * u / (us ** 2 + u ** 2), axis=-1))
 
 
 def _vector_optimum(p):
@@ -116,7 +120,7 @@ def _check_quadratic(p):
 def _quadratic_value(u, t, p):
     us = np.asarray(p['u_star'], dtype=float)
     c = np.broadcast_to(np.asarray(p['curvature'], dtype=float), us.shape)
-    return float(p['y_star'] - 0.5 * np.sum(c * (u - us) ** 2))
+    return plain(p['y_star'] - 0.5 * np.sum(c * (u - us) ** 2, axis=-1))
 
 
 def _quadratic_optimum(p):
@@ -124,11 +128,11 @@ def _quadratic_optimum(p):
 
 
 paper_scalar = MapModel('paper_scalar', {'gain': 10.0, 'k1': 1.05, 'k2': 23.0, 'k3': 0.52},
-                        _scalar_value, _scalar_optimum, _check_scalar)
+                        _scalar_value, _scalar_optimum, _check_scalar, batched=True)
 paper_vector = MapModel('paper_vector', {'a': 1.0, 'm_star': [5.0, 9.0], 'u_star': [0.2, 0.3]},
-                        _vector_value, _vector_optimum, _check_vector)
+                        _vector_value, _vector_optimum, _check_vector, batched=True)
 quadratic = MapModel('quadratic', {'y_star': 0.0, 'curvature': [1.0], 'u_star': [0.0]},
-                     _quadratic_value, _quadratic_optimum, _check_quadratic)
+                     _quadratic_value, _quadratic_optimum, _check_quadratic, batched=True)
 
 
 def _user_map(name, function):
@@ -205,10 +209,24 @@ class StaticMapPlant(Plant):
         return float(self.value(u, t))
 
     def _measure_true(self, t, theta):
-        if theta.size != self.dimension:
+        if theta.shape[-1:] != (self.dimension,):
             raise PlantParameterError(
                 f'theta: has {theta.size} entries: must have {self.dimension}')
-        return {'y_true': float(self.value(theta, t))}
+        return {'y_true': plain(self.value(theta, t))}
+
+    def batch_key(self):
+        """Return the layout of this plant (None: its map takes no batch)."""
+        if not self.model.batched:
+            return None
+        shapes = tuple((k, np.shape(v)) for k, v in sorted(self.params.items()))
+        return (type(self).__name__, self.model.name, self.dimension, shapes)
+
+    @classmethod
+    def stack(cls, plants):
+        """Return B plants of one layout as one (map parameters (B, ...))."""
+        out = stack_plants(plants)
+        out.params = {k: stacked([p.params[k] for p in plants]) for k in plants[0].params}
+        return out
 
     def optimum(self):
         """Return the maximiser and the maximum of the map."""

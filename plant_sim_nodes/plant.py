@@ -11,13 +11,20 @@ stream and the lockstep step semantics used everywhere in rlses_ros:
 
 The noise stream is ``numpy.random.default_rng(seed)``, one ``standard_normal()`` draw per
 ``measure`` call, so the same seed gives the same sequence in every process.
+
+Batches: a plant class with ``stack`` (see :mod:`rlses_ros.core.stacking`) holds B runs in
+one object, its state and parameters with a leading axis, so the batch simulator
+(:mod:`rlses_ros.core.batch`) steps them in one call; its noise comes from
+:class:`NoiseStreams`, the B runs' own generators, drawn in blocks (a block of a
+generator's ``standard_normal(size)`` is exactly its next draws one at a time).
 """
 
 import numpy as np
 from rlses_ros.core.errors import PlantParameterError
 from rlses_ros.core.params import ParamSpec
+from rlses_ros.core.stacking import plain, stack_like
 
-__all__ = ['Plant', 'PlantParameterError', 'PLANT_PARAMS']
+__all__ = ['Plant', 'PlantParameterError', 'PLANT_PARAMS', 'NoiseStreams', 'stack_plants']
 
 #: parameters every plant declares besides the common ones (theta0, sample_time, ...)
 PLANT_PARAMS = [
@@ -27,6 +34,38 @@ PLANT_PARAMS = [
     ParamSpec('duration', 10.0, 'length of the run in simulation seconds (0: until stopped)',
               low=0.0),
 ]
+
+
+class NoiseStreams:
+    """The noise streams of B runs: ``standard_normal()`` returns one draw of each, (B,)."""
+
+    def __init__(self, generators, block=256):
+        self.generators = list(generators)
+        self.block = int(block)
+        self.buffer = None
+        self.position = self.block
+
+    def standard_normal(self):
+        """Return the next draw of every stream (exactly their one-at-a-time sequence)."""
+        if self.position >= self.block:
+            self.buffer = np.stack([g.standard_normal(self.block) for g in self.generators],
+                                   axis=1)
+            self.position = 0
+        self.position += 1
+        return self.buffer[self.position - 1]
+
+
+def stack_plants(plants, arrays=(), shared=()):
+    """
+    Return B plants of one class as one (see :mod:`rlses_ros.core.stacking`).
+
+    The noise level and ``arrays`` gain a leading axis, ``shared`` must be equal, and the
+    noise comes from :class:`NoiseStreams` of the plants' own generators.
+    """
+    out = stack_like(plants, arrays=('noise_sigma',) + tuple(arrays),
+                     shared=('dimension',) + tuple(shared))
+    out.rng = NoiseStreams([p.rng for p in plants])
+    return out
 
 
 class Plant:
@@ -72,7 +111,7 @@ class Plant:
 
     def _add_noise(self, truth, noise):
         """Measured output from the truth and one standard noise sample (scaled)."""
-        return float(truth['y_true'] + noise)
+        return plain(truth['y_true'] + noise)
 
     def _measure_true(self, t, theta):
         raise NotImplementedError

@@ -5,6 +5,10 @@ Eqs. (model), (wheel) and (krsticmu) of section VI-C in the braking convention (
 :mod:`plant_sim_nodes.abs_wheel` for the sign convention and the slip controller): the
 friction map, the slip, the right-hand side :func:`abs_update` and the feedback-linearising
 braking torque :func:`braking_torque`, with the road presets they are evaluated for.
+
+The private helpers take floats (one wheel) or arrays (a batch of wheels, one per run)
+alike: :func:`_maximum` is the builtin ``max`` for floats (fast) and ``numpy.maximum`` for
+arrays, which give the same IEEE result, so a batch row is computed exactly as one wheel.
 """
 
 import math
@@ -59,6 +63,11 @@ def friction(slip_ratio, mu_max, lambda_star):
     return float(mu) if mu.ndim == 0 else mu
 
 
+def _maximum(a, b):
+    """Return max(a, b): builtin for floats, elementwise for arrays (the same values)."""
+    return max(a, b) if type(a) is float else np.maximum(a, b)
+
+
 def slip(v, omega, radius):
     """
     Braking slip λ = (v − R ω)/v, eq. (wheel) in the braking convention.
@@ -66,7 +75,7 @@ def slip(v, omega, radius):
     The speed is floored at ``V_MIN`` so that the slip stays finite as v → 0.
     """
     # lambda = (v - R omega) / v                                           (wheel)
-    return (v - radius * omega) / max(v, V_MIN)
+    return (v - radius * omega) / _maximum(v, V_MIN)
 
 
 def _mu_scalar(lam, mu_max, lambda_star):
@@ -141,6 +150,9 @@ def braking_torque(v, omega, mu_hat, reference, params, slip_gain):
 
 
 def _clip_reference(reference):
+    if np.ndim(reference):
+        ref = np.asarray(reference, dtype=float)
+        return np.where(np.isnan(ref), 0.0, np.minimum(np.maximum(ref, 0.0), 1.0))
     ref = float(reference)
     if math.isnan(ref):
         return 0.0
@@ -148,7 +160,7 @@ def _clip_reference(reference):
 
 
 def _torque(v, omega, mu_hat, ref, mass, radius, inertia, bearing, c):
-    ve = max(v, V_MIN)
+    ve = _maximum(v, V_MIN)
     lam = (v - radius * omega) / ve                                      # (wheel)
     normal = mass * G
     # lambda' = -(R/(vI))(-Bw + N R mu - tau) - (1 - lambda) N mu/(m v) := -c (lambda - theta)
@@ -156,4 +168,23 @@ def _torque(v, omega, mu_hat, ref, mass, radius, inertia, bearing, c):
     tau = (-bearing * omega + normal * radius * mu_hat
            + inertia * normal / (radius * mass) * (1.0 - lam) * mu_hat
            - ve * inertia / radius * c * (lam - ref))
-    return max(tau, 0.0)                                                 # a brake cannot drive
+    return _maximum(tau, 0.0)                                            # a brake cannot drive
+
+
+def _rk4_substep(v, omega, s, h, mu_hat, ref, mass, radius, inertia, bearing, mu_max,
+                 lambda_star, c):
+    """One classical RK4 step of size h on x = [v, omega, s], tau recomputed at every stage."""
+    def rhs(v, omega):
+        tau = _torque(v, omega, mu_hat, ref, mass, radius, inertia, bearing, c)
+        dv, domega, ds, _ = _derivatives(v, omega, tau, mass, radius, inertia, bearing,
+                                         mu_max, lambda_star)
+        return dv, domega, ds
+
+    k1 = rhs(v, omega)
+    k2 = rhs(v + 0.5 * h * k1[0], omega + 0.5 * h * k1[1])
+    k3 = rhs(v + 0.5 * h * k2[0], omega + 0.5 * h * k2[1])
+    k4 = rhs(v + h * k3[0], omega + h * k3[1])
+    v = v + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+    omega = omega + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    s = s + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+    return v, _maximum(omega, 0.0), s                # a friction brake cannot reverse the wheel

@@ -13,6 +13,7 @@ from .dither import Dither, DITHER_PARAMS, expand
 from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive
 from .params import ParamSpec
+from .stacking import count, stack_like
 
 __all__ = ['ESController', 'PARAMS', 'build']
 
@@ -113,23 +114,33 @@ class ESController:
 
     def update(self, gradient, dt=None):
         """Integrate one sample with gradient estimate held; return the new theta_hat."""
-        g = np.asarray(gradient, dtype=float).reshape(self.n)
+        g = np.asarray(gradient, dtype=float).reshape(self.theta_hat.shape)
         T = self.sample_time if dt is None else dt
         step = T * self.gain * g                                   # theta_hat' = k h
         limited = self.rate_limit > 0
         if np.any(limited):
             cap = self.rate_limit * T
             clipped = np.where(limited, np.clip(step, -cap, cap), step)
-            if np.any(clipped != step):
-                self.rate_limited_count += 1
+            self.rate_limited_count = count(self.rate_limited_count, clipped != step)
             step = clipped
         new = self.theta_hat + step
         bounded = np.clip(new, self.theta_min, self.theta_max)
         self.saturated = bounded != new
-        if np.any(self.saturated):
-            self.saturation_count += 1
+        self.saturation_count = count(self.saturation_count, self.saturated)
         self.theta_hat = bounded
         return self.theta_hat.copy()
+
+    def batch_key(self):
+        """Return the layout of this controller (controllers of equal layout stack)."""
+        return ('ESController', self.n, self.sample_time)
+
+    @classmethod
+    def stack(cls, controllers):
+        """Return one controller of B runs (arrays (B, N)): :mod:`rlses_ros.core.stacking`."""
+        return stack_like(controllers, arrays=(
+            'theta0', 'gain', 'theta_min', 'theta_max', 'rate_limit', 'theta_hat', 'saturated',
+            'saturation_count', 'rate_limited_count'), shared=('sample_time',),
+            children=('dither',))
 
     def __repr__(self):
         return f'ESController(theta_hat={self.theta_hat.tolist()}, gain={self.gain.tolist()})'

@@ -22,6 +22,7 @@ from .dither import expand
 from .errors import ParameterRangeError
 from .filters import check_positive, HighPass, LowPass
 from .params import ParamSpec
+from .stacking import stack_like
 
 __all__ = ['DemodulationEstimator', 'PARAMS', 'build']
 
@@ -131,7 +132,21 @@ class DemodulationEstimator:
             self._started = True
         hp = self.highpass.update(y)                                  # y - eta
         m = self.demodulation(t, dither)
-        return self.lowpass.update(m * hp).copy()                     # G' = wl (M(y-eta) - G)
+        return self.lowpass.update(m * hp[..., None]).copy()          # G' = wl (M(y-eta) - G)
+
+    def batch_key(self):
+        """Return the layout of this estimator (estimators of equal layout stack)."""
+        return ('DemodulationEstimator', self.n, self.sample_time,
+                self.demod_amplitude is None, self.demod_frequency is None)
+
+    @classmethod
+    def stack(cls, estimators):
+        """Return one estimator of B runs (arrays (B, N)): :mod:`rlses_ros.core.stacking`."""
+        first = estimators[0]
+        arrays = [name for name in ('demod_amplitude', 'demod_frequency', 'demod_phase')
+                  if getattr(first, name, None) is not None]
+        return stack_like(estimators, arrays=arrays, shared=('sample_time', '_started'),
+                          children=('highpass', 'lowpass'))
 
     def __repr__(self):
         return f'DemodulationEstimator(n={self.n}, gradient={self.lowpass.x})'

@@ -10,6 +10,7 @@ import numpy as np
 
 from .errors import DimensionError, ParameterRangeError
 from .params import ParamSpec
+from .stacking import stack_like
 
 __all__ = ['Dither', 'DitherSample', 'DITHER_PARAMS', 'default_frequencies', 'expand']
 
@@ -92,6 +93,15 @@ class Dither:
     def value(self, t):
         """S(t) = a sin(w t + phase)."""
         return self.sample(t).value
+
+    def batch_key(self):
+        """Return the layout of this dither (dithers of equal layout stack)."""
+        return ('Dither', self.n)
+
+    @classmethod
+    def stack(cls, dithers):
+        """Return one Dither of B runs (arrays (B, N)), see :mod:`rlses_ros.core.stacking`."""
+        return stack_like(dithers, arrays=('amplitude', 'frequency', 'phase'))
 
     def __repr__(self):
         return (f'Dither(amplitude={self.amplitude.tolist()}, '

@@ -25,6 +25,7 @@ once (no added delay) and a constant input gives exactly zero in steady state.
 import numpy as np
 
 from .errors import ParameterRangeError
+from .stacking import stack_like, stacked
 
 __all__ = ['LowPass', 'HighPass', 'check_positive']
 
@@ -77,6 +78,19 @@ class LowPass:
         self.x = self.decay * self.x + (1.0 - self.decay) * np.asarray(u, dtype=float)
         return self.x
 
+    def batch_key(self):
+        """Return the layout of this filter (filters of equal layout stack)."""
+        return ('LowPass', tuple(np.shape(self.x)))
+
+    @classmethod
+    def stack(cls, filters):
+        """Return one filter of B runs (state (B, *shape)), see :mod:`rlses_ros.core.stacking`."""
+        out = stack_like(filters, arrays=('x',), shared=('shape',))
+        out.decay = stacked([f.decay for f in filters], len(filters[0].shape))
+        out.frequency = stacked([f.frequency for f in filters])
+        out.shape = (len(filters),) + tuple(filters[0].shape)
+        return out
+
     def __repr__(self):
         return f'LowPass(frequency={self.frequency}, sample_time={self.sample_time}, x={self.x})'
 
@@ -108,6 +122,15 @@ class HighPass:
         out = u - self.lowpass.x          # s/(s+a)[u] = u - a/(s+a)[u]
         self.lowpass.update(u)
         return out
+
+    def batch_key(self):
+        """Return the layout of this filter (filters of equal layout stack)."""
+        return ('HighPass',) + self.lowpass.batch_key()
+
+    @classmethod
+    def stack(cls, filters):
+        """Return one filter of B runs (see :meth:`LowPass.stack`)."""
+        return stack_like(filters, children=('lowpass',))
 
     def __repr__(self):
         return f'HighPass(frequency={self.frequency}, state={self.lowpass.x})'

@@ -29,6 +29,7 @@ import numpy as np
 
 from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive
+from .stacking import count, matvec, stack_like, stacked, vecdot
 
 __all__ = ['RecursiveLeastSquares']
 
@@ -137,9 +138,9 @@ class RecursiveLeastSquares:
         moving theta_hat).
         """
         A = np.asarray(A, dtype=float)
-        self.x = A @ self.x                                          # h' = A h
-        self.P = A @ self.P @ A.T                                    # P' = A P A'
-        self.P = 0.5 * (self.P + self.P.T)                           # keep P symmetric
+        self.x = matvec(A, self.x)                                   # h' = A h
+        self.P = A @ self.P @ np.swapaxes(A, -1, -2)                 # P' = A P A'
+        self.P = 0.5 * (self.P + np.swapaxes(self.P, -1, -2))        # keep P symmetric
 
     def update(self, z, phi, extra_forgetting=0.0):
         r"""
@@ -149,19 +150,36 @@ class RecursiveLeastSquares:
         :math:`e^{-\gamma_k}` in this step (time-varying forgetting: the estimate is still
         the exact weighted least-squares fit, with weights multiplied by that factor).
         """
-        phi = np.asarray(phi, dtype=float).reshape(self.n)
-        lam = self.lam * np.exp(-extra_forgetting) if extra_forgetting else self.lam
+        phi = np.asarray(phi, dtype=float).reshape(self.x.shape)
+        lam = self.lam * np.exp(-extra_forgetting) if np.any(extra_forgetting) else self.lam
+        lam = np.asarray(lam)[..., None, None]
         P_bar = self.P / lam                                         # forgetting: P / lambda
-        if self.covariance_max is not None and np.trace(P_bar) > self.covariance_max * self.n:
-            P_bar = self.P                                           # wind-up guard: no forgetting
-            self.forgetting_suspended += 1
-        Pphi = P_bar @ phi
-        gain = Pphi / (1.0 / self.weight + phi @ Pphi)               # K = P phi/(1/w + phi'P phi)
-        eps = float(z) - self.x @ phi                                # eps = z - h' phi  (rls3/31)
-        self.x = self.x + gain * eps                                 # h += K eps        (rls1/11)
-        self.P = P_bar - np.outer(gain, Pphi)                        # P = P - K phi' P  (rls2/21)
-        self.P = 0.5 * (self.P + self.P.T)                           # keep P symmetric
+        if self.covariance_max is not None:
+            over = np.trace(P_bar, axis1=-2, axis2=-1) > self.covariance_max * self.n
+            if np.any(over):                                         # wind-up guard:
+                P_bar = np.where(over[..., None, None], self.P, P_bar)   # no forgetting
+                self.forgetting_suspended = count(self.forgetting_suspended, over[..., None])
+        Pphi = matvec(P_bar, phi)
+        gain = Pphi / (1.0 / self.weight + vecdot(phi, Pphi))[..., None]  # K = P phi/(1/w +
+        eps = z - vecdot(self.x, phi)                                # phi'P phi); eps = z - h'phi
+        self.x = self.x + gain * eps[..., None]                      # h += K eps        (rls1/11)
+        self.P = P_bar - gain[..., :, None] * Pphi[..., None, :]     # P = P - K phi' P  (rls2/21)
+        self.P = 0.5 * (self.P + np.swapaxes(self.P, -1, -2))        # keep P symmetric
         return self.x
+
+    def batch_key(self):
+        """Return the layout of this RLS (estimators of equal layout stack)."""
+        return ('RecursiveLeastSquares', self.n, self.sample_time, self.covariance_max is None)
+
+    @classmethod
+    def stack(cls, estimators):
+        """Return one RLS of B runs (x (B, n), P (B, n, n)): :mod:`rlses_ros.core.stacking`."""
+        out = stack_like(estimators, arrays=('x', 'P', 'x0', 'P0', 'lam', 'weight',
+                                             'forgetting', 'forgetting_suspended'),
+                         shared=('sample_time', 'n'))
+        if estimators[0].covariance_max is not None:
+            out.covariance_max = stacked([e.covariance_max for e in estimators])
+        return out
 
     def __repr__(self):
         return (f'RecursiveLeastSquares(n={self.n}, forgetting={self.forgetting}, '

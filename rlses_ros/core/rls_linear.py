@@ -21,6 +21,7 @@ import numpy as np
 from .errors import ParameterRangeError
 from .filters import check_positive, HighPass
 from .rls import RecursiveLeastSquares
+from .stacking import plain, stack_like
 
 __all__ = ['LinearRLSEstimator', 'REGRESSORS']
 
@@ -125,22 +126,35 @@ class LinearRLSEstimator:
 
     def update(self, t, y, theta, dither=None):
         """Process the pair (y_k, theta_k) of step k; return the gradient estimate."""
-        theta = np.asarray(theta, dtype=float).reshape(self.n)
+        theta = np.asarray(theta, dtype=float).reshape(np.shape(self.phi))
+        y = plain(np.array(y, dtype=float))
         if not self._started:
             # start the filters in steady state at the first sample: z_0 = 0, phi_0 = 0
             self.z_filter.reset(y)
             self.phi_filter.reset(theta)
-            self._prev = (float(y), theta.copy())
+            self._prev = (y, theta.copy())
             self._started = True
         if self.regressor == 'filtered':
-            self.z = float(self.z_filter.update(y))                  # z = s/(s+wl) [y]
+            self.z = plain(self.z_filter.update(y))                  # z = s/(s+wl) [y]
             self.phi = self.phi_filter.update(theta)                 # phi = s/(s+wl) [theta]
         else:
             y_prev, th_prev = self._prev
-            self.z = (float(y) - y_prev) / self.sample_time          # z = dy/dt
+            self.z = (y - y_prev) / self.sample_time                 # z = dy/dt
             self.phi = (theta - th_prev) / self.sample_time          # phi = dtheta/dt
-            self._prev = (float(y), theta.copy())
+            self._prev = (y, theta.copy())
         return self.rls.update(self.z, self.phi).copy()
+
+    def batch_key(self):
+        """Return the layout of this estimator (estimators of equal layout stack)."""
+        return ('LinearRLSEstimator', self.n, self.sample_time, self.regressor,
+                self._started) + self.rls.batch_key()
+
+    @classmethod
+    def stack(cls, estimators):
+        """Return one estimator of B runs: :mod:`rlses_ros.core.stacking`."""
+        return stack_like(estimators, arrays=('z', 'phi'),
+                          shared=('sample_time', 'regressor', '_started', '_prev'),
+                          children=('z_filter', 'phi_filter', 'rls'))
 
     def __repr__(self):
         return (f'LinearRLSEstimator(n={self.n}, gradient={self.gradient}, '
