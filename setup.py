@@ -29,7 +29,7 @@ setup(
     # rclpy and the message packages come from ROS (apt on a ROS machine, the ros-jazzy-*
     # wheels in requirements.txt here), so they are deliberately not listed.
     install_requires=['numpy', 'pyyaml', 'mcap', 'mcap-ros2-support'],
-    extras_require={'plot': ['matplotlib'], 'foxglove': ['foxglove-sdk']},
+    extras_require={'plot': ['matplotlib'], 'foxglove': ['foxglove-sdk'], 'ray': ['ray>=2.6']},
     python_requires='>=3.10',
     zip_safe=True,
     maintainer='rlses_ros maintainers',

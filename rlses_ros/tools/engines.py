@@ -2,7 +2,8 @@
 Where a sweep's tasks run: a local pool of worker processes, or a Ray cluster.
 
 Both engines take a function and a list of tasks and yield ``(task index, result, error)``
-as tasks finish, in whatever order they finish; the caller puts results in order.  Neither
+as tasks finish, in whatever order they finish (and ``None`` after each :data:`HEARTBEAT`
+seconds without one, so the caller can save and report); the caller puts results in order.  Neither
 changes what a task computes: a task carries its whole definition (scenario text,
 overrides, seeds) and returns metrics, so results do not depend on the engine.
 
@@ -20,12 +21,15 @@ import ipaddress
 import multiprocessing
 import os
 import signal
+import socket
 
 from .sweep_plan import SweepError
 
-__all__ = ['LocalEngine', 'RayEngine', 'make_engine', 'ENGINES']
+__all__ = ['LocalEngine', 'RayEngine', 'make_engine', 'ENGINES', 'HEARTBEAT']
 
 ENGINES = ('local', 'ray')
+#: seconds after which imap yields None when no task has finished
+HEARTBEAT = 1.0
 
 
 def _ignore_sigint():
@@ -64,7 +68,15 @@ class LocalEngine:
         ctx = multiprocessing.get_context('spawn')
         self.pool = ctx.Pool(min(self.workers, len(tasks)), initializer=_ignore_sigint)
         items = [(func, i, task) for i, task in enumerate(tasks)]
-        yield from self.pool.imap_unordered(_call, items, chunksize=1)
+        results = self.pool.imap_unordered(_call, items, chunksize=1)
+        for _ in range(len(tasks)):
+            while True:
+                try:
+                    item = results.next(timeout=HEARTBEAT)
+                    break
+                except multiprocessing.TimeoutError:
+                    yield None
+            yield item
         self.close()
 
     def close(self, cancel=False):
@@ -116,6 +128,8 @@ class RayEngine:
         if self.started:
             return
         kwargs = {'log_to_driver': False, 'include_dashboard': False}
+        if self.address and self.address != 'auto':
+            self._reachable(self.address)
         if self.address:
             kwargs['address'] = self.address
             host = _loopback_host(self.address)
@@ -131,6 +145,18 @@ class RayEngine:
                 from None
         self.started = True
 
+    @staticmethod
+    def _reachable(address, timeout=10.0):
+        """Raise SweepError unless the cluster's port accepts a connection (Ray would retry)."""
+        host, _, port = address.rpartition(':')
+        try:
+            with socket.create_connection((host.strip('[]') or 'localhost', int(port)),
+                                          timeout=timeout):
+                pass
+        except (OSError, ValueError) as exc:
+            raise SweepError(f'--address {address}: cannot connect to the Ray cluster: '
+                             f'{exc}') from None
+
     def imap(self, func, tasks):
         """Yield (index, result, error) of ``func(task)`` for every task, as they finish."""
         if not tasks:
@@ -140,7 +166,9 @@ class RayEngine:
         remote = ray.remote(num_cpus=1, max_retries=0)(_call)
         self.refs = {remote.remote((func, i, task)): i for i, task in enumerate(tasks)}
         while self.refs:
-            done, _ = ray.wait(list(self.refs), num_returns=1)
+            done, _ = ray.wait(list(self.refs), num_returns=1, timeout=HEARTBEAT)
+            if not done:
+                yield None
             for ref in done:
                 index = self.refs.pop(ref)
                 try:

@@ -55,6 +55,7 @@ class Progress:
         self.label = label
         self.t0 = time.monotonic()
         self.last = -1e9
+        self.shown = None
 
     def line(self):
         """Return the progress text."""
@@ -74,7 +75,9 @@ class Progress:
         now = time.monotonic()
         if not final and now - self.last < self.interval:
             return
-        self.last = now
+        if final and not self.tty and self.shown == (self.done, self.failed):
+            return                                       # a log has this line already
+        self.last, self.shown = now, (self.done, self.failed)
         end = '\n' if final or not self.tty else ''
         self.stream.write(('\r' if self.tty else '') + self.line() + ('   ' if self.tty else '')
                           + end)
@@ -97,8 +100,12 @@ def make_tasks(jobs, nodes=False, record_dir=None, metrics=None, size=None, tota
 
 
 def iter_outcomes(engine, tasks):
-    """Yield the :class:`~.sweep_task.Outcome` of every job, as tasks finish."""
-    for index, result, error in engine.imap(run_task, tasks):
+    """Yield the :class:`~.sweep_task.Outcome` of every job as tasks finish (None: a beat)."""
+    for item in engine.imap(run_task, tasks):
+        if item is None:
+            yield None
+            continue
+        index, result, error = item
         if error is not None:
             for job in tasks[index].jobs:
                 yield Outcome(job.key, error=error)
@@ -189,6 +196,8 @@ def execute(definition, engine, out_dir, *, records=False, rank=None, progress=T
     index_of = {run.key(): run for run in runs}
     todo = [run for run in runs if run.key() not in rows]
     sc = definition.scenario
+    if todo and hasattr(engine, 'start'):
+        engine.start()                                   # (Ray: connect, count the CPUs)
     describe = _describe(definition, engine, len(runs))
     _write_yaml(os.path.join(out_dir, 'sweep.yaml'), describe)
     record_dir = os.path.join(out_dir, 'records') if records else None
@@ -205,10 +214,17 @@ def execute(definition, engine, out_dir, *, records=False, rank=None, progress=T
         return mine + extra
 
     meter = Progress(len(runs), len(runs) - len(todo), stream) if progress else None
-    failed, interrupted, last_write = 0, False, time.monotonic()
+    failed, interrupted, last_write, unsaved = 0, False, time.monotonic(), False
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         for outcome in iter_outcomes(engine, tasks):
+            if outcome is None:                          # nothing finished for a while
+                if unsaved:
+                    write_rows(results_csv, identity, ordered(), records)
+                    last_write, unsaved = time.monotonic(), False
+                if meter:
+                    meter.update()
+                continue
             run = by_index[outcome.key]
             row = dict(zip(identity, run.key()))
             row.update(outcome.metrics or {})
@@ -220,9 +236,10 @@ def execute(definition, engine, out_dir, *, records=False, rank=None, progress=T
             rows[run.key()] = row
             if meter:
                 meter.update(meter.done + 1, failed)
+            unsaved = True
             if time.monotonic() - last_write > WRITE_INTERVAL:
                 write_rows(results_csv, identity, ordered(), records)
-                last_write = time.monotonic()
+                last_write, unsaved = time.monotonic(), False
     except KeyboardInterrupt:
         interrupted = True
         engine.close(cancel=True)
@@ -288,7 +305,26 @@ def _definition(args):
         check_names(probe, execs)
     except UnknownParameterError as exc:
         raise SweepError(f'--grid: {exc}') from None
+    if args.rank:
+        names = _metric_names(base)
+        if names and args.rank not in names:
+            raise SweepError(f'--rank {args.rank!r}: is not a metric of these runs: one of '
+                             f'{names}')
     return definition
+
+
+def _metric_names(scenario):
+    """Return the metric names of runs of ``scenario`` (from a run of two steps), or []."""
+    import numpy as np
+    from rlses_ros.analysis.metrics import compute_metrics
+    from rlses_ros.core.simulator import build_run, simulate
+    try:
+        _, params = build_run(scenario)
+        with np.errstate(all='ignore'):
+            run = simulate(scenario, duration=2 * params['plant']['sample_time'])
+        return list(compute_metrics(run))
+    except Exception:   # noqa: BLE001 (the runs will report what is wrong)
+        return []
 
 
 def sweep_main(argv=None):

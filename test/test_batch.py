@@ -1,0 +1,155 @@
+"""
+The batch simulator against the single-run simulator it must equal.
+
+Every shipped scenario (default design and the paper's scheme, every study), several seeds
+and per-run parameters in one batch: each run's arrays equal those of ``simulate`` of that
+run to 1e-12 (in practice bit for bit).  Also: runs of different kinds in one call, a run
+that fails among good ones, a core that cannot be stacked (row by row in the same loop),
+and the stacked cores' own contract (stacking a single core changes nothing).
+"""
+
+import glob
+import os
+
+import numpy as np
+from plant_sim_nodes.maps import StaticMapPlant
+import pytest
+from rlses_ros.core.batch import simulate_batch
+from rlses_ros.core.controller import ESController
+from rlses_ros.core.rls import RecursiveLeastSquares
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.core.simulator import simulate
+from rlses_ros.core.stacking import matvec, vecdot
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENARIOS = sorted(glob.glob(os.path.join(ROOT, 'config', '*.yaml'))
+                   + glob.glob(os.path.join(ROOT, 'config', 'paper', '*.yaml')))
+FIELDS = ('t', 'y', 'y_true', 'theta', 'theta_hat', 'gradient', 'stamps')
+#: the issue's bound; the cores are written so that a batch row is the single run exactly
+TOL = 1e-12
+
+
+def assert_same_run(batch, single):
+    """Assert two RunData are equal (to TOL), field by field, plant fields included."""
+    assert not isinstance(batch, Exception), batch
+    for name in FIELDS:
+        a, b = np.asarray(getattr(batch, name)), np.asarray(getattr(single, name))
+        assert a.shape == b.shape, name
+        np.testing.assert_allclose(a, b, rtol=0, atol=TOL, err_msg=name)
+    assert set(batch.plant) == set(single.plant)
+    for name in single.plant:
+        np.testing.assert_allclose(batch.plant[name], single.plant[name], rtol=0, atol=TOL,
+                                   err_msg=name)
+    assert batch.plant_info == single.plant_info
+    assert batch.run_info == single.run_info
+
+
+def variants(path):
+    """Return (scenario, seed, duration) of 4 runs that differ in seed and parameters."""
+    base = load_scenario(path)
+    abs_run = 'abs' in os.path.basename(path)
+    duration = None if abs_run else 2.0          # the ABS runs end at their stop (~3.8 s)
+    gain = base.params('controller').get('gain', 10.0)
+    scaled = [[g * 0.5 for g in gain] if isinstance(gain, list) else gain * 0.5]
+    noise = base.params('plant').get('noise_sigma', 0.1)
+    return [(base, 1, duration), (base, 2, duration),
+            (base.with_overrides([('controller', 'gain', scaled[0])]), 3, duration),
+            (base.with_overrides([('plant', 'noise_sigma', 2.0 * noise)]), 4, duration)]
+
+
+@pytest.mark.parametrize('path', SCENARIOS, ids=[os.path.relpath(p, ROOT) for p in SCENARIOS])
+def test_a_batch_equals_the_single_runs_of_every_shipped_scenario(path):
+    items = variants(path)
+    batch = simulate_batch(items)
+    for item, run in zip(items, batch):
+        assert_same_run(run, simulate(*item))
+    # the runs differ (else the comparison could not see rows mixed up)
+    assert not np.array_equal(batch[0].y, batch[1].y)
+
+
+def test_runs_of_different_kinds_in_one_call_keep_their_order_and_values():
+    paths = [os.path.join(ROOT, 'config', name) for name in (
+        'scalar_rls.yaml', 'abs_classical.yaml', 'vector_classical.yaml', 'scalar_classical.yaml',
+        'abs_classical.yaml')]
+    items = [(load_scenario(p), seed, 1.5 if 'abs' not in p else None)
+             for p, seed in zip(paths, (5, 6, 7, 8, 9))]
+    batch = simulate_batch(items)
+    for item, run in zip(items, batch):
+        assert_same_run(run, simulate(*item))
+    assert len(batch[1].t) != len(batch[0].t)      # an ABS run ends at its own stop
+
+
+def test_a_failing_run_reports_its_error_and_the_others_are_unchanged():
+    base = load_scenario(os.path.join(ROOT, 'config', 'scalar_classical.yaml'))
+    bad = base.with_overrides([('/**', 'dither_amplitude', [0.0])])   # M = 2/a: fails at step 0
+    unknown = base.with_overrides([('estimator', 'no_such_parameter', 1.0)])
+    items = [(base, 1, 1.0), (bad, 2, 1.0), (base, 3, 1.0), (unknown, 4, 1.0)]
+    batch = simulate_batch(items)
+    assert isinstance(batch[1], Exception) and 'dither_amplitude' in str(batch[1])
+    assert isinstance(batch[3], Exception) and 'no_such_parameter' in str(batch[3])
+    assert_same_run(batch[0], simulate(*items[0]))
+    assert_same_run(batch[2], simulate(*items[2]))
+
+
+def test_cores_that_do_not_stack_run_row_by_row_in_the_same_loop(monkeypatch):
+    monkeypatch.setattr(StaticMapPlant, 'batch_key', lambda self: None)
+    base = load_scenario(os.path.join(ROOT, 'config', 'vector_classical.yaml'))
+    items = [(base, seed, 1.0) for seed in (1, 2, 3)]
+    for item, run in zip(items, simulate_batch(items)):
+        assert_same_run(run, simulate(*item))
+
+
+def test_a_batch_split_differently_gives_the_same_runs():
+    base = load_scenario(os.path.join(ROOT, 'config', 'paper', 'vector_rls.yaml'))
+    items = [(base, seed, 1.0) for seed in range(1, 6)]
+    whole = simulate_batch(items)
+    split = simulate_batch(items, batch_max=2)
+    for a, b in zip(whole, split):
+        assert_same_run(a, b)
+
+
+def test_products_over_the_last_axes_equal_the_single_products_bit_for_bit():
+    rng = np.random.default_rng(7)
+    A, x, y = rng.standard_normal((9, 6, 6)), rng.standard_normal((9, 6)), rng.standard_normal(
+        (9, 6))
+    for i in range(9):
+        assert matvec(A, x)[i].tolist() == (A[i] @ x[i]).tolist()
+        assert vecdot(x, y)[i] == x[i] @ y[i]
+
+
+def test_stacked_controller_and_rls_rows_follow_their_own_parameters():
+    c1 = ESController([0.0, 1.0], 0.01, gain=2.0, dither_amplitude=[0.1, 0.2],
+                      dither_frequency=[3.0, 5.0], theta_max=[0.5, 2.0])
+    c2 = ESController([1.0, -1.0], 0.01, gain=[1.0, 4.0], rate_limit=0.5)
+    both = ESController.stack([c1, c2])
+    singles = [ESController([0.0, 1.0], 0.01, gain=2.0, dither_amplitude=[0.1, 0.2],
+                            dither_frequency=[3.0, 5.0], theta_max=[0.5, 2.0]),
+               ESController([1.0, -1.0], 0.01, gain=[1.0, 4.0], rate_limit=0.5)]
+    r1 = RecursiveLeastSquares(2, 0.5, 100.0, 0.01, covariance_max=50.0)
+    r2 = RecursiveLeastSquares(2, 2.0, [10.0, 1.0], 0.01, covariance_max=1e9)
+    rls = RecursiveLeastSquares.stack([r1, r2])
+    rls_singles = [RecursiveLeastSquares(2, 0.5, 100.0, 0.01, covariance_max=50.0),
+                   RecursiveLeastSquares(2, 2.0, [10.0, 1.0], 0.01, covariance_max=1e9)]
+    rng = np.random.default_rng(3)
+    for k in range(200):
+        t = 0.01 * k
+        theta, sample = both.output(t)
+        g = rng.standard_normal((2, 2)) * 30.0
+        both.update(g)
+        phi, z = rng.standard_normal((2, 2)), rng.standard_normal(2)
+        rls.update(z, phi)
+        for i, (c, r) in enumerate(zip(singles, rls_singles)):
+            th, s = c.output(t)
+            assert theta[i].tolist() == th.tolist()
+            assert sample.unit[i].tolist() == s.unit.tolist()
+            c.update(g[i])
+            r.update(z[i], phi[i])
+            assert both.theta_hat[i].tolist() == c.theta_hat.tolist()
+            assert rls.x[i].tolist() == r.x.tolist() and rls.P[i].tolist() == r.P.tolist()
+    # the bounds, the rate limit and the wind-up guard acted, each in its own row only
+    assert both.saturation_count.tolist() == [singles[0].saturation_count, 0] and \
+        singles[0].saturation_count > 0
+    assert both.rate_limited_count.tolist() == [0, singles[1].rate_limited_count] and \
+        singles[1].rate_limited_count > 0
+    assert rls.forgetting_suspended.tolist() == [rls_singles[0].forgetting_suspended, 0] and \
+        rls_singles[0].forgetting_suspended > 0

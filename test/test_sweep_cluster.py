@@ -1,0 +1,211 @@
+"""
+``rlses sweep`` on a real local Ray cluster and through the node processes.
+
+The Ray cluster is started once for this module (``ray start --head`` on a free port of
+127.0.0.2, a token of its own, its own temporary folder, in a process group of its own) and
+stopped afterwards, also when a test fails: SIGINT to its group, then SIGKILL, and the test
+checks that no process of the group is left.  Every connection stays on loopback
+(``--node-ip-address=127.0.0.2``, the driver bound to the same address).
+
+The acceptance sweep (6 seeds x 2 gains) must give the same results.csv on Ray as on the
+local engine; a failing run must be reported in its row; Ctrl-C must keep what finished.
+The ``--nodes`` sweep must give the metrics of the offline sweep (the node runs equal the
+offline simulator bit for bit) and keep a record of every run with ``--records``.
+"""
+
+import csv
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+import pytest
+from rlses_ros.records.reader import read_run
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCALAR = os.path.join(ROOT, 'config', 'scalar_classical.yaml')
+ACCEPTANCE = ['--seeds', '1-6', '--grid', 'controller.gain=[0.004, 0.008]', '--duration', '3']
+HOST = '127.0.0.2'
+#: bound of the cluster's start and of each sweep (a healthy one takes seconds)
+TIMEOUT = 180
+
+
+def read_csv(path):
+    with open(path, newline='', encoding='utf-8') as f:
+        return list(csv.DictReader(f))
+
+
+def free_port(host=HOST):
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def _group_alive(pgid):
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.fixture(scope='module')
+def ray_cluster():
+    """Start a local Ray head on 127.0.0.2; yield (address, env); stop every process of it."""
+    import ray  # noqa: F401 (installed by make venv: requirements-dev.txt)
+    tmp = tempfile.mkdtemp(prefix='rlses_ray_', dir='/tmp')      # short: Ray's unix sockets
+    env = dict(os.environ, RAY_AUTH_MODE='token', RAY_AUTH_TOKEN=secrets.token_hex(16),
+               RAY_USAGE_STATS_ENABLED='0')
+    port = free_port()
+    log = os.path.join(tmp, 'ray_start.log')
+    ray = os.path.join(os.path.dirname(sys.executable), 'ray')
+    with open(log, 'wb') as out:
+        head = subprocess.Popen(
+            [ray, 'start', '--head', f'--port={port}', f'--node-ip-address={HOST}',
+             '--num-cpus=2', '--include-dashboard=false', '--disable-usage-stats',
+             f'--temp-dir={tmp}', '--block'],
+            env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True)
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        while 'Ray runtime started' not in open(log, encoding='utf-8', errors='replace').read():
+            assert head.poll() is None, open(log, encoding='utf-8', errors='replace').read()
+            assert time.monotonic() < deadline, 'ray start did not report the runtime started'
+            time.sleep(0.2)                   # polling the start log, not synchronising
+        yield f'{HOST}:{port}', env
+    finally:
+        for sig, wait in ((signal.SIGINT, 30), (signal.SIGKILL, 10)):
+            if not _group_alive(head.pid):
+                break
+            os.killpg(head.pid, sig)
+            deadline = time.monotonic() + wait
+            while _group_alive(head.pid) and time.monotonic() < deadline:
+                try:
+                    head.wait(timeout=0.2)
+                except subprocess.TimeoutExpired:
+                    pass
+        if head.poll() is None:
+            head.wait(timeout=10)
+        alive = _group_alive(head.pid)
+        shutil.rmtree(tmp, ignore_errors=True)
+        assert not alive, 'processes of the Ray cluster survived SIGKILL'
+
+
+def sweep(*argv, env=None, timeout=TIMEOUT):
+    """Run ``rlses sweep`` as a process; return the CompletedProcess."""
+    return subprocess.run([sys.executable, '-m', 'rlses_ros.tools.cli', 'sweep', *argv],
+                          capture_output=True, text=True, env=env, timeout=timeout,
+                          stdin=subprocess.DEVNULL)
+
+
+def test_ray_gives_the_results_of_the_local_engine(ray_cluster, tmp_path):
+    address, env = ray_cluster
+    local = sweep(SCALAR, *ACCEPTANCE, '--workers', '2', '-o', str(tmp_path / 'local'))
+    assert local.returncode == 0, local.stderr
+    on_ray = sweep(SCALAR, *ACCEPTANCE, '--engine', 'ray', '--address', address, '-o',
+                   str(tmp_path / 'ray'), env=env)
+    assert on_ray.returncode == 0, on_ray.stderr
+    assert (tmp_path / 'ray' / 'results.csv').read_text() == \
+        (tmp_path / 'local' / 'results.csv').read_text()
+    rows = read_csv(tmp_path / 'ray' / 'results.csv')
+    assert len(rows) == 12 and all(r['error'] == '' and r['final_error'] for r in rows)
+    assert (tmp_path / 'ray' / 'summary.csv').read_text() == \
+        (tmp_path / 'local' / 'summary.csv').read_text()
+    meta = yaml.safe_load((tmp_path / 'ray' / 'sweep.yaml').read_text())
+    assert meta['engine']['engine'] == 'ray' and meta['engine']['address'] == address
+    assert meta['engine']['cluster_cpus'] == 2.0
+
+
+def test_a_failing_run_on_ray_is_reported_in_its_row(ray_cluster, tmp_path):
+    address, env = ray_cluster
+    done = sweep(os.path.join(ROOT, 'config', 'scalar_rls.yaml'), '--seeds', '1',
+                 '--duration', '1', '--grid', 'estimator.forgetting=[-1.0, 0.05]',
+                 '--engine', 'ray', '--address', address, '-o', str(tmp_path / 'r'), env=env)
+    assert done.returncode == 1, done.stderr
+    rows = read_csv(tmp_path / 'r' / 'results.csv')
+    assert 'forgetting' in rows[0]['error'] and rows[1]['error'] == ''
+    assert float(rows[1]['final_error']) < 0.05
+
+
+def test_a_wrong_address_is_one_line(ray_cluster, tmp_path):
+    _, env = ray_cluster
+    done = sweep(SCALAR, '--duration', '1', '--engine', 'ray', '--address',
+                 f'{HOST}:{free_port()}', '-o', str(tmp_path / 'x'), env=env, timeout=120)
+    assert done.returncode == 2 and 'cannot connect to the Ray cluster' in done.stderr
+    assert len([line for line in done.stderr.splitlines() if 'rlses sweep' in line]) == 1
+
+
+BLOCKING = '''
+import sys
+import threading
+
+from rlses_ros.analysis.metrics import compute_metrics
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.tools.engines import RayEngine
+from rlses_ros.tools.sweep import execute
+from rlses_ros.tools.sweep_plan import SweepDefinition
+
+
+def blocking(run):
+    if run.run_info['seed'] >= 3:
+        threading.Event().wait()
+    return compute_metrics(run)
+
+
+d = SweepDefinition(load_scenario(sys.argv[1]), [1, 2, 3, 4], duration=1.0)
+r = execute(d, RayEngine(sys.argv[3]), sys.argv[2], metrics=blocking, chunk=1)
+sys.exit(130 if r.interrupted else 0)
+'''
+
+
+def test_ctrl_c_on_ray_keeps_what_finished(ray_cluster, tmp_path):
+    """Last in the module: the blocked tasks may hold the cluster's CPUs until it stops."""
+    address, env = ray_cluster
+    script = tmp_path / 'blocking_ray.py'
+    script.write_text(BLOCKING)
+    out = tmp_path / 'sweep'
+    proc = subprocess.Popen([sys.executable, str(script), SCALAR, str(out), address], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + TIMEOUT
+        rows = []
+        while time.monotonic() < deadline and len(rows) < 2 and proc.poll() is None:
+            time.sleep(0.1)                   # polling the results file, not synchronising
+            if (out / 'results.csv').exists():
+                rows = read_csv(out / 'results.csv')
+        assert len(rows) == 2, proc.stderr.read().decode() if proc.poll() is not None else ''
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert [r['seed'] for r in read_csv(out / 'results.csv')] == ['1', '2']
+
+
+# -- through the node processes ---------------------------------------------------------------
+def test_a_nodes_sweep_gives_the_offline_metrics_and_keeps_records(tmp_path):
+    argv = [SCALAR, '--seeds', '3', '--grid', 'controller.gain=[0.004, 0.008]',
+            '--duration', '1']
+    offline = sweep(*argv, '-o', str(tmp_path / 'offline'))
+    assert offline.returncode == 0, offline.stderr
+    nodes = sweep(*argv, '--nodes', '--records', '--workers', '2', '-o',
+                  str(tmp_path / 'nodes'))
+    assert nodes.returncode == 0, nodes.stderr
+    off = read_csv(tmp_path / 'offline' / 'results.csv')
+    on = read_csv(tmp_path / 'nodes' / 'results.csv')
+    assert len(on) == 2
+    for a, b in zip(off, on):
+        assert b['error'] == ''
+        for key in ('steps', 'settle_time', 'final_error', 'y_loss', 'iae'):
+            assert a[key] == b[key], key
+        record = tmp_path / 'nodes' / b['record']
+        assert record.exists() and read_run(str(record)).count('theta_hat') == int(b['steps'])
+    assert off[0]['final_error'] != off[1]['final_error']
+    assert yaml.safe_load((tmp_path / 'nodes' / 'sweep.yaml').read_text())['mode'] == 'nodes'
