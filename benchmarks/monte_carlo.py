@@ -6,6 +6,7 @@ Usage::
 
     .venv/bin/python benchmarks/monte_carlo.py [--seeds 20] [--json out.json]
         [--markdown out.md] [--studies scalar ...] [--processes 2]
+        [--engine local|ray] [--address HOST:PORT]      # the engines of `rlses sweep`
     .venv/bin/python benchmarks/monte_carlo.py --generalisation [--gen-seeds 10]
         [--hessian full|diagonal]                    # also the quadratic-map sweep
     .venv/bin/python benchmarks/monte_carlo.py --lag-sensitivity   # also input_lag 0..0.2 s
@@ -44,12 +45,16 @@ absolute: every component within +-0.02 of u* (u* may be near 0).
 
 ``--lag-sensitivity`` runs config/dynamic_rls.yaml (plant tau = 0.1 s) with the estimator's
 input_lag 0, 0.05, 0.1 (the default) and 0.2 s.
+
+Every part runs on the machinery of ``rlses sweep`` (rlses_ros.tools.sweep): runs ship as
+small jobs (scenario text, overrides, seed) in tasks of consecutive runs, each task
+simulated as one batch (rlses_ros.core.batch, equal to single runs) on a local process pool
+(``--processes``) or a Ray cluster (``--engine ray --address ...``), returning metrics only.
 """
 
 import argparse
 import itertools
 import json
-from multiprocessing import Pool
 import os
 import sys
 import time
@@ -61,7 +66,9 @@ sys.path.insert(0, ROOT)
 
 from rlses_ros.analysis.metrics import compute_metrics, settle_time, SLIP_TOL  # noqa: E402,I100
 from rlses_ros.core.scenario import load_scenario  # noqa: E402
-from rlses_ros.core.simulator import simulate  # noqa: E402
+from rlses_ros.tools.engines import make_engine  # noqa: E402
+from rlses_ros.tools.sweep import iter_outcomes, make_tasks, Progress  # noqa: E402
+from rlses_ros.tools.sweep_task import Job  # noqa: E402
 from tables import markdown_table, text_table  # noqa: E402,I100
 
 STUDIES = ('scalar', 'vector', 'dynamic', 'abs')
@@ -172,13 +179,6 @@ def slip_in_band(r, stop):
     return float(np.mean(np.abs(slip[window] - lam) <= SLIP_TOL * lam))
 
 
-def _run(job):
-    path, seed, overrides = job
-    with np.errstate(all='ignore'):
-        r = simulate(path, seed=seed, overrides=list(overrides))
-    return evaluate(r)
-
-
 def summarise(results):
     """Return {metric: {'median', 'worst'}} over seeds (diverged: 'worst' is the count)."""
     out = {}
@@ -198,31 +198,53 @@ def summarise(results):
 
 #: CPU seconds of the simulations run so far (summed over worker processes)
 CPU_SECONDS = [0.0]
+#: runs per task (simulated as one batch by a worker)
+CHUNK = 32
 
 
-def _timed(item):
-    func, job = item
-    start = time.process_time()
-    return func(job), time.process_time() - start
+def _text(path):
+    with open(path, encoding='utf-8') as f:
+        return f.read()
 
 
-def run_jobs(pool, jobs, func=_run):
-    """Map ``func`` over jobs in the pool (one job per task); add up their CPU time."""
-    out = pool.map(_timed, [(func, job) for job in jobs], chunksize=1)
-    CPU_SECONDS[0] += sum(cpu for _, cpu in out)
-    return [res for res, _ in out]
+def run_jobs(engine, jobs, metrics=evaluate):
+    """
+    Run ``jobs`` ((scenario text, seed, overrides) each) on the sweep engine; return metrics.
+
+    The results are in the order of ``jobs``; a run that fails stops the benchmark with its
+    error (every shipped scenario runs).
+    """
+    sweep_jobs = [Job(i, text, tuple(overrides), seed) for i, (text, seed, overrides)
+                  in enumerate(jobs)]
+    tasks = make_tasks(sweep_jobs, metrics=metrics, size=CHUNK)
+    progress = Progress(len(jobs), label='runs') if sys.stderr.isatty() else None
+    out = [None] * len(jobs)
+    for outcome in iter_outcomes(engine, tasks):
+        if outcome is None:
+            continue
+        if outcome.error:
+            text, seed, overrides = jobs[outcome.key]
+            raise RuntimeError(f'run seed {seed} {list(overrides)}: {outcome.error}')
+        out[outcome.key] = outcome.metrics
+        CPU_SECONDS[0] += outcome.cpu
+        if progress:
+            progress.update(progress.done + 1)
+    if progress:
+        progress.update(final=True)
+    return out
 
 
 # -- studies --------------------------------------------------------------------------------------
-def study_table(pool, seeds, studies=STUDIES, schemes=SCHEMES):
+def study_table(engine, seeds, studies=STUDIES, schemes=SCHEMES):
     """Run every scheme of every study; return {study: {scheme: summary}}."""
     jobs, keys = [], []
     for study in studies:
         for scheme in schemes:
+            text = _text(scheme_path(study, scheme))
             for s in seeds:
-                jobs.append((scheme_path(study, scheme), s, ()))
+                jobs.append((text, s, ()))
                 keys.append((study, scheme))
-    res = run_jobs(pool, jobs)
+    res = run_jobs(engine, jobs)
     table = {}
     for study in studies:
         table[study] = {}
@@ -263,17 +285,20 @@ def gen_amplitude(c, dither):
     return round(float(np.sqrt(2.0 * GEN_SIGMA / c)), 4)
 
 
-def _gen_run(job):
-    n, c, seed, dither, hessian = job
+def gen_text(n, c, seed, dither, hessian):
+    """Return the scenario text of sweep case (n, c, seed, dither, hessian)."""
     u_star, theta0 = gen_case(n, seed)
-    text = GEN_TEMPLATE.format(theta0=theta0, amplitude=[gen_amplitude(c, dither)] * n,
+    return GEN_TEMPLATE.format(theta0=theta0, amplitude=[gen_amplitude(c, dither)] * n,
                                u_star=u_star, curvature=[c] * n, y_star=GEN_Y_STAR,
                                sigma=GEN_SIGMA, duration=GEN_DURATION, hessian=hessian)
-    with np.errstate(all='ignore'):
-        r = simulate(load_scenario(text, text=True), seed=seed)
+
+
+def gen_metrics(r):
+    """Metrics of a generalisation run: settling is absolute, every component within 0.02."""
+    u_star = np.asarray(r.plant_info['theta_star'])
     m = compute_metrics(r)
-    err = r.theta_hat - np.asarray(u_star)
-    st = settle_time(r.t, err, np.zeros(n), tol=GEN_TOL)   # absolute band +-0.02
+    err = r.theta_hat - u_star
+    st = settle_time(r.t, err, np.zeros(u_star.size), tol=GEN_TOL)   # absolute band +-0.02
     finite = bool(np.all(np.isfinite(r.theta_hat)))
     return {'settle_time': np.inf if st is None or not finite else float(st),
             'final_error': float(m['final_error']) if finite else np.inf,
@@ -281,11 +306,11 @@ def _gen_run(job):
             'diverged': float(not finite)}
 
 
-def generalisation(pool, seeds, hessian='full', dithers=('scaled', 'default')):
+def generalisation(engine, seeds, hessian='full', dithers=('scaled', 'default')):
     """Run the default design on quadratic maps; return {dither: {'n=.. c=..': summary}}."""
     jobs = [(n, c, s, d, hessian) for d in dithers for n in GEN_DIMS for c in GEN_CURVATURES
             for s in seeds]
-    res = run_jobs(pool, jobs, _gen_run)
+    res = run_jobs(engine, [(gen_text(*job), job[2], ()) for job in jobs], gen_metrics)
     out = {}
     for d in dithers:
         out[d] = {}
@@ -300,11 +325,11 @@ def generalisation(pool, seeds, hessian='full', dithers=('scaled', 'default')):
 LAGS = (0.0, 0.05, 0.1, 0.2)
 
 
-def lag_sensitivity(pool, seeds, lags=LAGS):
+def lag_sensitivity(engine, seeds, lags=LAGS):
     """Run config/dynamic_rls.yaml (plant tau 0.1 s) with input_lag in ``lags``."""
-    path = scheme_path('dynamic', 'rls')
-    jobs = [(path, s, (f'estimator.input_lag={lag}',)) for lag in lags for s in seeds]
-    res = run_jobs(pool, jobs)
+    text = _text(scheme_path('dynamic', 'rls'))
+    jobs = [(text, s, (f'estimator.input_lag={lag}',)) for lag in lags for s in seeds]
+    res = run_jobs(engine, jobs)
     out = {}
     for lag in lags:
         rs = [m for j, m in zip(jobs, res) if j[2] == (f'estimator.input_lag={lag}',)]
@@ -313,7 +338,7 @@ def lag_sensitivity(pool, seeds, lags=LAGS):
 
 
 # -- classical tuning ---------------------------------------------------------------------------
-def tune_classical(pool, seeds, studies=STUDIES, abs_criterion='slip_estimate_settle_time',
+def tune_classical(engine, seeds, studies=STUDIES, abs_criterion='slip_estimate_settle_time',
                    grid=None):
     """
     Grid search of classical ES (M = 2/a) per study; print and return the best.
@@ -324,8 +349,8 @@ def tune_classical(pool, seeds, studies=STUDIES, abs_criterion='slip_estimate_se
     """
     best = {}
     for study in studies:
-        base = scheme_path(study, 'paper-classical')
-        sc = load_scenario(base)
+        base = _text(scheme_path(study, 'paper-classical'))
+        sc = load_scenario(base, text=True)
         n = len(sc.params('controller').get('theta0', [0.0]))
         combos = list(itertools.product(*(grid or CLASSICAL_GRID).values()))
         jobs, keys = [], []
@@ -339,7 +364,7 @@ def tune_classical(pool, seeds, studies=STUDIES, abs_criterion='slip_estimate_se
             for s in seeds:
                 jobs.append((base, s, ov))
                 keys.append(combo)
-        res = run_jobs(pool, jobs)
+        res = run_jobs(engine, jobs)
         crit = abs_criterion if study == 'abs' else 'settle_time'
         scored = []
         for combo in combos:
@@ -425,6 +450,9 @@ def main(argv=None):
     ap.add_argument('--studies', nargs='*', default=list(STUDIES), choices=STUDIES)
     ap.add_argument('--schemes', nargs='*', default=list(SCHEMES), choices=SCHEMES)
     ap.add_argument('--processes', type=int, default=2, help='worker processes (default 2)')
+    ap.add_argument('--engine', default='local', choices=('local', 'ray'),
+                    help='where the runs go: local processes (default) or a Ray cluster')
+    ap.add_argument('--address', default=None, help='Ray cluster address (--engine ray)')
     ap.add_argument('--tune-classical', action='store_true',
                     help='grid search of the classical scheme instead of the study')
     ap.add_argument('--abs-criterion', default='slip_estimate_settle_time',
@@ -446,19 +474,22 @@ def main(argv=None):
     args = ap.parse_args(argv)
     seeds = list(range(1, args.seeds + 1))
     t0 = time.time()
-    with Pool(args.processes) as pool:
+    engine = make_engine(args.engine, args.processes, args.address)
+    try:
         if args.tune_classical:
-            tune_classical(pool, seeds, args.studies, args.abs_criterion,
+            tune_classical(engine, seeds, args.studies, args.abs_criterion,
                            WIDE_CLASSICAL_GRID if args.wide_grid else None)
             print(f'({time.time() - t0:.1f} s)')
             return 0
-        table = study_table(pool, seeds, args.studies, args.schemes)
+        table = study_table(engine, seeds, args.studies, args.schemes)
         t_study, cpu_study = time.time() - t0, CPU_SECONDS[0]
         gen = {}
         if args.generalisation and not args.no_generalisation:
-            gen = generalisation(pool, list(range(args.gen_seeds)), args.hessian)
+            gen = generalisation(engine, list(range(args.gen_seeds)), args.hessian)
         t_gen, cpu_gen = time.time() - t0 - t_study, CPU_SECONDS[0] - cpu_study
-        lags = lag_sensitivity(pool, seeds) if args.lag_sensitivity else {}
+        lags = lag_sensitivity(engine, seeds) if args.lag_sensitivity else {}
+    finally:
+        engine.close()
     header, rows = study_rows(table)
     print(f'Monte Carlo, offline, seeds 1..{len(seeds)}, median / worst '
           f'({t_study:.1f} s wall on {args.processes} processes, {cpu_study:.1f} s CPU)')

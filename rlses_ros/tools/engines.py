@@ -1,7 +1,8 @@
 """
 Where a sweep's tasks run: a local pool of worker processes, or a Ray cluster.
 
-Both engines take a function and a list of tasks and yield ``(task index, result, error)``
+Both engines (started on first use, stopped by ``close()``) take a function and a list of
+tasks and yield ``(task index, result, error)``
 as tasks finish, in whatever order they finish (and ``None`` after each :data:`HEARTBEAT`
 seconds without one, so the caller can save and report); the caller puts results in order.  Neither
 changes what a task computes: a task carries its whole definition (scenario text,
@@ -65,8 +66,9 @@ class LocalEngine:
         """Yield (index, result, error) of ``func(task)`` for every task, as they finish."""
         if not tasks:
             return
-        ctx = multiprocessing.get_context('spawn')
-        self.pool = ctx.Pool(min(self.workers, len(tasks)), initializer=_ignore_sigint)
+        if self.pool is None:            # started once, kept until close()
+            ctx = multiprocessing.get_context('spawn')
+            self.pool = ctx.Pool(self.workers, initializer=_ignore_sigint)
         items = [(func, i, task) for i, task in enumerate(tasks)]
         results = self.pool.imap_unordered(_call, items, chunksize=1)
         for _ in range(len(tasks)):
@@ -77,7 +79,6 @@ class LocalEngine:
                 except multiprocessing.TimeoutError:
                     yield None
             yield item
-        self.close()
 
     def close(self, cancel=False):
         """Stop the pool (``cancel``: now, dropping unfinished tasks; else when idle)."""
@@ -175,7 +176,6 @@ class RayEngine:
                     yield ray.get(ref)
                 except Exception as exc:   # noqa: BLE001 (a worker died, a task failed)
                     yield index, None, f'{type(exc).__name__}: {exc}'.splitlines()[0]
-        self.close()
 
     def close(self, cancel=False):
         """Cancel what is still running (``cancel``) and disconnect."""

@@ -245,6 +245,7 @@ def execute(definition, engine, out_dir, *, records=False, rank=None, progress=T
         engine.close(cancel=True)
     finally:
         signal.signal(signal.SIGTERM, old_term)
+        engine.close()
         write_rows(results_csv, identity, ordered(), records)
     if meter:
         meter.update(final=True)
