@@ -2,9 +2,10 @@
 ``rlses sweep`` on a real local Ray cluster and through the node processes.
 
 The Ray cluster is started once for this module (``ray start --head`` on a free port of
-127.0.0.2, a token of its own, its own temporary folder, in a process group of its own) and
-stopped afterwards, also when a test fails: SIGINT to its group, then SIGKILL, and the test
-checks that no process of the group is left.  Every connection stays on loopback
+127.0.0.2, a token of its own, its own temporary folder, in a process group of its own:
+:class:`rlses_ros.tools.raycluster.LocalRayCluster`) and stopped afterwards, also when a
+test fails: SIGINT to its group, then SIGKILL, and the test checks that no process of the
+group is left.  Every connection stays on loopback
 (``--node-ip-address=127.0.0.2``, the driver bound to the same address).
 
 The acceptance sweep (6 seeds x 2 gains) must give the same results.csv on Ray as on the
@@ -15,23 +16,19 @@ offline simulator bit for bit) and keep a record of every run with ``--records``
 
 import csv
 import os
-import secrets
-import shutil
 import signal
-import socket
 import subprocess
 import sys
-import tempfile
 import time
 
 import pytest
 from rlses_ros.records.reader import read_run
+from rlses_ros.tools.raycluster import free_port, HOST, LocalRayCluster
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCALAR = os.path.join(ROOT, 'config', 'scalar_classical.yaml')
 ACCEPTANCE = ['--seeds', '1-6', '--grid', 'controller.gain=[0.004, 0.008]', '--duration', '3']
-HOST = '127.0.0.2'
 #: bound of the cluster's start and of each sweep (a healthy one takes seconds)
 TIMEOUT = 180
 
@@ -41,60 +38,17 @@ def read_csv(path):
         return list(csv.DictReader(f))
 
 
-def free_port(host=HOST):
-    with socket.socket() as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
-
-
-def _group_alive(pgid):
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
 @pytest.fixture(scope='module')
 def ray_cluster():
-    """Start a local Ray head on 127.0.0.2; yield (address, env); stop every process of it."""
+    """A local Ray head on 127.0.0.2 for the module; yield (address, env); stop all of it."""
     import ray  # noqa: F401 (installed by make venv: requirements-dev.txt)
-    tmp = tempfile.mkdtemp(prefix='rlses_ray_', dir='/tmp')      # short: Ray's unix sockets
-    env = dict(os.environ, RAY_AUTH_MODE='token', RAY_AUTH_TOKEN=secrets.token_hex(16),
-               RAY_USAGE_STATS_ENABLED='0')
-    port = free_port()
-    log = os.path.join(tmp, 'ray_start.log')
-    ray = os.path.join(os.path.dirname(sys.executable), 'ray')
-    with open(log, 'wb') as out:
-        head = subprocess.Popen(
-            [ray, 'start', '--head', f'--port={port}', f'--node-ip-address={HOST}',
-             '--num-cpus=2', '--include-dashboard=false', '--disable-usage-stats',
-             f'--temp-dir={tmp}', '--block'],
-            env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True)
+    cluster = LocalRayCluster(cpus=2)
     try:
-        deadline = time.monotonic() + TIMEOUT
-        while 'Ray runtime started' not in open(log, encoding='utf-8', errors='replace').read():
-            assert head.poll() is None, open(log, encoding='utf-8', errors='replace').read()
-            assert time.monotonic() < deadline, 'ray start did not report the runtime started'
-            time.sleep(0.2)                   # polling the start log, not synchronising
-        yield f'{HOST}:{port}', env
+        cluster.start()
+        yield cluster.address, dict(os.environ, **cluster.env)
     finally:
-        for sig, wait in ((signal.SIGINT, 30), (signal.SIGKILL, 10)):
-            if not _group_alive(head.pid):
-                break
-            os.killpg(head.pid, sig)
-            deadline = time.monotonic() + wait
-            while _group_alive(head.pid) and time.monotonic() < deadline:
-                try:
-                    head.wait(timeout=0.2)
-                except subprocess.TimeoutExpired:
-                    pass
-        if head.poll() is None:
-            head.wait(timeout=10)
-        alive = _group_alive(head.pid)
-        shutil.rmtree(tmp, ignore_errors=True)
-        assert not alive, 'processes of the Ray cluster survived SIGKILL'
+        cluster.stop()
+        assert not cluster.alive_after_stop, 'processes of the Ray cluster survived SIGKILL'
 
 
 def sweep(*argv, env=None, timeout=TIMEOUT):
@@ -209,3 +163,26 @@ def test_a_nodes_sweep_gives_the_offline_metrics_and_keeps_records(tmp_path):
         assert record.exists() and read_run(str(record)).count('theta_hat') == int(b['steps'])
     assert off[0]['final_error'] != off[1]['final_error']
     assert yaml.safe_load((tmp_path / 'nodes' / 'sweep.yaml').read_text())['mode'] == 'nodes'
+
+
+def _ray_heads():
+    """Return the temporary folders of the Ray heads running on this host (from /proc)."""
+    found = set()
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as f:
+                args = f.read().decode(errors='replace').split('\0')
+        except OSError:
+            continue
+        found.update(a.split('=', 1)[1] for a in args
+                     if a.startswith('--temp-dir=/tmp/rlses_ray_'))
+    return found
+
+
+def test_ray_without_address_runs_on_a_private_cluster_and_stops_it(tmp_path):
+    before = _ray_heads()
+    done = sweep(SCALAR, '--seeds', '1-2', '--duration', '1', '--engine', 'ray', '--workers',
+                 '1', '-o', str(tmp_path / 'own'))
+    assert done.returncode == 0, done.stderr
+    assert [r['error'] for r in read_csv(tmp_path / 'own' / 'results.csv')] == ['', '']
+    assert _ray_heads() <= before

@@ -12,12 +12,15 @@ overrides, seeds) and returns metrics, so results do not depend on the engine.
   process that runs DDS threads can deadlock), each ignoring SIGINT so that Ctrl-C reaches
   the sweep alone, which then stops the pool and keeps what finished.
 - :class:`RayEngine`: every task a Ray task of one CPU (``ray.init(address=...)``; ``auto``:
-  the cluster started on this host with ``ray start``).  Ray is an optional dependency
-  (``pip install 'rlses_ros[ray]'``); the package must be installed on every node of the
-  cluster.  A loopback address (``127.0.0.2:PORT``) also makes the driver use that address,
-  so that no connection leaves the host.
+  the cluster started on this host with ``ray start``; no address: a private cluster on
+  loopback for this sweep, :class:`~rlses_ros.tools.raycluster.LocalRayCluster`).  Ray is an
+  optional dependency (``pip install 'rlses_ros[ray]'``); rlses_ros must be installed on
+  every node of the cluster.  A loopback address (``127.0.0.2:PORT``) also makes the driver
+  use that address, so that no connection leaves the host.
 """
 
+import importlib.metadata
+import importlib.util
 import ipaddress
 import multiprocessing
 import os
@@ -106,28 +109,37 @@ class RayEngine:
     name = 'ray'
 
     def __init__(self, address=None, workers=None):
-        try:
-            import ray
-        except ImportError:
+        if importlib.util.find_spec('ray') is None:
             raise SweepError("--engine ray: Ray is not installed: pip install "
-                             "'rlses_ros[ray]'") from None
-        self.ray = ray
-        self.address = address
+                             "'rlses_ros[ray]'")
+        self.ray = None                  # imported by start(), after a private cluster's
+        self.address = address           # token is in the environment
         self.workers = workers
         self.refs = {}
         self.started = False
+        self.cluster = None
 
     def describe(self):
         """Return the engine's description for sweep.yaml (with the cluster's CPU count)."""
-        out = {'engine': self.name, 'address': self.address, 'ray': self.ray.__version__}
+        out = {'engine': self.name, 'address': self.address,
+               'ray': importlib.metadata.version('ray')}
+        if self.cluster is not None:
+            out['private_cluster'] = True
         if self.started:
             out['cluster_cpus'] = float(self.ray.cluster_resources().get('CPU', 0))
         return out
 
     def start(self):
-        """Connect to the cluster (``address`` None: Ray starts a local one for the sweep)."""
+        """Connect to the cluster (``address`` None: start a private one on loopback)."""
         if self.started:
             return
+        if not self.address:
+            from .raycluster import LocalRayCluster
+            self.cluster = LocalRayCluster(self.workers or os.cpu_count() or 1).start()
+            self.cluster.apply()
+            self.address = self.cluster.address
+        import ray
+        self.ray = ray
         kwargs = {'log_to_driver': False, 'include_dashboard': False}
         if self.address and self.address != 'auto':
             self._reachable(self.address)
@@ -136,8 +148,6 @@ class RayEngine:
             host = _loopback_host(self.address)
             if host and host != 'localhost':
                 kwargs['_node_ip_address'] = host
-        elif self.workers:
-            kwargs['num_cpus'] = int(self.workers)
         try:
             self.ray.init(**kwargs)
         except Exception as exc:   # noqa: BLE001 (Ray raises several kinds)
@@ -189,6 +199,9 @@ class RayEngine:
         if self.started:
             self.ray.shutdown()
             self.started = False
+        if self.cluster is not None:
+            self.cluster.stop()
+            self.cluster, self.address = None, None
 
 
 def make_engine(name, workers=None, address=None):

@@ -17,6 +17,7 @@ was run.  Running the same command again resumes: runs already in results.csv ar
 """
 
 import argparse
+import importlib.metadata
 import os
 import platform
 import signal
@@ -127,7 +128,7 @@ def _versions(engine):
     out = {'rlses_ros': package_version(), 'python': platform.python_version(),
            'numpy': numpy.__version__}
     if engine.name == 'ray':
-        out['ray'] = engine.ray.__version__
+        out['ray'] = importlib.metadata.version('ray')
     return out
 
 

@@ -1,0 +1,156 @@
+#!/usr/bin/env python3
+"""
+Throughput of the sweep engines against a bare loop, measured side by side in one run.
+
+Usage::
+
+    .venv/bin/python benchmarks/sweep_benchmark.py [--runs 96] [--duration 5]
+        [--scenario config/scalar_rls.yaml] [--rounds 3] [--chunk 16]
+        [--address HOST:PORT | --no-ray] [--json out.json]
+
+The same runs (``--runs`` seeds of the scenario, ``--duration`` s each) go through:
+
+- ``bare loop``: this process calls ``simulate`` + ``compute_metrics`` run after run (what a
+  script without the sweep machinery does);
+- ``tasks here``: this process runs the sweep's tasks itself (``run_task``: the runs of a
+  task simulated as one batch), no engine: the compute every engine has to do;
+- ``local 1`` / ``local 2``: the local engine with 1 and 2 worker processes;
+- ``ray``: the Ray engine on a private 2-CPU cluster on loopback (or ``--address``).
+
+Each engine is started and warmed up (one task) before it is timed, so the numbers are
+steady-state throughput; the start-up is printed apart.  The modes are interleaved
+``--rounds`` times and the medians are compared, so that the load of a shared machine
+falls on all of them alike.  Printed: runs/s of each, the speed-up of 2 workers over 1, and
+the engine overhead per run, (local 1 - tasks here) / runs, against the compute of one run
+in the bare loop.
+"""
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import numpy as np  # noqa: E402,I100
+from rlses_ros.analysis.metrics import compute_metrics  # noqa: E402
+from rlses_ros.core.scenario import load_scenario  # noqa: E402
+from rlses_ros.core.simulator import simulate  # noqa: E402
+from rlses_ros.tools.engines import LocalEngine, RayEngine  # noqa: E402
+from rlses_ros.tools.sweep import iter_outcomes, make_tasks  # noqa: E402
+from rlses_ros.tools.sweep_task import Job, run_task  # noqa: E402
+from tables import text_table  # noqa: E402,I100
+
+
+def jobs_of(text, runs, duration):
+    """Return the benchmark's jobs: seeds 1..runs of the scenario text."""
+    return [Job(i, text, (), i + 1, duration) for i in range(runs)]
+
+
+def bare(text, runs, duration):
+    """Run the jobs one by one in this process with simulate(); return the metrics."""
+    scenario = load_scenario(text, text=True)
+    out = []
+    for i in range(runs):
+        with np.errstate(all='ignore'):
+            out.append(compute_metrics(simulate(scenario, i + 1, duration)))
+    return out
+
+
+def here(tasks):
+    """Run the tasks in this process (no engine); return the outcomes."""
+    return [o for task in tasks for o in run_task(task)]
+
+
+def through(engine, tasks):
+    """Run the tasks on an engine; return the outcomes (errors raise)."""
+    out = []
+    for outcome in iter_outcomes(engine, tasks):
+        if outcome is None:
+            continue
+        if outcome.error:
+            raise RuntimeError(outcome.error)
+        out.append(outcome)
+    return out
+
+
+def timed(func, *args):
+    """Return (wall seconds, result) of func(*args)."""
+    t0 = time.perf_counter()
+    result = func(*args)
+    return time.perf_counter() - t0, result
+
+
+def main(argv=None):
+    """Run the benchmark (see the module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
+    ap.add_argument('--scenario', default=os.path.join(ROOT, 'config', 'scalar_rls.yaml'))
+    ap.add_argument('--runs', type=int, default=96, help='runs per measurement (default 96)')
+    ap.add_argument('--duration', type=float, default=5.0, help='s per run (default 5)')
+    ap.add_argument('--rounds', type=int, default=3, help='interleaved rounds (default 3)')
+    ap.add_argument('--chunk', type=int, default=16, help='runs per task (default 16)')
+    ap.add_argument('--address', default=None, help='Ray cluster (default: a private one)')
+    ap.add_argument('--no-ray', action='store_true', help='leave the Ray engine out')
+    ap.add_argument('--json', default='', help='write the numbers to this JSON file')
+    args = ap.parse_args(argv)
+    with open(args.scenario, encoding='utf-8') as f:
+        text = f.read()
+    jobs = jobs_of(text, args.runs, args.duration)
+    tasks = make_tasks(jobs, size=args.chunk)
+    warm = make_tasks(jobs_of(text, 2, args.duration), size=1)
+    engines, startup = {}, {}
+    for name, make in (('local 1', lambda: LocalEngine(1)), ('local 2', lambda: LocalEngine(2)),
+                       ('ray', lambda: RayEngine(args.address, 2))):
+        if name == 'ray' and args.no_ray:
+            continue
+        engine = make()
+        startup[name] = timed(through, engine, warm)[0]       # start, spawn, import, warm up
+        engines[name] = engine
+    walls = {name: [] for name in ['bare loop', 'tasks here'] + list(engines)}
+    reference = None
+    try:
+        for _ in range(args.rounds):
+            walls['bare loop'].append(timed(bare, text, args.runs, args.duration)[0])
+            wall, outcomes = timed(here, tasks)
+            walls['tasks here'].append(wall)
+            reference = {o.key: o.metrics for o in outcomes}
+            for name, engine in engines.items():
+                wall, outcomes = timed(through, engine, tasks)
+                walls[name].append(wall)
+                assert {o.key: o.metrics for o in outcomes} == reference, name
+    finally:
+        for engine in engines.values():
+            engine.close()
+    median = {name: statistics.median(w) for name, w in walls.items()}
+    rate = {name: args.runs / w for name, w in median.items()}
+    header = ['mode', 'runs/s (median)', 'vs bare loop', 'walls s', 'start-up s']
+    rows = [[name, f'{rate[name]:.1f}', f'{rate[name] / rate["bare loop"]:.2f}x',
+             ' '.join(f'{w:.2f}' for w in walls[name]),
+             f'{startup[name]:.1f}' if name in startup else '-'] for name in walls]
+    per_run = median['bare loop'] / args.runs
+    overhead = (median['local 1'] - median['tasks here']) / args.runs
+    batched = median['tasks here'] / args.runs
+    print(f'{args.runs} runs of {os.path.relpath(args.scenario, ROOT)}, {args.duration:g} s each, '
+          f'tasks of {args.chunk} runs, {args.rounds} interleaved rounds, '
+          f'{os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.1f}')
+    print(text_table(header, rows))
+    print(f'2 workers / 1 worker: {rate["local 2"] / rate["local 1"]:.2f}x (target >= 1.8x)')
+    if 'ray' in rate:
+        print(f'ray (2 CPUs) / 1 local worker: {rate["ray"] / rate["local 1"]:.2f}x')
+    print(f'engine overhead per run (local 1 - tasks here): {1000 * overhead:.2f} ms = '
+          f'{100 * overhead / per_run:.1f} % of one run in the bare loop ({1000 * per_run:.1f} '
+          f'ms; target <= 10 %), {100 * overhead / batched:.1f} % of a batched run '
+          f'({1000 * batched:.2f} ms)')
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as f:
+            json.dump({'runs': args.runs, 'duration': args.duration, 'walls': walls,
+                       'startup': startup, 'runs_per_s': rate,
+                       'overhead_per_run_s': overhead, 'bare_run_s': per_run}, f, indent=1)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
