@@ -46,10 +46,8 @@ absolute: every component within +-0.02 of u* (u* may be near 0).
 ``--lag-sensitivity`` runs config/dynamic_rls.yaml (plant tau = 0.1 s) with the estimator's
 input_lag 0, 0.05, 0.1 (the default) and 0.2 s.
 
-Every part runs on the machinery of ``rlses sweep`` (rlses_ros.tools.sweep): runs ship as
-small jobs (scenario text, overrides, seed) in tasks of consecutive runs, each task
-simulated as one batch (rlses_ros.core.batch, equal to single runs) on a local process pool
-(``--processes``) or a Ray cluster (``--engine ray --address ...``), returning metrics only.
+Every part runs on the machinery of ``rlses sweep`` (rlses_ros.tools.sweep.collect): tasks of
+32 runs, each simulated as one batch, on local processes or a Ray cluster (``--engine ray``).
 """
 
 import argparse
@@ -64,12 +62,15 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from rlses_ros.analysis.metrics import compute_metrics, settle_time, SLIP_TOL  # noqa: E402,I100
+from rlses_ros.analysis.metrics import compute_metrics, SLIP_TOL  # noqa: E402,I100
 from rlses_ros.core.scenario import load_scenario  # noqa: E402
 from rlses_ros.tools.engines import make_engine  # noqa: E402
-from rlses_ros.tools.sweep import iter_outcomes, make_tasks, Progress  # noqa: E402
+from rlses_ros.tools.sweep import collect  # noqa: E402
 from rlses_ros.tools.sweep_task import Job  # noqa: E402
-from tables import markdown_table, text_table  # noqa: E402,I100
+from generalisation import gen_amplitude, gen_metrics, gen_text  # noqa: E402,I100
+from generalisation import GEN_CURVATURES, GEN_DIMS, GEN_DURATION, GEN_OFFSET  # noqa: E402
+from generalisation import GEN_SIGMA, GEN_TOL, GEN_Y_STAR  # noqa: E402
+from tables import markdown_table, text_table  # noqa: E402
 
 STUDIES = ('scalar', 'vector', 'dynamic', 'abs')
 SCHEMES = ('paper-rls', 'rls', 'paper-classical', 'classical')
@@ -103,33 +104,6 @@ WIDE_CLASSICAL_GRID = {
 }
 #: classical gain of the tuning grid at gain_scale 1 (k of the scheme with M = 2/a)
 CLASSICAL_BASE_GAIN = {'scalar': 0.002, 'vector': 0.002, 'dynamic': 0.002, 'abs': 0.02}
-
-#: generalisation sweep
-GEN_DIMS = (1, 2, 3, 4, 5)
-GEN_CURVATURES = (1.0, 10.0, 100.0, 1000.0)
-GEN_SIGMA = 0.05
-GEN_DURATION = 30.0
-GEN_Y_STAR = 5.0
-GEN_OFFSET = 0.3
-GEN_TOL = 0.02
-GEN_DEFAULT_AMPLITUDE = 0.02
-GEN_TEMPLATE = """
-/**:
-  ros__parameters:
-    theta0: {theta0}
-    dither_amplitude: {amplitude}
-plant:
-  ros__parameters:
-    map: quadratic
-    u_star: {u_star}
-    curvature: {curvature}
-    y_star: {y_star}
-    noise_sigma: {sigma}
-    duration: {duration}
-estimator:
-  ros__parameters:
-    hessian: {hessian}
-"""
 
 
 def scheme_path(study, scheme):
@@ -203,35 +177,18 @@ CHUNK = 32
 
 
 def _text(path):
-    with open(path, encoding='utf-8') as f:
-        return f.read()
+    return open(path, encoding='utf-8').read()
 
 
 def run_jobs(engine, jobs, metrics=evaluate):
-    """
-    Run ``jobs`` ((scenario text, seed, overrides) each) on the sweep engine; return metrics.
-
-    The results are in the order of ``jobs``; a run that fails stops the benchmark with its
-    error (every shipped scenario runs).
-    """
-    sweep_jobs = [Job(i, text, tuple(overrides), seed) for i, (text, seed, overrides)
-                  in enumerate(jobs)]
-    tasks = make_tasks(sweep_jobs, metrics=metrics, size=CHUNK)
-    progress = Progress(len(jobs), label='runs') if sys.stderr.isatty() else None
-    out = [None] * len(jobs)
-    for outcome in iter_outcomes(engine, tasks):
-        if outcome is None:
-            continue
+    """Run jobs ((scenario text, seed, overrides) each) on the engine; return their metrics."""
+    out = collect(engine, [Job(i, text, tuple(ov), seed) for i, (text, seed, ov) in
+                           enumerate(jobs)], metrics, CHUNK, sys.stderr.isatty())
+    for job, outcome in zip(jobs, out):
         if outcome.error:
-            text, seed, overrides = jobs[outcome.key]
-            raise RuntimeError(f'run seed {seed} {list(overrides)}: {outcome.error}')
-        out[outcome.key] = outcome.metrics
+            raise RuntimeError(f'run seed {job[1]} {list(job[2])}: {outcome.error}')
         CPU_SECONDS[0] += outcome.cpu
-        if progress:
-            progress.update(progress.done + 1)
-    if progress:
-        progress.update(final=True)
-    return out
+    return [outcome.metrics for outcome in out]
 
 
 # -- studies --------------------------------------------------------------------------------------
@@ -270,42 +227,6 @@ def speedups(table):
 
 
 # -- generalisation ----------------------------------------------------------------------------
-def gen_case(n, seed):
-    """Return (u_star, theta0) of sweep case (n, seed): u* in [-1, 1], 0.3 away per component."""
-    rng = np.random.default_rng(1000 + seed + 17 * n)
-    u_star = rng.uniform(-1.0, 1.0, n).round(3)
-    theta0 = (u_star + rng.choice([-1.0, 1.0], n) * GEN_OFFSET).round(3)
-    return u_star.tolist(), theta0.tolist()
-
-
-def gen_amplitude(c, dither):
-    """Return the dither amplitude: 0.02 ('default') or sqrt(2 sigma / c) ('scaled')."""
-    if dither == 'default':
-        return GEN_DEFAULT_AMPLITUDE
-    return round(float(np.sqrt(2.0 * GEN_SIGMA / c)), 4)
-
-
-def gen_text(n, c, seed, dither, hessian):
-    """Return the scenario text of sweep case (n, c, seed, dither, hessian)."""
-    u_star, theta0 = gen_case(n, seed)
-    return GEN_TEMPLATE.format(theta0=theta0, amplitude=[gen_amplitude(c, dither)] * n,
-                               u_star=u_star, curvature=[c] * n, y_star=GEN_Y_STAR,
-                               sigma=GEN_SIGMA, duration=GEN_DURATION, hessian=hessian)
-
-
-def gen_metrics(r):
-    """Metrics of a generalisation run: settling is absolute, every component within 0.02."""
-    u_star = np.asarray(r.plant_info['theta_star'])
-    m = compute_metrics(r)
-    err = r.theta_hat - u_star
-    st = settle_time(r.t, err, np.zeros(u_star.size), tol=GEN_TOL)   # absolute band +-0.02
-    finite = bool(np.all(np.isfinite(r.theta_hat)))
-    return {'settle_time': np.inf if st is None or not finite else float(st),
-            'final_error': float(m['final_error']) if finite else np.inf,
-            'y_loss': float(m['y_loss']) if finite else np.inf,
-            'diverged': float(not finite)}
-
-
 def generalisation(engine, seeds, hessian='full', dithers=('scaled', 'default')):
     """Run the default design on quadratic maps; return {dither: {'n=.. c=..': summary}}."""
     jobs = [(n, c, s, d, hessian) for d in dithers for n in GEN_DIMS for c in GEN_CURVATURES

@@ -77,7 +77,7 @@ import numpy as np
 from rlses_ros.core.braking import G, ideal_distance
 from rlses_ros.core.params import ParamSpec
 from rlses_ros.core.registry import Executable
-from rlses_ros.core.stacking import plain, stacked
+from rlses_ros.core.stacking import plain
 
 from .plant import Plant, PLANT_PARAMS, PlantParameterError, stack_plants
 from .wheel_model import (_clip_reference, _mu_scalar, _rk4_substep, _torque, abs_update,

@@ -187,7 +187,7 @@ def test_bad_definitions_exit_2_with_one_line(tmp_path, argv, word):
     assert code == 2 and word in err and len(err.strip().splitlines()) == 1, err
 
 
-BLOCKING = textwrap.dedent('''
+BLOCKING = textwrap.dedent("""
     import sys
     import threading
 
@@ -199,7 +199,7 @@ BLOCKING = textwrap.dedent('''
 
 
     def blocking(run):
-        """Seeds >= 3 never finish (until the worker is stopped)."""
+        # seeds >= 3 never finish (until the worker is stopped)
         if run.run_info['seed'] >= 3 and sys.argv[3] == 'block':
             threading.Event().wait()
         return compute_metrics(run)
@@ -209,7 +209,7 @@ BLOCKING = textwrap.dedent('''
         d = SweepDefinition(load_scenario(sys.argv[1]), [1, 2, 3, 4], duration=1.0)
         r = execute(d, LocalEngine(2), sys.argv[2], metrics=blocking, chunk=1)
         sys.exit(130 if r.interrupted else 0)
-''')
+""")
 
 
 def test_ctrl_c_keeps_what_finished_and_a_rerun_completes_the_sweep(tmp_path):

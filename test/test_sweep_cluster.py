@@ -40,7 +40,7 @@ def read_csv(path):
 
 @pytest.fixture(scope='module')
 def ray_cluster():
-    """A local Ray head on 127.0.0.2 for the module; yield (address, env); stop all of it."""
+    """Start a Ray head on 127.0.0.2 for the module; yield (address, env); stop all of it."""
     import ray  # noqa: F401 (installed by make venv: requirements-dev.txt)
     cluster = LocalRayCluster(cpus=2)
     try:
@@ -95,7 +95,7 @@ def test_a_wrong_address_is_one_line(ray_cluster, tmp_path):
     assert len([line for line in done.stderr.splitlines() if 'rlses sweep' in line]) == 1
 
 
-BLOCKING = '''
+BLOCKING = """
 import sys
 import threading
 
@@ -115,7 +115,7 @@ def blocking(run):
 d = SweepDefinition(load_scenario(sys.argv[1]), [1, 2, 3, 4], duration=1.0)
 r = execute(d, RayEngine(sys.argv[3]), sys.argv[2], metrics=blocking, chunk=1)
 sys.exit(130 if r.interrupted else 0)
-'''
+"""
 
 
 def test_ctrl_c_on_ray_keeps_what_finished(ray_cluster, tmp_path):

@@ -110,7 +110,7 @@ class RayEngine:
 
     def __init__(self, address=None, workers=None):
         if importlib.util.find_spec('ray') is None:
-            raise SweepError("--engine ray: Ray is not installed: pip install "
+            raise SweepError('--engine ray: Ray is not installed: pip install '
                              "'rlses_ros[ray]'")
         self.ray = None                  # imported by start(), after a private cluster's
         self.address = address           # token is in the environment

@@ -34,7 +34,8 @@ from .sweep_output import (format_table, metric_columns, read_rows, summarise, w
 from .sweep_plan import chunks, parse_grid, parse_seeds, SweepDefinition, SweepError
 from .sweep_task import Job, Outcome, run_task, Task
 
-__all__ = ['sweep_main', 'execute', 'make_tasks', 'iter_outcomes', 'Progress', 'SweepResult']
+__all__ = ['sweep_main', 'execute', 'make_tasks', 'iter_outcomes', 'collect', 'Progress',
+           'SweepResult']
 
 #: seconds between rewrites of results.csv while runs finish
 WRITE_INTERVAL = 1.0
@@ -112,6 +113,26 @@ def iter_outcomes(engine, tasks):
                 yield Outcome(job.key, error=error)
         else:
             yield from result
+
+
+def collect(engine, jobs, metrics=None, size=None, progress=False):
+    """
+    Run ``jobs`` on ``engine`` in tasks of ``size``; return their Outcomes in job order.
+
+    The sweep machinery for scripts (the benchmarks): no files; ``progress``: a progress
+    line on stderr.  The jobs' keys must be their positions 0..len-1.
+    """
+    tasks = make_tasks(jobs, metrics=metrics, size=size)
+    meter = Progress(len(jobs), label='runs') if progress else None
+    out = [None] * len(jobs)
+    for outcome in iter_outcomes(engine, tasks):
+        if outcome is not None:
+            out[outcome.key] = outcome
+        if meter:
+            meter.update(sum(o is not None for o in out) if outcome is None else meter.done + 1)
+    if meter:
+        meter.update(final=True)
+    return out
 
 
 class SweepResult:

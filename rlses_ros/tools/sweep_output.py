@@ -162,8 +162,8 @@ def format_table(summary, grid_columns, metrics, rank=None, limit=30):
     shown = [m for m in HEADLINE['abs' if abs_run else 'static'] if m in metrics]
     if rank and rank in metrics:
         shown = [rank] + [m for m in shown if m != rank]
-    header = ['rank'] + list(grid_columns) + ['runs'] + [f'{m} (median / worst)'
-                                                          for m in shown]
+    header = ['rank'] + list(grid_columns) + ['runs'] + [
+        f'{m} (median / worst)' for m in shown]
     rows = []
     for row in summary[:limit]:
         runs = str(row['runs']) + (f" ({row['failed']} failed)" if row['failed'] else '')
