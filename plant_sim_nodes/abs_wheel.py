@@ -80,8 +80,9 @@ from rlses_ros.core.registry import Executable
 from rlses_ros.core.stacking import plain
 
 from .plant import Plant, PLANT_PARAMS, PlantParameterError, stack_plants
-from .wheel_model import (_clip_reference, _mu_scalar, _rk4_substep, _torque, abs_update,
-                          braking_torque, BURCKHARDT, friction, ROAD_PRESETS, slip, V_MIN)
+from .wheel_model import (_clip_reference, _mu_scalar, _rk4_substep, _torque, _wheel,
+                          abs_update, braking_torque, BURCKHARDT, friction, ROAD_PRESETS, slip,
+                          V_MIN)
 
 __all__ = [
     'ABSWheel', 'ABS_WHEEL_PLANT', 'ABS_PARAMS', 'BURCKHARDT', 'G', 'ROAD_PRESETS',
@@ -280,30 +281,36 @@ class ABSWheel(Plant):
         ref = _clip_reference(theta[0])
         v, omega, s = (float(value) for value in self.x)
         h, n = self._step_size(v, dt)
+        h, wheel = (0.5 * h, h, h / 6.0), self._wheel()
         for _ in range(n):
-            v, omega, s = _rk4_substep(v, omega, s, h, self.mu_meas, ref, *self._model())
+            v, omega, s = _rk4_substep(v, omega, s, h, self.mu_meas, ref, wheel, self.slip_gain)
             if v <= self.v_stop:
                 self._done = True
                 break
         self.x = np.array([v, omega, s])
 
-    def _model(self):
-        return (self.mass, self.radius, self.inertia, self.bearing_friction, self.mu_max,
-                self.lambda_star, self.slip_gain)
+    def _wheel(self):
+        return _wheel(self.mass, self.radius, self.inertia, self.bearing_friction, self.mu_max,
+                      self.lambda_star)
 
     def _advance_batch(self, ref, dt):
         """:meth:`advance` of B wheels: each its own number of substeps, frozen once stopped."""
         v, omega, s = (self.x[:, i].copy() for i in range(3))
         h, n = self._step_size(v, dt)
+        h, wheel = (0.5 * h, h, h / 6.0), self._wheel()
         n = np.where(self._done, 0, n)
         done = self._done.copy()
         for j in range(int(n.max(initial=0))):
             on = j < n                                   # rows with substeps left
-            v1, omega1, s1 = _rk4_substep(v, omega, s, h, self.mu_meas, ref, *self._model())
-            v, omega, s = np.where(on, v1, v), np.where(on, omega1, omega), np.where(on, s1, s)
+            step = _rk4_substep(v, omega, s, h, self.mu_meas, ref, wheel, self.slip_gain)
+            if on.all():
+                v, omega, s = step
+            else:
+                v, omega, s = (np.where(on, new, old) for new, old in zip(step, (v, omega, s)))
             stop = on & (v <= self.v_stop)
-            done |= stop
-            n = np.where(stop, 0, n)                     # a stopped wheel takes no more
+            if stop.any():
+                done |= stop
+                n = np.where(stop, 0, n)                 # a stopped wheel takes no more
         self._done = done
         self.x = np.stack([v, omega, s], axis=1)
 

@@ -12,6 +12,7 @@ arrays, which give the same IEEE result, so a batch row is computed exactly as o
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from rlses_ros.core.braking import G
@@ -83,12 +84,54 @@ def _mu_scalar(lam, mu_max, lambda_star):
     return 2.0 * mu_max * lambda_star * lam / (lambda_star * lambda_star + lam * lam)
 
 
-def _derivatives(v, omega, tau, mass, radius, inertia, bearing, mu_max, lambda_star):
-    """Return (v', omega', s', mu) of the wheel for a braking torque tau (floats)."""
+class _Wheel(NamedTuple):
+    """The constant products of the model, each formed as the equations form it."""
+
+    radius: object
+    inertia: object
+    mass: object
+    neg_bearing: object        # -B
+    normal_radius: object      # N R
+    slip_torque: object        # I N / (R m)
+    neg_normal: object         # -N
+    mu_peak: object            # 2 mu_max lambda*
+    lambda_sq: object          # lambda*^2
+
+
+def _wheel(mass, radius, inertia, bearing, mu_max, lambda_star):
     normal = mass * G                                                    # N = m g
-    mu = _mu_scalar(slip(v, omega, radius), mu_max, lambda_star)         # (wheel), (krsticmu)
-    dv = -normal * mu / mass                                             # m v' = -N mu (model)
-    domega = (-bearing * omega + normal * radius * mu - tau) / inertia   # I w' = -Bw + NR mu - tau
+    return _Wheel(radius, inertia, mass, -bearing, normal * radius,
+                  inertia * normal / (radius * mass), -normal, 2.0 * mu_max * lambda_star,
+                  lambda_star * lambda_star)
+
+
+def _slip_terms(w, v, omega):
+    """Return (max(v, V_MIN), slip lambda) (eq. wheel)."""
+    ve = _maximum(v, V_MIN)
+    return ve, (v - w.radius * omega) / ve                               # (wheel)
+
+
+def _torque_of(w, ve, lam, bw, mu_term, mu_hat, ref, c):
+    # lambda' = -(R/(vI))(-Bw + N R mu - tau) - (1 - lambda) N mu/(m v) := -c (lambda - theta)
+    # => tau = -Bw + N R mu + (I N/(R m))(1 - lambda) mu - (v I/R) c (lambda - theta)
+    tau = (bw + mu_term + w.slip_torque * (1.0 - lam) * mu_hat
+           - ve * w.inertia / w.radius * c * (lam - ref))
+    return _maximum(tau, 0.0)                                            # a brake cannot drive
+
+
+def _accelerations(w, lam, bw, tau):
+    """Return (v', omega', mu) for slip lam, -B omega = bw and torque tau (eq. model)."""
+    mu = w.mu_peak * lam / (w.lambda_sq + lam * lam)                     # (krsticmu)
+    dv = w.neg_normal * mu / w.mass                                      # m v' = -N mu (model)
+    domega = (bw + w.normal_radius * mu - tau) / w.inertia               # I w' = -Bw + NR mu - tau
+    return dv, domega, mu
+
+
+def _derivatives(v, omega, tau, mass, radius, inertia, bearing, mu_max, lambda_star):
+    """Return (v', omega', s', mu) of the wheel for a braking torque tau."""
+    w = _wheel(mass, radius, inertia, bearing, mu_max, lambda_star)
+    _, lam = _slip_terms(w, v, omega)
+    dv, domega, mu = _accelerations(w, lam, w.neg_bearing * omega, tau)
     return dv, domega, v, mu                                             # s' = v
 
 
@@ -160,31 +203,36 @@ def _clip_reference(reference):
 
 
 def _torque(v, omega, mu_hat, ref, mass, radius, inertia, bearing, c):
-    ve = _maximum(v, V_MIN)
-    lam = (v - radius * omega) / ve                                      # (wheel)
-    normal = mass * G
-    # lambda' = -(R/(vI))(-Bw + N R mu - tau) - (1 - lambda) N mu/(m v) := -c (lambda - theta)
-    # => tau = -Bw + N R mu + (I N/(R m))(1 - lambda) mu - (v I/R) c (lambda - theta)
-    tau = (-bearing * omega + normal * radius * mu_hat
-           + inertia * normal / (radius * mass) * (1.0 - lam) * mu_hat
-           - ve * inertia / radius * c * (lam - ref))
-    return _maximum(tau, 0.0)                                            # a brake cannot drive
+    w = _wheel(mass, radius, inertia, bearing, 1.0, 1.0)
+    ve, lam = _slip_terms(w, v, omega)
+    return _torque_of(w, ve, lam, w.neg_bearing * omega, w.normal_radius * mu_hat, mu_hat, ref,
+                      c)
 
 
-def _rk4_substep(v, omega, s, h, mu_hat, ref, mass, radius, inertia, bearing, mu_max,
-                 lambda_star, c):
-    """One classical RK4 step of size h on x = [v, omega, s], tau recomputed at every stage."""
+def _rk4_substep(v, omega, s, h, mu_hat, ref, w, c):
+    """
+    One classical RK4 step of size h on x = [v, omega, s], tau recomputed at every stage.
+
+    ``h`` is (h/2, h, h/6); ``w`` the wheel's :class:`_Wheel`.
+    """
+    half, h, sixth = h
+    mu_term = w.normal_radius * mu_hat
+
     def rhs(v, omega):
-        tau = _torque(v, omega, mu_hat, ref, mass, radius, inertia, bearing, c)
-        dv, domega, ds, _ = _derivatives(v, omega, tau, mass, radius, inertia, bearing,
-                                         mu_max, lambda_star)
-        return dv, domega, ds
+        ve, lam = _slip_terms(w, v, omega)
+        bw = w.neg_bearing * omega
+        dv, domega, _ = _accelerations(w, lam, bw, _torque_of(w, ve, lam, bw, mu_term, mu_hat,
+                                                              ref, c))
+        return dv, domega
 
     k1 = rhs(v, omega)
-    k2 = rhs(v + 0.5 * h * k1[0], omega + 0.5 * h * k1[1])
-    k3 = rhs(v + 0.5 * h * k2[0], omega + 0.5 * h * k2[1])
-    k4 = rhs(v + h * k3[0], omega + h * k3[1])
-    v = v + h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-    omega = omega + h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-    s = s + h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+    v2, omega2 = v + half * k1[0], omega + half * k1[1]
+    k2 = rhs(v2, omega2)
+    v3, omega3 = v + half * k2[0], omega + half * k2[1]
+    k3 = rhs(v3, omega3)
+    v4, omega4 = v + h * k3[0], omega + h * k3[1]
+    k4 = rhs(v4, omega4)
+    s = s + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)                       # s' = v
+    omega = omega + sixth * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    v = v + sixth * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
     return v, _maximum(omega, 0.0), s                # a friction brake cannot reverse the wheel

@@ -29,6 +29,12 @@ FIELDS = ('t', 'y', 'y_true', 'theta', 'theta_hat', 'gradient', 'stamps')
 TOL = 1e-12
 
 
+def single_run(scenario, seed, duration):
+    """Return ``simulate`` of one run (overflows of runaway runs are not errors)."""
+    with np.errstate(all='ignore'):
+        return simulate(scenario, seed, duration)
+
+
 def assert_same_run(batch, single):
     """Assert two RunData are equal (to TOL), field by field, plant fields included."""
     assert not isinstance(batch, Exception), batch
@@ -48,7 +54,7 @@ def variants(path):
     """Return (scenario, seed, duration) of 4 runs that differ in seed and parameters."""
     base = load_scenario(path)
     abs_run = 'abs' in os.path.basename(path)
-    duration = None if abs_run else 2.0          # the ABS runs end at their stop (~3.8 s)
+    duration = 5.0 if abs_run else 2.0      # the default ABS runs end at their stop (~3.8 s)
     gain = base.params('controller').get('gain', 10.0)
     scaled = [[g * 0.5 for g in gain] if isinstance(gain, list) else gain * 0.5]
     noise = base.params('plant').get('noise_sigma', 0.1)
@@ -62,7 +68,7 @@ def test_a_batch_equals_the_single_runs_of_every_shipped_scenario(path):
     items = variants(path)
     batch = simulate_batch(items)
     for item, run in zip(items, batch):
-        assert_same_run(run, simulate(*item))
+        assert_same_run(run, single_run(*item))
     # the runs differ (else the comparison could not see rows mixed up)
     assert not np.array_equal(batch[0].y, batch[1].y)
 
@@ -71,11 +77,11 @@ def test_runs_of_different_kinds_in_one_call_keep_their_order_and_values():
     paths = [os.path.join(ROOT, 'config', name) for name in (
         'scalar_rls.yaml', 'abs_classical.yaml', 'vector_classical.yaml', 'scalar_classical.yaml',
         'abs_classical.yaml')]
-    items = [(load_scenario(p), seed, 1.5 if 'abs' not in p else None)
+    items = [(load_scenario(p), seed, 1.5 if 'abs' not in p else 5.0)
              for p, seed in zip(paths, (5, 6, 7, 8, 9))]
     batch = simulate_batch(items)
     for item, run in zip(items, batch):
-        assert_same_run(run, simulate(*item))
+        assert_same_run(run, single_run(*item))
     assert len(batch[1].t) != len(batch[0].t)      # an ABS run ends at its own stop
 
 
@@ -87,8 +93,8 @@ def test_a_failing_run_reports_its_error_and_the_others_are_unchanged():
     batch = simulate_batch(items)
     assert isinstance(batch[1], Exception) and 'dither_amplitude' in str(batch[1])
     assert isinstance(batch[3], Exception) and 'no_such_parameter' in str(batch[3])
-    assert_same_run(batch[0], simulate(*items[0]))
-    assert_same_run(batch[2], simulate(*items[2]))
+    assert_same_run(batch[0], single_run(*items[0]))
+    assert_same_run(batch[2], single_run(*items[2]))
 
 
 def test_cores_that_do_not_stack_run_row_by_row_in_the_same_loop(monkeypatch):
@@ -96,7 +102,7 @@ def test_cores_that_do_not_stack_run_row_by_row_in_the_same_loop(monkeypatch):
     base = load_scenario(os.path.join(ROOT, 'config', 'vector_classical.yaml'))
     items = [(base, seed, 1.0) for seed in (1, 2, 3)]
     for item, run in zip(items, simulate_batch(items)):
-        assert_same_run(run, simulate(*item))
+        assert_same_run(run, single_run(*item))
 
 
 def test_a_batch_split_differently_gives_the_same_runs():
@@ -153,3 +159,19 @@ def test_stacked_controller_and_rls_rows_follow_their_own_parameters():
         singles[1].rate_limited_count > 0
     assert rls.forgetting_suspended.tolist() == [rls_singles[0].forgetting_suspended, 0] and \
         rls_singles[0].forgetting_suspended > 0
+
+
+def test_estimators_of_several_layouts_and_a_diverging_run_share_one_loop():
+    base = load_scenario(os.path.join(ROOT, 'config', 'vector_rls.yaml'))
+    variants = [[], [('estimator', 'hessian', 'diagonal')],
+                [('estimator', 'distance_forgetting', 0.0)],
+                [('estimator', 'trust_radius', 1.0), ('controller', 'gain', [3.0, 20.0])],
+                [('estimator', 'output', 'gradient'), ('controller', 'gain', 0.05)],
+                [('controller', 'gain', 1e9)],                       # runs away
+                [('estimator', 'covariance_max', 1e3)]]
+    items = [(base.with_overrides(ov), seed, 1.5) for seed, ov in enumerate(variants, 1)]
+    batch = simulate_batch(items)
+    for item, run in zip(items, batch):
+        assert_same_run(run, single_run(*item))
+    assert np.max(np.abs(batch[5].theta_hat[-1])) > 1e3       # ran away (P overflows)
+    assert np.max(np.abs(batch[0].theta_hat[-1] - [0.2, 0.3])) < 0.02

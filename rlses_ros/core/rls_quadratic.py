@@ -37,6 +37,7 @@ import numpy as np
 from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive
 from .rls import RecursiveLeastSquares
+from .stacking import matvec, plain, stack_like, stacked, vecdot
 
 __all__ = ['QuadraticRLSEstimator', 'OUTPUTS', 'HESSIANS', 'quadratic_layout']
 
@@ -120,6 +121,9 @@ class QuadraticRLSEstimator:
         # dynamic plants: regress y on the input seen through the lag 1/(tau s + 1), exact ZOH
         self.lag_gain = -np.expm1(-sample_time / lag) if lag > 0 else 1.0
         self.pairs = quadratic_layout(self.n, hessian)
+        self._rows = np.array([i for i, _ in self.pairs], dtype=np.intp)   # pair (i, j) of
+        self._cols = np.array([j for _, j in self.pairs], dtype=np.intp)   # each H term, and
+        self._half = np.where(self._rows == self._cols, 0.5, 1.0)          # its weight
         n_par = 1 + self.n + len(self.pairs)
         p0 = np.atleast_1d(np.asarray(initial_covariance, dtype=float))
         if p0.size != 1:
@@ -166,10 +170,11 @@ class QuadraticRLSEstimator:
     def unpack(self):
         """Return (g, H) of the quadratic model (theta units) at the current centre."""
         x = self.rls.x
-        g = x[1:1 + self.n]
-        H = np.zeros((self.n, self.n))
-        for m, (i, j) in enumerate(self.pairs):
-            H[i, j] = H[j, i] = x[1 + self.n + m]
+        g = x[..., 1:1 + self.n]
+        H = np.zeros(x.shape[:-1] + (self.n, self.n))
+        terms = x[..., 1 + self.n:]
+        H[..., self._rows, self._cols] = terms                       # H_ij = H_ji
+        H[..., self._cols, self._rows] = terms
         return g, H
 
     def shift_matrix(self, d):
@@ -179,24 +184,22 @@ class QuadraticRLSEstimator:
         :math:`c' = c + g^T d + \tfrac12 d^T H d`, :math:`g'_i = g_i + (H d)_i`, H' = H.
         """
         n, npar = self.n, self.rls.n
-        A = np.eye(npar)
-        A[0, 1:1 + n] = d                                            # c' += g' d
-        for m, (i, j) in enumerate(self.pairs):
-            col = 1 + n + m
-            if i == j:
-                A[0, col] = 0.5 * d[i] * d[i]                        # c' += H_ii d_i^2 / 2
-                A[1 + i, col] = d[i]                                 # g_i' += H_ii d_i
-            else:
-                A[0, col] = d[i] * d[j]                              # c' += H_ij d_i d_j
-                A[1 + i, col] = d[j]                                 # g_i' += H_ij d_j
-                A[1 + j, col] = d[i]                                 # g_j' += H_ji d_i
+        d = np.asarray(d, dtype=float)
+        A = np.zeros(d.shape[:-1] + (npar, npar))
+        A[..., np.arange(npar), np.arange(npar)] = 1.0
+        A[..., 0, 1:1 + n] = d                                       # c' += g' d
+        cols = 1 + n + np.arange(len(self.pairs))
+        i, j = self._rows, self._cols
+        A[..., 0, cols] = self._half * d[..., i] * d[..., j]         # c' += H_ii d_i^2 / 2,
+        A[..., 1 + i, cols] = d[..., j]                              #       H_ij d_i d_j;
+        off = i != j                                                 # g_i' += H_ij d_j,
+        A[..., 1 + j[off], cols[off]] = d[..., i[off]]               # g_j' += H_ji d_i
         return A
 
     def regressor(self, delta):
         """Return the regressor phi = [1, delta, delta_i^2/2 | delta_i delta_j]."""
-        quad = [0.5 * delta[i] * delta[i] if i == j else delta[i] * delta[j]
-                for i, j in self.pairs]
-        return np.concatenate(([1.0], delta, quad))
+        quad = self._half * delta[..., self._rows] * delta[..., self._cols]   # d_i^2/2 | d_i d_j
+        return np.concatenate((np.ones(delta.shape[:-1] + (1,)), delta, quad), axis=-1)
 
     def newton_step(self, g, H, a):
         r"""
@@ -210,14 +213,16 @@ class QuadraticRLSEstimator:
         dither amplitudes uphill, so the step is always uphill and never longer than
         R amplitudes (``trust_radius``: the model is trusted about as far as its data reach).
         """
-        ga, Ha = g * a, H * np.outer(a, a)                           # dither units
-        gn = float(np.linalg.norm(ga))
-        if gn == 0.0 or not np.all(np.isfinite(Ha)):
+        ga, Ha = g * a, H * (a[..., :, None] * a[..., None, :])    # dither units
+        gn = np.sqrt(vecdot(ga, ga))
+        idle = (gn == 0.0) | ~np.all(np.isfinite(Ha), axis=(-2, -1))
+        if np.ndim(idle) == 0 and idle:
             return np.zeros(self.n)
+        Ha = np.where(idle[..., None, None], 0.0, Ha)               # (rows left at rest)
         lam, V = np.linalg.eigh(Ha)                                  # H_a = V diag(lam) V'
-        mag = np.maximum(-lam, gn / self.trust_radius)               # -lam, floored
-        step = V @ ((V.T @ ga) / mag)                                # uphill, |step| <= R
-        return step * a                                              # theta units
+        mag = np.maximum(-lam, (gn / self.trust_radius)[..., None])  # -lam, floored
+        step = matvec(V, matvec(np.swapaxes(V, -1, -2), ga) / mag)   # uphill, |step| <= R
+        return np.where(idle[..., None], 0.0, step * a)              # theta units
 
     @property
     def curvature(self):
@@ -250,35 +255,56 @@ class QuadraticRLSEstimator:
         Return the output (the gradient, or with ``output='newton'`` the Newton step, in
         theta units).
         """
-        theta = np.asarray(theta, dtype=float).reshape(self.n)
+        theta = np.asarray(theta, dtype=float).reshape(np.shape(self.step))
         a = dither.amplitude
         if np.any(a <= 0):
             raise ParameterRangeError(
                 "dither_amplitude: every entry must be > 0 with model: 'quadratic' "
                 '(the dither excites the local model and sets its units)')
         s = dither.value
-        if self.input_lag > 0:                                       # x_k = lag[theta]_k (state
+        if np.any(self.input_lag > 0):                               # x_k = lag[theta]_k (state
             if self.lagged is None:                                  # before theta_k acts)
-                self.lagged = (theta - s, np.zeros(self.n))          # start at rest
+                self.lagged = (theta - s, np.zeros_like(theta))      # start at rest
             x, xs = self.lagged
             self.lagged = (x + self.lag_gain * (theta - x), xs + self.lag_gain * (s - xs))
             theta, s = x, xs                                         # model y = q(lagged input)
         centre = theta - s                                           # theta_hat_k = theta - S
         if self.centre is not None:
             d = centre - self.centre
-            if np.any(d != 0.0):
-                self.rls.transform(self.shift_matrix(d))             # re-centre at theta_hat_k
-                if self.distance_forgetting > 0:                     # forget by distance moved:
-                    moved = float(np.linalg.norm(d / a))             # P <- P e^{gamma |d|/a}
-                    self.rls.P = self.rls.P * np.exp(self.distance_forgetting * moved)
+            moved = np.any(d != 0.0, axis=-1)
+            if np.any(moved):
+                rls = self.rls
+                x, P = rls.x, rls.P
+                rls.transform(self.shift_matrix(d))                  # re-centre at theta_hat_k
+                if np.any(self.distance_forgetting > 0):             # forget by distance moved:
+                    away = np.sqrt(vecdot(d / a, d / a))             # P <- P e^{gamma |d|/a}
+                    rls.P = rls.P * np.exp(self.distance_forgetting * away)[..., None, None]
+                if np.ndim(moved):                                   # rows that stayed keep
+                    rls.x = np.where(moved[..., None], rls.x, x)     # their model
+                    rls.P = np.where(moved[..., None, None], rls.P, P)
         self.centre = centre
         delta = theta - centre                                       # delta = S(t_k)
         self.phi = self.regressor(delta)
-        self.z = float(y)
+        self.z = plain(np.array(y, dtype=float))
         self.rls.update(self.z, self.phi)                            # RLS on y = c + g'd + ...
         g, H = self.unpack()
         self.step = self.newton_step(g, H, a) if self.output_kind == 'newton' else g
         return self.step.copy()
+
+    def batch_key(self):
+        """Return the layout of this estimator (estimators of equal layout stack)."""
+        return ('QuadraticRLSEstimator', self.n, self.sample_time, self.output_kind,
+                self.hessian, self.input_lag > 0, self.centre is None) + self.rls.batch_key()
+
+    @classmethod
+    def stack(cls, estimators):
+        """Return one estimator of B runs: :mod:`rlses_ros.core.stacking`."""
+        out = stack_like(estimators, arrays=('z', 'phi', 'step', 'trust_radius',
+                                             'distance_forgetting', 'input_lag'),
+                         shared=('sample_time', 'output_kind', 'hessian', 'pairs', 'centre',
+                                 'lagged'), children=('rls',))
+        out.lag_gain = stacked([e.lag_gain for e in estimators], 1)
+        return out
 
     def __repr__(self):
         return (f'QuadraticRLSEstimator(n={self.n}, output={self.output_kind!r}, '
