@@ -16,6 +16,7 @@ offline simulator bit for bit) and keep a record of every run with ``--records``
 
 import csv
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -186,3 +187,29 @@ def test_ray_without_address_runs_on_a_private_cluster_and_stops_it(tmp_path):
     assert done.returncode == 0, done.stderr
     assert [r['error'] for r in read_csv(tmp_path / 'own' / 'results.csv')] == ['', '']
     assert _ray_heads() <= before
+
+
+def test_a_private_cluster_dies_with_the_process_that_started_it():
+    code = ('from rlses_ros.tools.raycluster import LocalRayCluster\n'
+            'import threading\n'
+            'c = LocalRayCluster(1).start()\n'
+            'print(c.process.pid, c.folder, flush=True)\n'
+            'threading.Event().wait()\n')
+    owner = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, text=True)
+    try:
+        pgid, folder = owner.stdout.readline().split()
+    finally:
+        owner.kill()                                  # no chance to stop its cluster
+        owner.wait()
+    deadline = time.monotonic() + 60
+    alive = True
+    while alive and time.monotonic() < deadline:
+        try:
+            os.killpg(int(pgid), 0)
+        except ProcessLookupError:
+            alive = False
+        time.sleep(0.2)                       # polling the process group, not synchronising
+    if alive:
+        os.killpg(int(pgid), signal.SIGKILL)
+    shutil.rmtree(folder, ignore_errors=True)
+    assert not alive, 'the Ray cluster outlived the process that started it'

@@ -11,7 +11,9 @@ A private Ray cluster on this host, on loopback only: start it, use it, stop all
   start without one, and nothing is written to ``~/.ray``;
 - its own temporary folder and a free port, so it never meets another cluster;
 - its own process group, so :meth:`stop` ends every process of the cluster (SIGINT, then
-  SIGKILL) and nothing else (``ray stop`` would end every Ray process of the user).
+  SIGKILL) and nothing else (``ray stop`` would end every Ray process of the user);
+- a parent-death signal (Linux): if the process that started it dies without stopping it
+  (SIGKILL), the head gets SIGTERM, on which ``ray start --block`` ends the whole cluster.
 
 ``rlses sweep --engine ray`` without ``--address`` runs on one; the tests and
 ``benchmarks/sweep_benchmark.py`` use it too.
@@ -40,6 +42,15 @@ def free_port(host=HOST):
     with socket.socket() as s:
         s.bind((host, 0))
         return s.getsockname()[1]
+
+
+def _die_with_parent():
+    """In the child before exec: SIGTERM when the parent dies (prctl PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):      # not Linux: stop() still ends the cluster
+        pass
 
 
 def _group_alive(pgid):
@@ -99,7 +110,7 @@ class LocalRayCluster:
                  f'--num-cpus={self.cpus}', '--include-dashboard=false',
                  '--disable-usage-stats', f'--temp-dir={self.folder}', '--block'],
                 env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                start_new_session=True)
+                start_new_session=True, preexec_fn=_die_with_parent)
         deadline = time.monotonic() + self.timeout
         try:
             while 'Ray runtime started' not in self._log(log):
