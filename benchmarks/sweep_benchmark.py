@@ -18,7 +18,11 @@ The same runs (``--runs`` seeds of the scenario, ``--duration`` s each) go throu
 - ``ray``: the Ray engine on a private 2-CPU cluster on loopback (or ``--address``).
 
 Each engine is started and warmed up (one task) before it is timed, so the numbers are
-steady-state throughput; the start-up is printed apart.  The modes are interleaved
+steady-state throughput; the start-up is printed apart.  ``cores busy`` is the CPU time
+of the runs (measured in the workers) over the wall time: the cores the engine kept busy
+(2 workers on a machine that gives them two cores: about 2).  A control measures what the
+machine gives right now: six tasks that only spin for 0.3 s of CPU on 1 and on 2 workers
+(on a quiet 2-core machine 2.0x; on a shared one less, and the sweep cannot beat it).  The modes are interleaved
 ``--rounds`` times and the medians are compared, so that the load of a shared machine
 falls on all of them alike.  Printed: runs/s of each, the speed-up of 2 workers over 1, and
 the engine overhead per run, (local 1 - tasks here) / runs, against the compute of one run
@@ -77,6 +81,20 @@ def through(engine, tasks):
     return out
 
 
+def burn(seconds):
+    """Spin for ``seconds`` of this process's CPU time (the control of machine capacity)."""
+    t0 = time.process_time()
+    while time.process_time() - t0 < seconds:
+        pass
+    return seconds
+
+
+def capacity(engines, tasks=6, seconds=0.3):
+    """Return the wall time of ``tasks`` CPU burns on each local engine (the machine now)."""
+    return {name: timed(lambda e: [x for x in e.imap(burn, [seconds] * tasks) if x], engine)[0]
+            for name, engine in engines.items() if name.startswith('local')}
+
+
 def timed(func, *args):
     """Return (wall seconds, result) of func(*args)."""
     t0 = time.perf_counter()
@@ -110,25 +128,35 @@ def main(argv=None):
         startup[name] = timed(through, engine, warm)[0]       # start, spawn, import, warm up
         engines[name] = engine
     walls = {name: [] for name in ['bare loop', 'tasks here'] + list(engines)}
+    busy = {name: [] for name in walls}                 # CPU seconds of the runs / wall
+    burns = {'local 1': [], 'local 2': []}
     reference = None
     try:
         for _ in range(args.rounds):
+            for name, wall in capacity(engines).items():
+                burns[name].append(wall)
+            c0 = time.process_time()
             walls['bare loop'].append(timed(bare, text, args.runs, args.duration)[0])
+            busy['bare loop'].append((time.process_time() - c0) / walls['bare loop'][-1])
             wall, outcomes = timed(here, tasks)
             walls['tasks here'].append(wall)
+            busy['tasks here'].append(sum(o.cpu for o in outcomes) / wall)
             reference = {o.key: o.metrics for o in outcomes}
             for name, engine in engines.items():
                 wall, outcomes = timed(through, engine, tasks)
                 walls[name].append(wall)
+                busy[name].append(sum(o.cpu for o in outcomes) / wall)
                 assert {o.key: o.metrics for o in outcomes} == reference, name
     finally:
         for engine in engines.values():
             engine.close()
     median = {name: statistics.median(w) for name, w in walls.items()}
     rate = {name: args.runs / w for name, w in median.items()}
-    header = ['mode', 'runs/s (median)', 'vs bare loop', 'walls s', 'start-up s']
+    header = ['mode', 'runs/s (median)', 'vs bare loop', 'walls s', 'cores busy',
+              'start-up s']
     rows = [[name, f'{rate[name]:.1f}', f'{rate[name] / rate["bare loop"]:.2f}x',
              ' '.join(f'{w:.2f}' for w in walls[name]),
+             f'{statistics.median(busy[name]):.2f}',
              f'{startup[name]:.1f}' if name in startup else '-'] for name in walls]
     per_run = median['bare loop'] / args.runs
     overhead = (median['local 1'] - median['tasks here']) / args.runs
@@ -137,7 +165,9 @@ def main(argv=None):
           f'tasks of {args.chunk} runs, {args.rounds} interleaved rounds, '
           f'{os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.1f}')
     print(text_table(header, rows))
-    print(f'2 workers / 1 worker: {rate["local 2"] / rate["local 1"]:.2f}x (target >= 1.8x)')
+    ceiling = statistics.median(burns['local 1']) / statistics.median(burns['local 2'])
+    print(f'2 workers / 1 worker: {rate["local 2"] / rate["local 1"]:.2f}x (target >= 1.8x); '
+          f'the machine now: 2 / 1 processes that only spin give {ceiling:.2f}x')
     if 'ray' in rate:
         print(f'ray (2 CPUs) / 1 local worker: {rate["ray"] / rate["local 1"]:.2f}x')
     print(f'engine overhead per run (local 1 - tasks here): {1000 * overhead:.2f} ms = '
@@ -147,7 +177,8 @@ def main(argv=None):
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as f:
             json.dump({'runs': args.runs, 'duration': args.duration, 'walls': walls,
-                       'startup': startup, 'runs_per_s': rate,
+                       'startup': startup, 'runs_per_s': rate, 'spin_walls': burns,
+                       'cores_busy': busy,
                        'overhead_per_run_s': overhead, 'bare_run_s': per_run}, f, indent=1)
     return 0
 
