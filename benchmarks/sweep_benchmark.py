@@ -22,11 +22,11 @@ steady-state throughput; the start-up is printed apart.  ``cores busy`` is the C
 of the runs (measured in the workers) over the wall time: the cores the engine kept busy
 (2 workers on a machine that gives them two cores: about 2).  A control measures what the
 machine gives right now: six tasks that only spin for 0.3 s of CPU on 1 and on 2 workers
-(on a quiet 2-core machine 2.0x; on a shared one less, and the sweep cannot beat it).  The modes are interleaved
-``--rounds`` times and the medians are compared, so that the load of a shared machine
-falls on all of them alike.  Printed: runs/s of each, the speed-up of 2 workers over 1, and
-the engine overhead per run, (local 1 - tasks here) / runs, against the compute of one run
-in the bare loop.
+(on a quiet 2-core machine 2.0x; on a shared one less, and the sweep cannot beat it).
+The modes are interleaved ``--rounds`` times and the medians are compared, so that the
+load of a shared machine falls on all of them alike.  Printed: runs/s of each, the
+speed-up of 2 workers over 1, and the engine overhead per run, (local 1 - tasks here) /
+runs, against the compute of one run in the bare loop.
 """
 
 import argparse

@@ -12,11 +12,8 @@ import contextlib
 import csv
 import io
 import os
-import signal
 import subprocess
 import sys
-import textwrap
-import time
 
 import numpy as np
 import pytest
@@ -27,17 +24,13 @@ from rlses_ros.tools.engines import LocalEngine
 from rlses_ros.tools.sweep import execute, sweep_main
 from rlses_ros.tools.sweep_plan import (chunks, parse_grid, parse_seeds, SweepDefinition,
                                         SweepError)
+from sweep_helpers import BLOCKING, interrupt_after_rows, read_csv
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCALAR = os.path.join(ROOT, 'config', 'scalar_classical.yaml')
 #: the acceptance sweep: 6 seeds x 2 gains of the scalar study, short runs
 ACCEPTANCE = ['--seeds', '1-6', '--grid', 'controller.gain=[0.004, 0.008]', '--duration', '3']
-
-
-def read_csv(path):
-    with open(path, newline='', encoding='utf-8') as f:
-        return list(csv.DictReader(f))
 
 
 def run_cli(*argv):
@@ -187,55 +180,16 @@ def test_bad_definitions_exit_2_with_one_line(tmp_path, argv, word):
     assert code == 2 and word in err and len(err.strip().splitlines()) == 1, err
 
 
-BLOCKING = textwrap.dedent("""
-    import sys
-    import threading
-
-    from rlses_ros.analysis.metrics import compute_metrics
-    from rlses_ros.core.scenario import load_scenario
-    from rlses_ros.tools.engines import LocalEngine
-    from rlses_ros.tools.sweep import execute
-    from rlses_ros.tools.sweep_plan import SweepDefinition
-
-
-    def blocking(run):
-        # seeds >= 3 never finish (until the worker is stopped)
-        if run.run_info['seed'] >= 3 and sys.argv[3] == 'block':
-            threading.Event().wait()
-        return compute_metrics(run)
-
-
-    if __name__ == '__main__':
-        d = SweepDefinition(load_scenario(sys.argv[1]), [1, 2, 3, 4], duration=1.0)
-        r = execute(d, LocalEngine(2), sys.argv[2], metrics=blocking, chunk=1)
-        sys.exit(130 if r.interrupted else 0)
-""")
-
-
 def test_ctrl_c_keeps_what_finished_and_a_rerun_completes_the_sweep(tmp_path):
     script = tmp_path / 'blocking_sweep.py'
     script.write_text(BLOCKING)
     out = tmp_path / 'sweep'
-    proc = subprocess.Popen([sys.executable, str(script), SCALAR, str(out), 'block'],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 60
-        rows = []
-        while time.monotonic() < deadline and len(rows) < 2:
-            time.sleep(0.1)                   # polling the results file, not synchronising
-            if (out / 'results.csv').exists():
-                rows = read_csv(out / 'results.csv')
-        assert len(rows) == 2, proc.stderr.read1().decode() if proc.poll() else 'no rows'
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=60) == 130
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    assert interrupt_after_rows([str(script), SCALAR, str(out), 'block', 'local'],
+                                out / 'results.csv') == 130
     rows = read_csv(out / 'results.csv')
     assert [r['seed'] for r in rows] == ['1', '2'] and all(r['error'] == '' for r in rows)
     assert yaml.safe_load((out / 'sweep.yaml').read_text())['interrupted'] is True
-    done = subprocess.run([sys.executable, str(script), SCALAR, str(out), 'finish'],
+    done = subprocess.run([sys.executable, str(script), SCALAR, str(out), 'finish', 'local'],
                           capture_output=True, timeout=120)
     assert done.returncode == 0, done.stderr.decode()
     assert [r['seed'] for r in read_csv(out / 'results.csv')] == ['1', '2', '3', '4']

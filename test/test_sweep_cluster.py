@@ -14,7 +14,6 @@ The ``--nodes`` sweep must give the metrics of the offline sweep (the node runs 
 offline simulator bit for bit) and keep a record of every run with ``--records``.
 """
 
-import csv
 import os
 import shutil
 import signal
@@ -25,6 +24,7 @@ import time
 import pytest
 from rlses_ros.records.reader import read_run
 from rlses_ros.tools.raycluster import free_port, HOST, LocalRayCluster
+from sweep_helpers import BLOCKING, interrupt_after_rows, read_csv
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -32,11 +32,6 @@ SCALAR = os.path.join(ROOT, 'config', 'scalar_classical.yaml')
 ACCEPTANCE = ['--seeds', '1-6', '--grid', 'controller.gain=[0.004, 0.008]', '--duration', '3']
 #: bound of the cluster's start and of each sweep (a healthy one takes seconds)
 TIMEOUT = 180
-
-
-def read_csv(path):
-    with open(path, newline='', encoding='utf-8') as f:
-        return list(csv.DictReader(f))
 
 
 @pytest.fixture(scope='module')
@@ -96,51 +91,14 @@ def test_a_wrong_address_is_one_line(ray_cluster, tmp_path):
     assert len([line for line in done.stderr.splitlines() if 'rlses sweep' in line]) == 1
 
 
-BLOCKING = """
-import sys
-import threading
-
-from rlses_ros.analysis.metrics import compute_metrics
-from rlses_ros.core.scenario import load_scenario
-from rlses_ros.tools.engines import RayEngine
-from rlses_ros.tools.sweep import execute
-from rlses_ros.tools.sweep_plan import SweepDefinition
-
-
-def blocking(run):
-    if run.run_info['seed'] >= 3:
-        threading.Event().wait()
-    return compute_metrics(run)
-
-
-d = SweepDefinition(load_scenario(sys.argv[1]), [1, 2, 3, 4], duration=1.0)
-r = execute(d, RayEngine(sys.argv[3]), sys.argv[2], metrics=blocking, chunk=1)
-sys.exit(130 if r.interrupted else 0)
-"""
-
-
 def test_ctrl_c_on_ray_keeps_what_finished(ray_cluster, tmp_path):
     """Last in the module: the blocked tasks may hold the cluster's CPUs until it stops."""
     address, env = ray_cluster
     script = tmp_path / 'blocking_ray.py'
     script.write_text(BLOCKING)
     out = tmp_path / 'sweep'
-    proc = subprocess.Popen([sys.executable, str(script), SCALAR, str(out), address], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + TIMEOUT
-        rows = []
-        while time.monotonic() < deadline and len(rows) < 2 and proc.poll() is None:
-            time.sleep(0.1)                   # polling the results file, not synchronising
-            if (out / 'results.csv').exists():
-                rows = read_csv(out / 'results.csv')
-        assert len(rows) == 2, proc.stderr.read().decode() if proc.poll() is not None else ''
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=60) == 130
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    assert interrupt_after_rows([str(script), SCALAR, str(out), 'block', 'ray', address],
+                                out / 'results.csv', env=env) == 130
     assert [r['seed'] for r in read_csv(out / 'results.csv')] == ['1', '2']
 
 

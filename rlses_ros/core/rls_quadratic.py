@@ -191,7 +191,7 @@ class QuadraticRLSEstimator:
         cols = 1 + n + np.arange(len(self.pairs))
         i, j = self._rows, self._cols
         A[..., 0, cols] = self._half * d[..., i] * d[..., j]         # c' += H_ii d_i^2 / 2,
-        A[..., 1 + i, cols] = d[..., j]                              #       H_ij d_i d_j;
+        A[..., 1 + i, cols] = d[..., j]                              # (H_ij d_i d_j);
         off = i != j                                                 # g_i' += H_ij d_j,
         A[..., 1 + j[off], cols[off]] = d[..., i[off]]               # g_j' += H_ji d_i
         return A
