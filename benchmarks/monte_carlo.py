@@ -47,7 +47,7 @@ absolute: every component within +-0.02 of u* (u* may be near 0).
 input_lag 0, 0.05, 0.1 (the default) and 0.2 s.
 
 Every part runs on the machinery of ``rlses sweep`` (rlses_ros.tools.sweep.collect): tasks of
-32 runs, each simulated as one batch, on local processes or a Ray cluster (``--engine ray``).
+40 runs, each simulated as one batch, on local processes or a Ray cluster (``--engine ray``).
 """
 
 import argparse
@@ -172,8 +172,8 @@ def summarise(results):
 
 #: CPU seconds of the simulations run so far (summed over worker processes)
 CPU_SECONDS = [0.0]
-#: runs per task (simulated as one batch by a worker)
-CHUNK = 32
+#: runs per task (simulated as one batch by a worker): two schemes of 20 seeds
+CHUNK = 40
 
 
 def _text(path):

@@ -25,7 +25,7 @@ __all__ = ['SweepError', 'RunSpec', 'SweepDefinition', 'parse_seeds', 'parse_gri
            'chunks', 'DEFAULT_CHUNK']
 
 #: runs per task at most (a task is simulated as one batch)
-DEFAULT_CHUNK = 32
+DEFAULT_CHUNK = 64
 #: the largest number of seeds one --seeds argument may name
 MAX_SEEDS = 1_000_000
 
