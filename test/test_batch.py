@@ -66,7 +66,7 @@ def variants(path):
 @pytest.mark.parametrize('path', SCENARIOS, ids=[os.path.relpath(p, ROOT) for p in SCENARIOS])
 def test_a_batch_equals_the_single_runs_of_every_shipped_scenario(path):
     items = variants(path)
-    batch = simulate_batch(items)
+    batch = simulate_batch(items, strict=True)      # every core stacked, no fallback
     for item, run in zip(items, batch):
         assert_same_run(run, single_run(*item))
     # the runs differ (else the comparison could not see rows mixed up)
@@ -103,6 +103,8 @@ def test_cores_that_do_not_stack_run_row_by_row_in_the_same_loop(monkeypatch):
     items = [(base, seed, 1.0) for seed in (1, 2, 3)]
     for item, run in zip(items, simulate_batch(items)):
         assert_same_run(run, single_run(*item))
+    with pytest.raises(TypeError, match='StaticMapPlant: cannot be stacked'):
+        simulate_batch(items, strict=True)
 
 
 def test_a_batch_split_differently_gives_the_same_runs():
@@ -170,7 +172,7 @@ def test_estimators_of_several_layouts_and_a_diverging_run_share_one_loop():
                 [('controller', 'gain', 1e9)],                       # runs away
                 [('estimator', 'covariance_max', 1e3)]]
     items = [(base.with_overrides(ov), seed, 1.5) for seed, ov in enumerate(variants, 1)]
-    batch = simulate_batch(items)
+    batch = simulate_batch(items, strict=True)
     for item, run in zip(items, batch):
         assert_same_run(run, single_run(*item))
     assert np.max(np.abs(batch[5].theta_hat[-1])) > 1e3       # ran away (P overflows)

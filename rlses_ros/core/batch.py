@@ -59,10 +59,12 @@ class _Run:
 class _Parts:
     """The cores of B runs as parts: (rows, core, stacked?), one part per layout."""
 
-    def __init__(self, cores):
+    def __init__(self, cores, strict=False):
         groups = {}
         for i, core in enumerate(cores):
             key = batch_key(core)
+            if key is None and strict and hasattr(type(core), 'stack'):
+                raise TypeError(f'{type(core).__name__}: cannot be stacked (strict batch)')
             groups.setdefault(('row', i) if key is None else ('key', key), []).append(i)
         self.parts = []
         for rows in groups.values():
@@ -120,15 +122,15 @@ def _control(parts, grad):
         core.update(grad[rows])
 
 
-def _loop(runs):
+def _loop(runs, strict=False):
     """Simulate runs of one sample time and dimension in one loop; return their RunData."""
     first = runs[0]
     B, n, dt, dt_ns = len(runs), first.n, first.dt, first.dt_ns
     steps = np.array([r.steps for r in runs])
     K = int(steps.max())
-    plants = _Parts([r.plant for r in runs])
-    estimators = _Parts([r.estimator for r in runs])
-    controllers = _Parts([r.controller for r in runs])
+    plants = _Parts([r.plant for r in runs], strict)
+    estimators = _Parts([r.estimator for r in runs], strict)
+    controllers = _Parts([r.controller for r in runs], strict)
     t_rec = np.full(K, np.nan)
     y = np.full((K, B), np.nan)
     theta, theta_hat, grad = (np.full((K, B, n), np.nan) for _ in range(3))
@@ -181,12 +183,14 @@ def _assemble(runs, plants, t_rec, y, theta, theta_hat, grad, truth, last):
     return out
 
 
-def simulate_batch(items, batch_max=BATCH_MAX):
+def simulate_batch(items, batch_max=BATCH_MAX, strict=False):
     """
     Simulate every ``(scenario, seed, duration)`` of ``items``; return RunData or Exception.
 
     ``scenario`` is a Scenario (overrides applied) or a path; the order of the results is
-    that of ``items``.
+    that of ``items``.  ``strict``: raise instead of running a loop run by run, or a core
+    of a class that can stack row by row (the tests use it to see that the shipped
+    scenarios really batch; a class without ``stack`` still runs row by row).
     """
     out = [None] * len(items)
     built = {}
@@ -202,8 +206,10 @@ def simulate_batch(items, batch_max=BATCH_MAX):
             part = members[start:start + batch_max]
             try:
                 with np.errstate(all='ignore'):
-                    results = _loop([run for _, run in part])
+                    results = _loop([run for _, run in part], strict)
             except Exception:   # noqa: BLE001 (find the run that fails: one by one)
+                if strict:
+                    raise
                 results = [_single(run) for _, run in part]
             for (i, _), result in zip(part, results):
                 out[i] = result
