@@ -33,6 +33,7 @@ class ParamSpec:
     ``kind`` is one of ``double``, ``double_array``, ``number_or_array`` (a number or a
     list of numbers), ``int``, ``string``, ``bool``, ``string_array``.  ``low``/``high``
     bound numbers (each entry of a list); ``low_open`` makes the lower bound strict.
+    ``choices`` lists the allowed values (strings, or numbers such as ``(1, -1)``).
     ``read_only`` parameters cannot change while a node runs (they fix the timeline or the
     dimension).
     """
@@ -91,6 +92,8 @@ def validate(spec, value, node=''):
             fail(f'is out of range: must be {spec.range_text()}')
         if spec.high is not None and v > spec.high:
             fail(f'is out of range: must be {spec.range_text()}')
+        if spec.choices and v not in spec.choices:
+            fail(f'is not allowed: must be {spec.range_text()}')
         return v
 
     k = spec.kind

@@ -19,12 +19,16 @@ from .errors import ScenarioError, UnknownParameterError
 from .params import check_known, closest
 
 __all__ = ['Scenario', 'load_scenario', 'parse_set', 'NODE_NAMES', 'ScenarioError',
-           'RUN_SECTION', 'RUN_DEFAULTS', 'check_names']
+           'RUN_SECTION', 'RUN_DEFAULTS', 'OWN_SYSTEM', 'check_names']
 
-#: node names of a run (the sections of a scenario file)
-NODE_NAMES = ('plant', 'estimator', 'controller', 'recorder')
+#: node names of a run (the sections of a scenario file); the adapters replace the plant in
+#: a run against your own system (``rlses_run: plant: none``)
+NODE_NAMES = ('plant', 'estimator', 'controller', 'recorder', 'y_from_topic',
+              'theta_to_params')
 RUN_SECTION = 'rlses_run'
 RUN_DEFAULTS = {'plant': 'static_map_plant', 'estimator': 'rls_estimator'}
+#: ``rlses_run: plant: none``: no simulated plant, the adapters and your running system
+OWN_SYSTEM = 'none'
 
 
 @dataclass
@@ -53,6 +57,11 @@ class Scenario:
         out = dict(RUN_DEFAULTS)
         out.update(self.sections.get(RUN_SECTION, {}))
         return out
+
+    @property
+    def own_system(self):
+        """Return True for a run against your own system (``rlses_run: plant: none``)."""
+        return self.run_config()['plant'] == OWN_SYSTEM
 
     def with_overrides(self, assignments):
         """Copy with ``NODE.PARAM=VALUE`` strings (or (node, param, value) tuples) applied."""

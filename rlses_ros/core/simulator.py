@@ -13,7 +13,7 @@ import numpy as np
 
 from .registry import build, executable
 from .rundata import RunData
-from .scenario import check_names, load_scenario, Scenario
+from .scenario import check_names, load_scenario, RUN_SECTION, Scenario, ScenarioError
 from .timebase import ns_to_time, step_ns
 
 __all__ = ['simulate', 'build_run']
@@ -29,6 +29,9 @@ def build_run(scenario, seed=None, duration=None):
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     run = scenario.run_config()
+    if scenario.own_system:
+        raise ScenarioError(f"{RUN_SECTION}.plant: 'none' runs against your own system, which "
+                            'has no offline model: start it with `rlses run` (real time)')
     kinds = {'plant': run['plant'], 'estimator': run['estimator'],
              'controller': 'es_controller'}
     roles = {'plant': 'plant', 'estimator': 'estimator', 'controller': 'controller'}
