@@ -16,8 +16,8 @@ PYTEST_ARGS ?=
 
 PKG := rlses_ros
 EXECUTABLES := es_controller rls_estimator demod_estimator static_map_plant dynamic_plant \
-	abs_wheel_plant mcap_recorder mcap_player rlses
-LINT_PATHS = setup.py $(wildcard rlses_ros plant_sim_nodes test benchmarks)
+	abs_wheel_plant mcap_recorder mcap_player y_from_topic theta_to_params rlses
+LINT_PATHS = setup.py $(wildcard rlses_ros plant_sim_nodes test benchmarks examples)
 
 # Same environment for every ROS process started by a target: DDS
 # discovery on this host only (about 40 ms instead of up to 3 s), the only RMW the wheels have.

@@ -47,6 +47,8 @@ setup(
             'abs_wheel_plant = plant_sim_nodes.node:abs_wheel_main',
             'mcap_recorder = rlses_ros.nodes.recorder:main',
             'mcap_player = rlses_ros.nodes.player:main',
+            'y_from_topic = rlses_ros.nodes.y_from_topic:main',
+            'theta_to_params = rlses_ros.nodes.theta_to_params:main',
             'rlses = rlses_ros.tools.cli:main',
         ],
         # Plug-ins: the built-in plants and maps are registered exactly as a user's package
@@ -64,6 +66,8 @@ setup(
         'rlses_ros.nodes': [
             'mcap_recorder = rlses_ros.nodes.tables:RECORDER',
             'mcap_player = rlses_ros.nodes.tables:PLAYER',
+            'y_from_topic = rlses_ros.nodes.adapter_tables:Y_FROM_TOPIC',
+            'theta_to_params = rlses_ros.nodes.adapter_tables:THETA_TO_PARAMS',
         ],
     },
 )
