@@ -319,15 +319,27 @@ class RecorderNode(Node):
             self.poll_timer.cancel()
 
     def _resolve_from_graph(self) -> None:
-        """Subscribe topics of unknown type once a publisher shows their type."""
+        """
+        Subscribe topics of unknown type once a publisher shows their type.
+
+        Such a topic (one of your system's) is read with the reliability and durability its
+        publishers offer, as rosbag2 does: best effort if one of them is, volatile if one
+        of them is, so that every publisher matches.
+        """
         pending = {key: t for key, t in self.topics.items() if t.type_name is None}
         if not pending:
             return
         graph = dict(self.get_topic_names_and_types())
         for key, topic in pending.items():
-            types = graph.get(self.resolve_topic_name(topic.name))
+            name = self.resolve_topic_name(topic.name)
+            types = graph.get(name)
             if types:
                 topic.type_name = types[0]
+                offered = [info.qos_profile for info in self.get_publishers_info_by_topic(name)]
+                if any(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered):
+                    topic.qos.reliability = ReliabilityPolicy.BEST_EFFORT
+                if any(q.durability == DurabilityPolicy.VOLATILE for q in offered):
+                    topic.qos.durability = DurabilityPolicy.VOLATILE
                 try:
                     self._subscribe(key, topic)
                 except TypeNotFoundError as err:

@@ -41,6 +41,9 @@ class RunMonitor:
         Node name.
     domain_id : int, optional
         ROS domain (default: ``ROS_DOMAIN_ID`` of the environment).
+    step_topic : str
+        The topic whose samples are the steps of the run (:attr:`state`, :attr:`final_stamp`):
+        ``plant_state``, or ``y`` in a run against your own system.
 
     Attributes
     ----------
@@ -53,16 +56,17 @@ class RunMonitor:
     recorded : dict
         Topic key (``y``, ``clock``, ...) -> messages the recorder has written.
     final_stamp : int or None
-        Stamp of the ``plant_state`` that carried the final frame.
+        Stamp of the ``step_topic`` sample that carried the final frame.
 
     """
 
     def __init__(self, mode='lockstep', topics=DEFAULT_WATCH, recorder_output=None,
-                 name='rlses_run', domain_id=None):
+                 name='rlses_run', domain_id=None, step_topic='plant_state'):
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.node = rclpy.create_node(name, context=self.context, enable_rosout=False)
+        self.step_topic = step_topic
         self.live = {t: {} for t in dict.fromkeys(topics)}
         self.recorder_output = recorder_output
         self.recorded, self.diagnostics, self.diagnostics_stamps = {}, {}, {}
@@ -82,8 +86,8 @@ class RunMonitor:
 
     @property
     def state(self):
-        """Return the kept ``plant_state`` samples by stamp (the plant's steps)."""
-        return self.live.get('plant_state', {})
+        """Return the kept ``step_topic`` samples by stamp (the plant's steps)."""
+        return self.live.get(self.step_topic, {})
 
     @property
     def theta_hat(self):
@@ -94,7 +98,7 @@ class RunMonitor:
         def keep(msg):
             ns = stamp_ns(msg.header.stamp)
             store.setdefault(ns, list(msg.position))
-            if topic == 'plant_state' and msg.header.frame_id == FINAL_FRAME:
+            if topic == self.step_topic and msg.header.frame_id == FINAL_FRAME:
                 self.final_stamp = ns
         return keep
 

@@ -97,8 +97,13 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
     of the loop has matched its readers (:func:`start_gates`): the nodes, the recorder
     (with ``record``), an in-process monitor that subscribes to the topics ``watch``
     (that of :func:`run_scenario`) and the ``observers`` (see :func:`reader_counts`), so
-    none of them misses a step.
+    none of them misses a step.  A scenario with ``rlses_run: plant: none`` is planned by
+    :mod:`rlses_ros.tools.own_system` (real time).
     """
+    if scenario.own_system:                 # rlses_run: plant: none (real time, adapters)
+        from .own_system import node_commands as own_system_commands
+        return own_system_commands(scenario, seed, duration, record, workdir, watch,
+                                   observers)
     kinds, params = build_run(scenario, seed, duration)     # validates before any start
     kinds['controller'] = 'es_controller'
     if record:

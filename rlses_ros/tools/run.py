@@ -7,6 +7,9 @@ run through ``plant_state`` / ``theta_hat`` / ``/diagnostics`` (printing a progr
 stops every node when the plant reports the last step and the recorder has written every
 step, and prints a metrics summary.  Lockstep mode (default) steps on simulation time as
 fast as the machine allows; ``--realtime`` runs wall-clock timers at the configured rates.
+A scenario with ``rlses_run: plant: none`` runs against your own system instead of a plant
+(:mod:`rlses_ros.tools.own_system`): always in real time, in your ROS domain (default 0, not
+a random one) with your discovery range, until ``y_from_topic.duration`` or Ctrl-C.
 """
 
 import argparse
@@ -24,6 +27,7 @@ from rlses_ros.core.scenario import load_scenario
 
 from .dds import discovery_env
 from .monitor import DEFAULT_WATCH, RunMonitor
+from .own_system import STEP_NODE
 from .plan import node_commands
 from .procs import NodeGroup, ros_env
 from .progress import ProgressLine
@@ -59,23 +63,31 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     on over the Foxglove WebSocket protocol (:mod:`rlses_ros.tools.foxglove_bridge`; a
     lockstep run starts once a client has subscribed).
     """
+    own = scenario.own_system               # no plant: the adapters and your system
+    realtime = realtime or own
     mode = 'realtime' if realtime else 'lockstep'
+    step_node, watch = 'plant', DEFAULT_WATCH + tuple(live_topics)
+    if own:
+        step_node, watch = STEP_NODE, watch + ('y',)
     if record and output is None:
         os.makedirs('runs', exist_ok=True)
         output = os.path.join('runs', f'{scenario.name}_{time.strftime("%Y%m%d_%H%M%S")}.mcap')
     log_dir = log_dir or tempfile.mkdtemp(prefix='rlses_run_')
     from rlses_ros.nodes.tables import DEFAULT_TOPICS
     cmds, kinds, params = node_commands(scenario, mode, seed, duration,
-                                        output if record else None, log_dir,
-                                        watch=DEFAULT_WATCH + tuple(live_topics),
+                                        output if record else None, log_dir, watch=watch,
                                         observers=[DEFAULT_TOPICS] if foxglove is not None
                                         else ())
-    pp = params['plant']
+    pp = params[step_node]
     dt = pp['sample_time'] if mode == 'lockstep' else 1.0 / pp['rate']
     total = int(round(pp['duration'] / dt)) if pp['duration'] else None
+    if own:
+        dt = total = None                   # y comes at your topic's rate: show wall time
     if domain_id is None:
-        domain_id = os.environ.get('ROS_DOMAIN_ID') or random.randint(100, 199)
+        domain_id = os.environ.get('ROS_DOMAIN_ID') or (0 if own else random.randint(100, 199))
     env = discovery_env(ros_env(domain_id=domain_id, log_dir=log_dir), log_dir)
+    if own and 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in os.environ:
+        del env['ROS_AUTOMATIC_DISCOVERY_RANGE']          # discover your nodes as they do
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)      # the in-process monitor joins the same domain
     t_start = time.monotonic()
@@ -83,15 +95,15 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     interrupted = []
     old_handlers = {s: signal.signal(s, lambda *a: interrupted.append(a[0]))
                     for s in (signal.SIGINT, signal.SIGTERM)}
-    monitor = RunMonitor(mode, DEFAULT_WATCH + tuple(live_topics)).start()
+    monitor = RunMonitor(mode, watch, step_topic='y' if own else 'plant_state').start()
     bridge = None
     line = ProgressLine(progress)
     try:
         if foxglove is not None:
             bridge = _serve_foxglove(mode, foxglove, foxglove_host, interrupted)
         with NodeGroup(env=env, log_dir=log_dir) as group:
-            procs = {node: group.start(node, cmds[node])
-                     for node in ('recorder', 'plant', 'estimator', 'controller') if node in cmds}
+            procs = {node: group.start(node, cmds[node])            # the recorder first
+                     for node in sorted(cmds, key=lambda n: n != 'recorder')}
             t_start = time.monotonic()
             last_print = 0.0
             final_seen = None
@@ -108,7 +120,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
                     last_print = now
                     line.show(_progress(monitor, total, dt, now - t_start, procs))
                 done = monitor.final_stamp is not None or (realtime and monitor.diagnostics.get(
-                    'plant', {}).get('finished') == 'true')     # (volatile: may be missed)
+                    step_node, {}).get('finished') == 'true')   # (volatile: may be missed)
                 if done and not realtime:                 # the monitor's topics complete
                     if final_seen is None:
                         final_seen = now
@@ -123,6 +135,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
                     steps = len(monitor.state)
                     topics = ('y', 'plant_state') if realtime else (
                         'y', 'theta', 'theta_hat', 'gradient', 'plant_state')
+                    topics = ('y',) if own else topics
                     done = all(monitor.recorded.get(t, 0) >= steps for t in topics)
                     if not done and now - final_seen > 2 * _GRACE:
                         sys.stderr.write('rlses run: the recorder did not report every step '
@@ -178,7 +191,7 @@ def _progress(monitor, total, dt, elapsed, procs):
     th = monitor.theta_hat[max(monitor.theta_hat)] if monitor.theta_hat else []
     of = f'/{total}' if total else ''
     rate = steps / elapsed if elapsed > 0 else 0.0
-    return (f'step {steps}{of}  t={steps * dt:7.2f} s  theta_hat='
+    return (f'step {steps}{of}  t={steps * dt if dt else elapsed:7.2f} s  theta_hat='
             f'{np.array2string(np.asarray(th), precision=4)}  ({rate:.0f} steps/s)')
 
 
@@ -307,7 +320,8 @@ def format_summary(summary):
         lines.append(f"  theta_hat: {summary['theta_hat_first']} -> {summary['theta_hat_final']}")
     from rlses_ros.analysis.units import format_metric
     for key, value in (summary.get('metrics') or {}).items():
-        lines.append(f'  {key}: {format_metric(key, value)}')
+        if key != 'path':                   # (no known optimum: `rlses report` prints it)
+            lines.append(f'  {key}: {format_metric(key, value)}')
     if summary.get('record'):
         lines.append(f"record: {summary['record']}")
     return '\n'.join(lines)

@@ -1,0 +1,170 @@
+"""
+The plan of a run against your own system (``rlses_run: plant: none``; pure, like plan).
+
+No plant is simulated: ``y_from_topic`` reads y from a topic of your running system and
+``theta_to_params`` applies theta to parameters of one of its nodes.  Their node names take
+the plant's place: the run starts ``y_from_topic``, ``theta_to_params``, the estimator, the
+controller and (by default) the recorder, each with the scenario file and a second
+parameter file, exactly as :func:`rlses_ros.tools.plan.node_commands` does for a plant.
+
+Choices that differ from a simulated plant, and why:
+
+- real time always (your system runs on its own clock), whatever mode was asked for;
+- ``--duration`` is ``y_from_topic.duration`` (counted from the first y);
+- the recorder records the ES topics, ``theta_applied`` (what the target accepted) and your
+  topic (unless the scenario gives its own ``recorder.topics``), and the parameters of
+  every node of the run, the adapters included; there is no ``plant_state`` or ``/clock``;
+- the readers each publisher waits for are those of a plant run (``plan.LOOP_TOPICS``, the
+  adapters reading what the plant would), plus ``theta_to_params`` reading ``theta_hat``.
+"""
+
+import os
+import tempfile
+
+from rlses_ros.core.registry import executable
+from rlses_ros.core.scenario import check_names
+from rlses_ros.nodes.tables import DEFAULT_TOPICS
+from rlses_ros.nodes.y_from_topic import check_field, message_type
+import yaml
+
+from .plan import LOOP_TOPICS, merge_gates, reader_counts
+from .procs import find_executable
+
+__all__ = ['STEP_NODE', 'ADAPTERS', 'resolve_run', 'recorder_topics', 'node_commands']
+
+#: the node whose y are the steps of the run (the plant's role in a simulated run)
+STEP_NODE = 'y_from_topic'
+#: the adapters, in the order the run starts them
+ADAPTERS = ('y_from_topic', 'theta_to_params')
+#: who publishes each topic of the loop here (the plant's topics: y only)
+_PUBLISHER = {'plant': STEP_NODE, 'estimator': 'estimator', 'controller': 'controller'}
+_NOT_PUBLISHED = ('plant_state', 'plant_info', '/clock')
+
+
+class _Quoted(str):
+    """A string value written in quotes: rcl's parser reads a bare ``y`` as a bool."""
+
+
+class _Dumper(yaml.SafeDumper):
+    pass
+
+
+_Dumper.add_representer(_Quoted, lambda dumper, text: dumper.represent_scalar(
+    'tag:yaml.org,2002:str', text, style="'"))
+
+
+def _write(path, node, params):
+    """Write ``params`` as the ``node`` section of a ROS 2 parameter file at ``path``."""
+    quoted = {k: [_Quoted(v) for v in value] if isinstance(value, list) and value and all(
+        isinstance(v, str) for v in value) else value for k, value in params.items()}
+    with open(path, 'w', encoding='utf-8') as f:
+        yaml.dump({node: {'ros__parameters': quoted}}, f, Dumper=_Dumper,
+                  default_flow_style=None)
+    return path
+
+
+def resolve_run(scenario, duration=None):
+    """
+    Resolve and check every node's parameters; return (kinds, params).
+
+    Each node's core is built once (the adapters' reading and mapping, the estimator, the
+    controller), so an inconsistent scenario fails here with one line, before any start.
+    """
+    estimator = scenario.run_config()['estimator']
+    kinds = {'y_from_topic': 'y_from_topic', 'theta_to_params': 'theta_to_params',
+             'estimator': estimator, 'controller': 'es_controller'}
+    execs = {'y_from_topic': executable('y_from_topic'),
+             'theta_to_params': executable('theta_to_params'),
+             'estimator': executable(estimator, 'estimator'),
+             'controller': executable('es_controller')}
+    check_names(scenario, execs)
+    params = {}
+    for node, exe in execs.items():
+        over = scenario.params(node)
+        over['mode'] = 'realtime'
+        if node == STEP_NODE and duration is not None:
+            over['duration'] = float(duration)
+        params[node] = exe.resolve(over, node)
+        core = dict(params[node], sample_time=1.0 / params[node]['rate'])
+        try:
+            built = exe.build(core)
+            if node == STEP_NODE:                 # the type and the field, as the node will
+                check_field(message_type(core['type']), built.path, core['field'],
+                            core['type'])
+        except ValueError as exc:
+            text = str(exc)
+            raise type(exc)(text if text.startswith(f'{node}.') else f'{node}.{text}') from None
+    return kinds, params
+
+
+def recorder_topics(params):
+    """Return the topics recorded by default: the ES topics, theta_applied, your topic."""
+    topics = [t for t in DEFAULT_TOPICS if t not in _NOT_PUBLISHED] + ['theta_applied']
+    yours = params[STEP_NODE]['topic']
+    return topics + ([yours] if yours not in topics else [])
+
+
+def _gates(counts):
+    """Return {node: [...]} start gates and the controller's wait_for_subscribers."""
+    gates = {node: [] for node in ('y_from_topic', 'estimator', 'controller')}
+    for topic, n in counts.items():
+        publisher = _PUBLISHER.get(LOOP_TOPICS[topic][0])
+        if n and topic != 'theta' and topic not in _NOT_PUBLISHED:
+            gates[publisher].append(f'{topic}:{n}')
+    return gates
+
+
+def node_commands(scenario, seed=None, duration=None, record=None, workdir=None, watch=(),
+                  observers=()):
+    """
+    Return ({node name: argv}, kinds, params) of a run against your own system.
+
+    Arguments as :func:`rlses_ros.tools.plan.node_commands` (``seed`` only goes into the
+    record's metadata: nothing here is random).
+    """
+    kinds, params = resolve_run(scenario, duration)
+    execs = {node: executable(kind) for node, kind in kinds.items()}
+    recorded = ()
+    if record:
+        kinds['recorder'] = 'mcap_recorder'
+        execs['recorder'] = executable('mcap_recorder')
+        check_names(scenario, execs)
+        given = scenario.params('recorder')
+        if 'topics' not in given:
+            given['topics'] = recorder_topics(params)
+        given.update(mode='realtime', node_names=list(ADAPTERS) + ['estimator', 'controller'])
+        params['recorder'] = execs['recorder'].resolve(given, 'recorder')
+        recorded = params['recorder']['topics']
+    workdir = workdir or tempfile.mkdtemp(prefix='rlses_params_')
+    os.makedirs(workdir, exist_ok=True)
+    scenario_path = scenario.path
+    if not scenario_path:
+        scenario_path = os.path.join(workdir, f'{scenario.name}.yaml')
+        with open(scenario_path, 'w', encoding='utf-8') as f:
+            f.write(scenario.text)
+    counts = reader_counts(recorded, recorder_clock=False, watch=watch, observers=observers)
+    counts['theta_hat'] += 1                                 # theta_to_params reads it
+    gates = _gates(counts)
+    cmds = {}
+    for node in tuple(ADAPTERS) + ('estimator', 'controller') + (
+            ('recorder',) if record else ()):
+        names = execs[node].names
+        over = {p: v for (n, p, v) in scenario.overrides if n in ('/**', node) and p in names}
+        given = scenario.params(node)
+        over.update({k: params[node][k] for k in params[node] if k in given})
+        over.update({'mode': 'realtime', 'use_sim_time': False})
+        if node == STEP_NODE:
+            over['duration'] = params[node]['duration']
+        if node == 'controller':
+            over['wait_for_subscribers'] = counts['theta']
+        if node in gates:
+            over['start_gate'] = merge_gates(node, given.get('start_gate', []), gates[node])
+        if node == 'recorder':
+            over.update({'output': os.path.abspath(record), 'scenario_file': scenario.path,
+                         'seed': int(seed or 0), 'topics': params['recorder']['topics'],
+                         'node_names': params['recorder']['node_names']})
+        extra = _write(os.path.join(workdir, f'{node}.params.yaml'), node, over)
+        cmds[node] = find_executable(kinds[node]) + [
+            '--ros-args', '--params-file', scenario_path, '--params-file', extra,
+            '-r', f'__node:={node}']
+    return cmds, kinds, params
