@@ -13,6 +13,9 @@ The same functions serve ``rlses report`` and the offline simulator (both give a
 * ``iae`` integrates the zero-order-held error over each step interval (left rectangle
   rule): :math:`\sum_k \sum_i |\hat\theta_{k,i} - \theta^*_i| (t_{k+1} - t_k)`; the last
   step has no interval and adds nothing.
+* Without a known optimum (your own system) :func:`path_metrics` says where theta_hat went
+  and what y did: y is what ES maximises (``y_from_topic``: sign * scale * your field), so
+  a positive ``y_improvement`` is better.
 """
 
 from typing import Any, Dict, Optional, Sequence
@@ -21,9 +24,10 @@ import numpy as np
 from rlses_ros.core.braking import G, ideal_distance
 
 __all__ = [
-    'G', 'SETTLE_TOL', 'SLIP_TOL', 'Y_LOSS_FRACTION', 'compute_metrics', 'distance_ratio',
-    'final_error', 'iae', 'ideal_distance', 'is_abs', 'settle_time', 'slip_in_band',
-    'slip_settle_time', 'stop_distance', 'stop_time', 'y_loss', 'IN_BAND_FROM',
+    'G', 'SETTLE_TOL', 'SLIP_TOL', 'Y_LOSS_FRACTION', 'Y_START_FRACTION', 'PATH_POINTS',
+    'compute_metrics', 'distance_ratio', 'final_error', 'iae', 'ideal_distance', 'is_abs',
+    'path_metrics', 'settle_time', 'slip_in_band', 'slip_settle_time', 'stop_distance',
+    'stop_time', 'y_loss', 'IN_BAND_FROM',
 ]
 
 #: relative band of ``settle_time``
@@ -34,6 +38,10 @@ SLIP_TOL = 0.05
 Y_LOSS_FRACTION = 0.25
 #: start (s) of the window of ``slip_in_band`` (the approach to lambda* is left out)
 IN_BAND_FROM = 1.5
+#: leading fraction of the run that ``y_initial`` averages over (no known optimum)
+Y_START_FRACTION = 0.1
+#: segments of the ``path`` of a run without a known optimum
+PATH_POINTS = 10
 
 
 def _rows(t: Sequence[float], x: Any) -> tuple:
@@ -170,6 +178,70 @@ def iae(t: Sequence[float], theta_hat: Any, theta_star: Any) -> Optional[float]:
         return None
     error = np.sum(np.abs(x - np.asarray(theta_star, dtype=float)), axis=1)
     return float(np.sum(error[:-1] * np.diff(t)))
+
+
+def _finite(value: float) -> Optional[float]:
+    return float(value) if np.isfinite(value) else None
+
+
+def path_metrics(t: Sequence[float], theta_hat: Any, y: Any, points: int = PATH_POINTS,
+                 start: float = Y_START_FRACTION,
+                 end: float = Y_LOSS_FRACTION) -> Dict[str, Any]:
+    """
+    Return what a run without a known optimum did: the path of theta_hat and y.
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    theta_hat : array (K, N)
+        Estimate per step.
+    y : array (K,)
+        Measured output per step (what ES maximises).
+    points : int
+        Segments of equal duration of the ``path``.
+    start, end : float
+        Leading / trailing fractions of the run's duration averaged for ``y_initial`` /
+        ``y_final`` (``end`` as for :func:`y_loss`).
+
+    Returns
+    -------
+    dict
+        ``theta_hat_initial``, ``theta_hat_final`` (first and last recorded step),
+        ``y_initial``, ``y_final`` (means over the first ``start`` and the last ``end`` of
+        the run), ``y_improvement`` = y_final - y_initial, ``y_improvement_relative`` (over
+        abs(y_initial)), and ``path``: per segment its start time and the means of
+        theta_hat and y (None where a segment has no step).
+
+    """
+    t_th, x = _rows(t, theta_hat)
+    t_y, yy = _rows(t, y)
+    out: Dict[str, Any] = {'theta_hat_initial': None, 'theta_hat_final': None,
+                           'y_initial': None, 'y_final': None, 'y_improvement': None,
+                           'y_improvement_relative': None, 'path': []}
+    if t_th.size:
+        out['theta_hat_initial'] = x[0].tolist()
+        out['theta_hat_final'] = x[-1].tolist()
+    if t_y.size:
+        span = t_y[-1] - t_y[0]
+        first = float(np.mean(yy[t_y <= t_y[0] + start * span, 0]))
+        last = float(np.mean(yy[t_y >= t_y[-1] - end * span, 0]))
+        out.update(y_initial=first, y_final=last, y_improvement=last - first,
+                   y_improvement_relative=(last - first) / abs(first) if first else None)
+    times = np.concatenate([t_th, t_y])
+    if times.size:
+        edges = np.linspace(times.min(), times.max(), points + 1)
+        for i in range(points):
+            upper = (t_th <= edges[i + 1]) if i == points - 1 else (t_th < edges[i + 1])
+            in_th = (t_th >= edges[i]) & upper
+            upper = (t_y <= edges[i + 1]) if i == points - 1 else (t_y < edges[i + 1])
+            in_y = (t_y >= edges[i]) & upper
+            out['path'].append({
+                't': float(edges[i] - edges[0]),
+                'theta_hat': [_finite(v) for v in x[in_th].mean(axis=0)] if in_th.any()
+                else None,
+                'y': _finite(yy[in_y, 0].mean()) if in_y.any() else None})
+    return out
 
 
 # -- ABS ------------------------------------------------------------------------------------
@@ -382,9 +454,10 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
     -------
     dict
         ``steps``, ``duration``, ``settle_time``, ``final_error``, ``y_loss``, ``iae``
-        (None where the optimum is unknown) and for ABS runs ``stop_time``,
+        (None where the optimum is unknown), for ABS runs ``stop_time``,
         ``stop_distance``, ``distance_ratio``, ``slip_settle_time``,
-        ``slip_estimate_settle_time`` and ``slip_in_band``.
+        ``slip_estimate_settle_time`` and ``slip_in_band``, and where the optimum is
+        unknown the keys of :func:`path_metrics`.
 
     """
     t = np.asarray(arrays.t, dtype=float)
@@ -403,4 +476,7 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
     }
     if is_abs(arrays):
         metrics.update(_abs_metrics(arrays, t))
+    elif theta_star is None and np.size(arrays.theta_hat):
+        y = getattr(arrays, 'y', None)
+        metrics.update(path_metrics(t, arrays.theta_hat, arrays.y_true if y is None else y))
     return metrics

@@ -1,4 +1,10 @@
-"""``rlses report``: the metrics of recorded runs, one row per run."""
+"""
+``rlses report``: the metrics of recorded runs, one row per run.
+
+A run without a known optimum (your own system) has the columns of where theta_hat went and
+what y did (``theta_hat_final``, ``y_initial``, ``y_final``, ``y_improvement``), and its
+path (theta_hat and y over ten segments of the run) is printed below the table.
+"""
 
 import argparse
 import json
@@ -14,8 +20,8 @@ from .units import format_metric, header
 
 __all__ = ['report_main', 'report_rows', 'report_table']
 
-#: row keys that are not metrics
-_NOT_METRICS = ('run', 'label', 'truncated')
+#: row keys that are not metrics (or not table cells: the path is printed below the table)
+_NOT_METRICS = ('run', 'label', 'truncated', 'path', 'theta_hat_initial')
 
 
 def report_rows(paths: Sequence[str]) -> List[Dict[str, Any]]:
@@ -48,8 +54,9 @@ def report_table(rows: List[Dict[str, Any]]) -> str:
     Return the report table: one row per run, one column per metric of the runs' kinds.
 
     Columns are every metric any row has (in the order computed), with units in the
-    header; a time that never came is 'never', a metric a run does not define '-'.  A
-    truncated record is marked after its label.
+    header; a time that never came is 'never', a metric a run does not define '-' (a run
+    without a known optimum defines no settle time).  A truncated record is marked after
+    its label.  Runs without a known optimum have their path below the table.
     """
     metrics: List[str] = []
     for row in rows:
@@ -57,12 +64,21 @@ def report_table(rows: List[Dict[str, Any]]) -> str:
     cells = [['run'] + [header(m) for m in metrics]]
     for row in rows:
         label = row['label'] + (' (truncated)' if row.get('truncated') else '')
-        cells.append([label] + [format_metric(m, row.get(m), unit=False) if m in row
-                                else '-' for m in metrics])
+        undefined = 'path' in row            # no optimum: None is not 'never'
+        cells.append([label] + [format_metric(m, row[m], unit=False) if m in row and not (
+            undefined and row[m] is None) else '-' for m in metrics])
     widths = [max(len(line[i]) for line in cells) for i in range(len(cells[0]))]
-    return '\n'.join('  '.join(cell.rjust(w) if i else cell.ljust(w)
-                               for i, (cell, w) in enumerate(zip(line, widths))).rstrip()
-                     for line in cells)
+    lines = ['  '.join(cell.rjust(w) if i else cell.ljust(w)
+                       for i, (cell, w) in enumerate(zip(line, widths))).rstrip()
+             for line in cells]
+    for row in rows:
+        if row.get('path'):
+            lines.append(f"\npath of {row['label']} (segment start t in s, mean theta_hat, "
+                         'mean y):')
+            lines.extend(f"  {format_metric('t', p['t'])!s:>8}  "
+                         f"{format_metric('theta_hat', p['theta_hat'])!s:<24}  "
+                         f"{format_metric('y', p['y'])}" for p in row['path'])
+    return '\n'.join(lines)
 
 
 def _json_safe(value: Any) -> Any:

@@ -45,10 +45,12 @@ def format_metric(name: str, value: Any, unit: bool = True) -> str:
     Return a metric value for people: 4 significant digits, scaled, with its unit.
 
     None is 'never' for a time (it never happened) and '-' otherwise (not defined for the
-    run); NaN is '-'.
+    run); NaN is '-'; a list is shown entry by entry.
     """
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return 'never' if _is_time(name) else '-'
+    if isinstance(value, (list, tuple)):              # a vector such as theta_hat_final
+        return '[' + ', '.join(format_metric(name, v, unit=False) for v in value) + ']'
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return str(value)
     symbol, factor = unit_of(name)

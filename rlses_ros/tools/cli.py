@@ -109,12 +109,12 @@ def _print_params(names):
         print(f'rlses params: unknown executable {unknown[0]!r}: one of {sorted(known)}',
               file=sys.stderr)
         return 2
-    shared = {s.name for s in COMMON + NODE_MACHINERY}
+    shared = COMMON + NODE_MACHINERY
     rows = [('every ES node (put them under `/**`)', COMMON),
             ('every ES node, the node process', NODE_MACHINERY)]
     for name in names:
-        exe = known[name]
-        own = [s for s in exe.all_specs if not (exe.es_node and s.name in shared)]
+        exe = known[name]           # its own specs, and the shared ones it declares its way
+        own = [s for s in exe.all_specs if not (exe.es_node and s in shared)]
         rows.append((f'`{name}`', own))
     for title, specs in rows:
         print(f'\n{title}:\n\n| parameter | default | allowed | meaning |\n|---|---|---|---|')
