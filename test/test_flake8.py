@@ -7,7 +7,7 @@ import pytest
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 # Checked explicitly, so that .venv, build, install and log beside them never are.
-CHECKED = ['setup.py', 'rlses_ros', 'plant_sim_nodes', 'test', 'benchmarks']
+CHECKED = ['setup.py', 'rlses_ros', 'plant_sim_nodes', 'test', 'benchmarks', 'examples']
 EXCLUDED = ['.venv', 'build', 'install', 'log', '__pycache__']
 
 
