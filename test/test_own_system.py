@@ -1,8 +1,8 @@
 """
 Your own system without processes.
 
-The adapters' logic, the run plan, the launch file, the report of a run without a known
-optimum, and the example's certified optimum.
+The adapters' logic, the run plan, the report of a run without a known optimum, and the
+example's certified optimum (the launch file: test_launch.py, as every scenario's).
 
 The tests on real processes are in test_own_system_nodes.py.
 """
@@ -11,7 +11,6 @@ import importlib.util
 import math
 from pathlib import Path
 import sys
-import xml.etree.ElementTree as ET
 
 from geometry_msgs.msg import TwistStamped
 import numpy as np
@@ -200,58 +199,6 @@ def test_duration_of_the_run_is_y_from_topic_duration(tmp_path):
     assert params['y_from_topic']['duration'] == 7.5
     assert overrides(tmp_path, 'y_from_topic')['duration'] == 7.5
     assert 'recorder' not in cmds
-
-
-def _launch_nodes(path, record):
-    """Evaluate the launch file's nodes like the XML frontend (args, let, if/unless)."""
-    root = ET.parse(path).getroot()
-    variables, nodes = {}, {}
-
-    def sub(text):
-        for key, value in variables.items():
-            text = text.replace(f'$(var {key})', value)
-        return text.replace('$(find-pkg-share rlses_ros)', str(REPO))
-
-    def walk(element):
-        for child in element:
-            cond = {k: sub(child.attrib[k]) for k in ('if', 'unless') if k in child.attrib}
-            if cond.get('if') == 'false' or cond.get('unless') == 'true':
-                continue
-            if child.tag == 'arg':
-                variables[child.attrib['name']] = {'record': str(record).lower()}.get(
-                    child.attrib['name'], child.attrib['default'])
-            elif child.tag == 'let':
-                variables[child.attrib['name']] = sub(child.attrib['value'])
-            elif child.tag == 'group':
-                walk(child)
-            elif child.tag == 'node':
-                params, files = {}, []
-                for p in child:
-                    if 'from' in p.attrib:
-                        files.append(sub(p.attrib['from']))
-                    elif 'value-sep' in p.attrib:
-                        params[p.attrib['name']] = sub(p.attrib['value']).split(
-                            p.attrib['value-sep'])
-                    else:
-                        params[p.attrib['name']] = yaml.safe_load(sub(p.attrib['value']))
-                nodes[child.attrib['name']] = (child.attrib['exec'], files, params)
-    walk(root)
-    return nodes
-
-
-@pytest.mark.parametrize('record', [True, False])
-def test_launch_file_starts_what_rlses_run_starts(record, tmp_path):
-    nodes = _launch_nodes(REPO / 'launch' / 'tune_parameters.launch.xml', record)
-    cmds, kinds, _ = node_commands(load_scenario(str(SCENARIO)), 'realtime', workdir=str(
-        tmp_path), record=str(tmp_path / 'tune_parameters.mcap') if record else None)
-    assert sorted(nodes) == sorted(cmds)
-    for node, (exe, files, params) in nodes.items():
-        assert exe == kinds[node] and files == [str(SCENARIO)]
-        want = overrides(tmp_path, node)
-        if node == 'recorder':
-            want['output'] = 'tune_parameters.mcap'
-            want['scenario_file'] = str(SCENARIO)
-        assert params == want, node
 
 
 # -- report without a known optimum ---------------------------------------------------------
