@@ -11,8 +11,8 @@
   <let name="estimator_start_gate" value="gradient:1" unless="$(var record)"/>
   <let name="controller_start_gate" value="theta_hat:2" if="$(var record)"/>
   <let name="controller_start_gate" value="theta_hat:1" unless="$(var record)"/>
-  <let name="controller_wait_for_subscribers" value="3" if="$(var record)"/>
-  <let name="controller_wait_for_subscribers" value="2" unless="$(var record)"/>
+  <let name="controller_wait_for_subscribers" value="4" if="$(var record)"/>
+  <let name="controller_wait_for_subscribers" value="3" unless="$(var record)"/>
   <group if="$(var record)">
     <node pkg="rlses_ros" exec="mcap_recorder" name="recorder" output="screen">
       <param from="$(find-pkg-share rlses_ros)/config/tune_parameters.yaml"/>

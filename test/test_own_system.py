@@ -166,7 +166,7 @@ def test_plant_none_plans_the_adapters_in_real_time(tmp_path):
         assert overrides(tmp_path, node)['mode'] == 'realtime'      # whatever was asked
     assert overrides(tmp_path, 'y_from_topic')['start_gate'] == ['y:3']   # est, rec, monitor
     controller = overrides(tmp_path, 'controller')
-    assert controller['wait_for_subscribers'] == 3     # estimator, theta_to_params, recorder
+    assert controller['wait_for_subscribers'] == 4     # estimator, both adapters, recorder
     assert controller['start_gate'] == ['theta_hat:3']  # theta_to_params, recorder, monitor
     recorder = overrides(tmp_path, 'recorder')
     assert '/tracking_error' in recorder['topics'] and 'theta_applied' in recorder['topics']

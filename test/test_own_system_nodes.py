@@ -31,8 +31,8 @@ SCENARIO = str(REPO / 'config' / 'tune_parameters.yaml')
 EXAMPLE = str(REPO / 'examples' / 'mass_spring_pid.py')
 mass_spring = example_module('mass_spring')
 
-KD_STAR = mass_spring.optimum(**{k: v for k, v in mass_spring.DEFAULTS.items()
-                                 if k != 'kd'})[0]
+KD_STAR, RMS_STAR = mass_spring.optimum(**{k: v for k, v in mass_spring.DEFAULTS.items()
+                                           if k != 'kd'})
 #: a node with an integer and a double parameter, the second bounded by its own validation
 INT_TARGET = """
 import rclpy
@@ -80,7 +80,7 @@ def test_y_from_a_field_with_header_stamps_drops_non_finite_values(nodes, probe)
     y = probe.listen('y', mode='realtime')
     proc = nodes.start('y_from_topic', adapter_argv('y_from_topic', 'y_from_topic', {
         'topic': '/cmd', 'type': 'geometry_msgs/msg/TwistStamped', 'field': 'twist.linear.x',
-        'sign': -1, 'scale': 2.0, 'start_gate': "['y:1']"}))
+        'sign': -1, 'scale': 2.0, 'start_gate': "['y:1']", 'start_with_theta': 'false'}))
     probe.processes = [proc]
     wait_until_matched(probe, pub, '/cmd')
     sent = [(1, 0.5), (2, math.nan), (3, 0.25), (3, 9.0), (4, math.inf), (5, -1.5)]
@@ -102,7 +102,7 @@ def test_y_from_a_float64_is_stamped_on_receipt(nodes, probe):
     pub = probe.node.create_publisher(Float64, '/cost', 10)
     y = probe.listen('y', mode='realtime')
     proc = nodes.start('y_from_topic', adapter_argv('y_from_topic', 'y_from_topic', {
-        'topic': '/cost', 'start_gate': "['y:1']"}))
+        'topic': '/cost', 'start_gate': "['y:1']", 'start_with_theta': 'false'}))
     probe.processes = [proc]
     wait_until_matched(probe, pub, '/cost')
     before = probe.node.get_clock().now().nanoseconds
@@ -113,6 +113,22 @@ def test_y_from_a_float64_is_stamped_on_receipt(nodes, probe):
     stamps = [ns for ns, _, _ in y.messages]
     assert [v for _, v, _ in y.messages] == [[1.0], [2.0], [3.0]]
     assert before <= stamps[0] < stamps[1] < stamps[2] <= after      # times of receipt
+
+
+def test_y_starts_with_the_first_theta_like_a_plant(nodes, probe):
+    pub = probe.node.create_publisher(Float64, '/cost', 10)
+    theta = probe.publisher('theta', mode='realtime')
+    y = probe.listen('y', mode='realtime')
+    proc = nodes.start('y_from_topic', adapter_argv('y_from_topic', 'y_from_topic', {
+        'topic': '/cost', 'start_gate': "['y:1']"}))
+    probe.processes = [proc]
+    wait_until_matched(probe, pub, '/cost')
+    pub.publish(Float64(data=1.0))
+    probe.wait_diag('y_from_topic', lambda d: d.get('before_start') == '1', 'one held back')
+    probe.wait_for(lambda: theta.get_subscription_count(), 'theta matched')
+    theta.publish(JointState(name=['theta_0'], position=[0.0]))
+    probe.wait_for(lambda: (pub.publish(Float64(data=2.0)), y.count())[1], 'y after theta')
+    assert {v[0] for _, v, _ in y.messages} == {2.0}                 # never the 1.0
 
 
 def test_y_from_topic_refuses_a_field_that_is_not_a_number(spawn_piped):
@@ -216,7 +232,8 @@ def test_rlses_run_tunes_the_examples_gain_to_its_optimum(nodes, probe, spawn_pi
     assert metrics['theta_hat_initial'] == [3.0]
     final = metrics['theta_hat_final'][0]
     assert abs(final - KD_STAR) < 1.5, metrics                      # 9.63; from 3
-    assert metrics['y_improvement'] > 0.02, metrics                 # RMS 0.086 -> 0.064 m
+    assert metrics['y_improvement'] > 0, metrics                    # the RMS error fell
+    assert -metrics['y_final'] < 1.01 * RMS_STAR, metrics           # to 1 % of the best
     assert kd_of(probe) == 3.0                                      # restored at the end
     record = read_run(str(tmp_path / 'tune.mcap'))
     assert record.count('/tracking_error') > 1000 and record.count('theta_applied') > 1000

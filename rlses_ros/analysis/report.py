@@ -55,18 +55,22 @@ def report_table(rows: List[Dict[str, Any]]) -> str:
 
     Columns are every metric any row has (in the order computed), with units in the
     header; a time that never came is 'never', a metric a run does not define '-' (a run
-    without a known optimum defines no settle time).  A truncated record is marked after
-    its label.  Runs without a known optimum have their path below the table.
+    without a known optimum defines no settle time; a column no run defines is left out).
+    A truncated record is marked after its label.  Runs without a known optimum have their
+    path below the table.
     """
+    def defined(row, metric):                # no optimum (a path): None is not 'never'
+        return metric in row and not ('path' in row and row[metric] is None)
+
     metrics: List[str] = []
     for row in rows:
         metrics += [k for k in row if k not in _NOT_METRICS and k not in metrics]
+    metrics = [m for m in metrics if any(defined(row, m) for row in rows)]
     cells = [['run'] + [header(m) for m in metrics]]
     for row in rows:
         label = row['label'] + (' (truncated)' if row.get('truncated') else '')
-        undefined = 'path' in row            # no optimum: None is not 'never'
-        cells.append([label] + [format_metric(m, row[m], unit=False) if m in row and not (
-            undefined and row[m] is None) else '-' for m in metrics])
+        cells.append([label] + [format_metric(m, row[m], unit=False) if defined(row, m)
+                                else '-' for m in metrics])
     widths = [max(len(line[i]) for line in cells) for i in range(len(cells[0]))]
     lines = ['  '.join(cell.rjust(w) if i else cell.ljust(w)
                        for i, (cell, w) in enumerate(zip(line, widths))).rstrip()

@@ -59,6 +59,9 @@ Y_FROM_TOPIC_PARAMS = [
               choices=('best_effort', 'reliable'), read_only=True),
     ParamSpec('duration', 0.0, 'length of the run in s from the first y (0: until stopped); '
               "the last y carries frame_id 'final'", low=0.0),
+    ParamSpec('start_with_theta', True, 'publish y from the first theta on, as a plant does '
+              'in real time (the run and its record start with the loop); false: from the '
+              'first message', 'bool', read_only=True),
 ]
 
 #: parameters of ``theta_to_params`` besides the common ones

@@ -3,9 +3,10 @@
 
 At start the node waits (at most ``wait_for_target`` s) for the parameter services of
 ``target_node``, reads the current value, type and descriptor of every name in
-``parameter_names`` (one per component of theta) and keeps them as the originals.  A name
-the target does not declare, a parameter that is neither a double nor an integer, or a
-read-only one ends the node with exit code 2 and one line.
+``parameter_names`` (one per component of theta) and keeps them as the originals; only
+then does it subscribe ``theta``, so a controller that waits for its readers starts when
+its theta can be applied.  A name the target does not declare, a parameter that is neither
+a double nor an integer, or a read-only one ends the node with exit code 2 and one line.
 
 Then, at most ``rate`` times a second, it sends the newest ``theta`` (controller output:
 theta_hat + dither) in one ``set_parameters_atomically`` request: clipped into
@@ -68,8 +69,6 @@ class ThetaToParamsNode(ESNode):
             'set': self.create_client(SetParametersAtomically,
                                       f'{self.target}/set_parameters_atomically')}
         self.applied_pub = self.create_publisher(JointState, 'theta_applied', self.qos)
-        self.create_subscription(JointState, 'theta', self.theta_callback, self.qos)
-        self.create_subscription(JointState, 'theta_hat', self.theta_hat_callback, self.qos)
         self.gate.bind()
         self.types = self.original = self.accepted = self.sent = None
         self.target_low = self.target_high = None     # ranges the target declares
@@ -137,6 +136,10 @@ class ThetaToParamsNode(ESNode):
             + ('restored at exit' if self.p['restore_on_exit'] else 'left at theta_hat at exit'))
         self.accepted = list(self.original)
         self.publish_applied(self.original)
+        # theta is read from now on: the controller, which waits for its readers, starts
+        # once the target's values are known (not while nothing could be applied)
+        self.create_subscription(JointState, 'theta', self.theta_callback, self.qos)
+        self.create_subscription(JointState, 'theta_hat', self.theta_hat_callback, self.qos)
         return True
 
     def _check_types(self, names, values, descriptors):

@@ -16,8 +16,11 @@ one line.  At run time, a value that is NaN or infinite, an index beyond the end
 sequence, or a stamp not after the previous one is counted (``dropped/<topic>/<reason>``)
 and dropped.
 
-With ``duration`` > 0 the y that reaches it (counted from the first y) carries
-``frame_id = 'final'`` and is the last one; ``/diagnostics`` then says ``finished: true``.
+Like a plant in real time, it publishes from the first ``theta`` on (``start_with_theta``;
+messages before are counted as ``before_start``), so the run's ``duration`` and its record
+start with the loop.  With ``duration`` > 0 the y that reaches it (counted from the first
+y) carries ``frame_id = 'final'`` and is the last one; ``/diagnostics`` then says
+``finished: true``.
 """
 
 import importlib
@@ -140,6 +143,10 @@ class YFromTopicNode(ESNode):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=reliability,
                          durability=DurabilityPolicy.VOLATILE)
         self.sub = self.create_subscription(cls, self.topic, self.message_callback, qos)
+        self.started = not self.p['start_with_theta']
+        if not self.started:
+            self.theta_sub = self.create_subscription(JointState, 'theta', self.theta_callback,
+                                                      self.qos)
         self.gate.bind()
         self.first_ns = self.last_ns = None
         self.last_y = None
@@ -154,14 +161,18 @@ class YFromTopicNode(ESNode):
         """Use a new sign or scale from the next message on."""
         self.reading = self.build_core()
 
+    def theta_callback(self, msg):
+        """Start with the first theta (the loop is running)."""
+        self.started = True
+
     def message_callback(self, msg):
         """Publish y of one message of the user's topic (or count why it is dropped)."""
         self.counters['received'] += 1
         self.received_at = self.steady.now().nanoseconds
         if self.finished:
             return
-        if not self.gate.is_open():
-            self.counters['before_start'] += 1            # readers of y not matched yet
+        if not self.started or not self.gate.is_open():
+            self.counters['before_start'] += 1       # no theta yet, or y's readers unmatched
             return
         try:
             value = self.reading.value(msg)

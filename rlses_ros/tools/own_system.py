@@ -15,7 +15,9 @@ Choices that differ from a simulated plant, and why:
   topic (unless the scenario gives its own ``recorder.topics``), and the parameters of
   every node of the run, the adapters included; there is no ``plant_state`` or ``/clock``;
 - the readers each publisher waits for are those of a plant run (``plan.LOOP_TOPICS``, the
-  adapters reading what the plant would), plus ``theta_to_params`` reading ``theta_hat``.
+  adapters reading what the plant would), plus ``theta_to_params`` reading ``theta_hat``
+  and ``y_from_topic`` reading ``theta`` (it starts with the first theta, as a plant).  The
+  controller's first theta therefore waits until ``theta_to_params`` has read the target.
 """
 
 import os
@@ -144,6 +146,7 @@ def node_commands(scenario, seed=None, duration=None, record=None, workdir=None,
             f.write(scenario.text)
     counts = reader_counts(recorded, recorder_clock=False, watch=watch, observers=observers)
     counts['theta_hat'] += 1                                 # theta_to_params reads it
+    counts['theta'] += 1                     # y_from_topic too (it starts with the loop)
     gates = _gates(counts)
     cmds = {}
     for node in tuple(ADAPTERS) + ('estimator', 'controller') + (

@@ -320,7 +320,8 @@ def format_summary(summary):
         lines.append(f"  theta_hat: {summary['theta_hat_first']} -> {summary['theta_hat_final']}")
     from rlses_ros.analysis.units import format_metric
     for key, value in (summary.get('metrics') or {}).items():
-        if key != 'path':                   # (no known optimum: `rlses report` prints it)
+        own = 'path' in summary['metrics']  # no known optimum: `rlses report` prints the path
+        if key != 'path' and not (own and value is None):
             lines.append(f'  {key}: {format_metric(key, value)}')
     if summary.get('record'):
         lines.append(f"record: {summary['record']}")
