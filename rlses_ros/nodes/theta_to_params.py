@@ -41,8 +41,8 @@ from .messages import joint_state, read_vector
 
 __all__ = ['ThetaToParamsNode', 'RESTORE_TIMEOUT', 'main']
 
-#: s to wait for the target's answer to the restoring set at exit (``rlses run`` sends
-#: SIGTERM 2 s and SIGKILL 4 s after SIGINT)
+#: s to wait for the target's answer to the restoring set at exit (well within the time
+#: ``rlses run`` gives a node after SIGINT before it sends SIGTERM)
 RESTORE_TIMEOUT = 3.0
 _TYPE_NAMES = {getattr(ParameterType, k): k[len('PARAMETER_'):].lower()
                for k in dir(ParameterType) if k.startswith('PARAMETER_')}
