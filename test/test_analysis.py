@@ -201,7 +201,7 @@ def test_time_metrics_that_never_came_say_never():
 
 
 def test_report_of_a_missing_file_fails(tmp_path, capsys):
-    assert report_main([str(tmp_path / 'missing.mcap')]) == 1
+    assert report_main([str(tmp_path / 'missing.mcap')]) == 2         # bad input: one line
     assert 'missing.mcap' in capsys.readouterr().err
 
 

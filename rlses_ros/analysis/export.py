@@ -6,7 +6,7 @@ import sys
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
-from rlses_ros.core.errors import RecordError
+from rlses_ros.core.errors import one_line, RecordError
 from rlses_ros.core.rundata import RunData
 
 from .runs import load_run
@@ -52,7 +52,8 @@ def export_main(argv: Optional[Sequence[str]] = None) -> int:
     Returns
     -------
     int
-        0, or 1 if the run cannot be read or the CSV cannot be written.
+        0, or 2 (one line on stderr) if the run cannot be read or the CSV cannot be
+        written.
 
     """
     parser = argparse.ArgumentParser(prog='rlses export',
@@ -70,7 +71,7 @@ def export_main(argv: Optional[Sequence[str]] = None) -> int:
             for row in range(len(arrays)):
                 writer.writerow([repr(float(values[row])) for _, values in columns])
     except (OSError, RecordError) as err:
-        print(f'rlses export: {err}', file=sys.stderr)
-        return 1
+        print(f'rlses export: error: {one_line(err)}', file=sys.stderr)
+        return 2
     print(f'{args.output}: {len(arrays)} rows, {len(columns)} columns')
     return 0

@@ -27,7 +27,7 @@ import sys
 from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
-from rlses_ros.core.errors import RecordError
+from rlses_ros.core.errors import one_line, RecordError
 from rlses_ros.core.rundata import RunData
 
 from .metrics import compute_metrics, is_abs, SETTLE_TOL, SLIP_TOL
@@ -263,7 +263,8 @@ def plot_main(argv: Optional[Sequence[str]] = None) -> int:
     Returns
     -------
     int
-        0, or 1 if a run cannot be read or the figure cannot be written.
+        0, or 2 (one line on stderr) if a run cannot be read, the format is unknown
+        or the figure cannot be written.
 
     """
     parser = argparse.ArgumentParser(
@@ -279,18 +280,26 @@ def plot_main(argv: Optional[Sequence[str]] = None) -> int:
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib import pyplot
+    from matplotlib.backend_bases import FigureCanvasBase
 
+    formats = FigureCanvasBase.get_supported_filetypes()
+    extension = os.path.splitext(args.output)[1].lstrip('.').lower()
+    if extension not in formats:
+        what = f'format {extension!r} is not supported' if extension else 'has no extension'
+        print(f'rlses plot: error: {args.output}: {what}: the name must end in one of '
+              f'{", ".join("." + f for f in sorted(formats))}', file=sys.stderr)
+        return 2
     try:
         runs = [(path, load_run(path)[1]) for path in args.runs]
     except (OSError, RecordError) as err:
-        print(f'rlses plot: {err}', file=sys.stderr)
-        return 1
+        print(f'rlses plot: error: {one_line(err)}', file=sys.stderr)
+        return 2
     figure = plot_figure(runs)
     try:
         figure.savefig(args.output, dpi=FIGURE_DPI)
     except OSError as err:
-        print(f'rlses plot: {err}', file=sys.stderr)
-        return 1
+        print(f'rlses plot: error: {one_line(err)}', file=sys.stderr)
+        return 2
     finally:
         pyplot.close(figure)
     print(f'{args.output}: {len(runs)} run(s)')

@@ -6,7 +6,7 @@ import math
 import sys
 from typing import Any, Dict, List, Optional, Sequence
 
-from rlses_ros.core.errors import RecordError
+from rlses_ros.core.errors import one_line, RecordError
 
 from .metrics import compute_metrics
 from .runs import load_run, run_label
@@ -84,7 +84,7 @@ def report_main(argv: Optional[Sequence[str]] = None) -> int:
     Returns
     -------
     int
-        0, or 1 if a file cannot be read.
+        0, or 2 (one line on stderr) if a file cannot be read or is not a run.
 
     """
     parser = argparse.ArgumentParser(
@@ -99,8 +99,8 @@ def report_main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         rows = report_rows(args.runs)
     except (OSError, RecordError) as err:
-        print(f'rlses report: {err}', file=sys.stderr)
-        return 1
+        print(f'rlses report: error: {one_line(err)}', file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps([{k: _json_safe(v) for k, v in row.items()} for row in rows],
                          indent=2))

@@ -27,9 +27,10 @@ def load_run(path: str) -> Tuple[RunRecord, RunData]:
 
     """
     record = read_run(path)
+    arrays = run_data(record)               # (raises for a record that is not a run)
     if record.truncated:
         print(record.message, file=sys.stderr)
-    return record, run_data(record)
+    return record, arrays
 
 
 def _estimator_kind(run_info: Dict[str, Any]) -> str:

@@ -69,6 +69,14 @@ class ESController:
         self.sample_time = check_positive('sample_time', sample_time)
         self.gain = np.array(expand('gain', gain, self.n))
         self.dither = Dither(self.n, dither_amplitude, dither_frequency, dither_phase)
+        nyquist = np.pi / self.sample_time
+        if np.any(self.dither.frequency >= nyquist):
+            i = int(np.argmax(self.dither.frequency >= nyquist))
+            given = 'given' if _given(dither_frequency) else 'default (30*1.3^i)'
+            raise ParameterRangeError(
+                f'dither_frequency: {self.dither.frequency[i]:g} rad/s (component {i}, '
+                f'{given}) is out of range: every entry must be < pi/sample_time = '
+                f'{nyquist:g} rad/s (the Nyquist frequency of the steps)')
         self.theta_min = self._bound('theta_min', theta_min, -np.inf)
         self.theta_max = self._bound('theta_max', theta_max, np.inf)
         if np.any(self.theta_min >= self.theta_max):

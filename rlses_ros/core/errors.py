@@ -6,7 +6,8 @@ Each also subclasses the built-in it refines (as in python-control), so callers 
 """
 
 __all__ = ['RlsesError', 'ParameterRangeError', 'DimensionError', 'UnknownParameterError',
-           'PlantParameterError', 'ScenarioError', 'RecordError', 'TypeNotFoundError']
+           'PlantParameterError', 'ScenarioError', 'RecordError', 'TypeNotFoundError',
+           'one_line']
 
 
 class RlsesError(Exception):
@@ -39,3 +40,18 @@ class RecordError(RlsesError):
 
 class TypeNotFoundError(RecordError, LookupError):
     """A message type (class or ``.msg`` definition) cannot be found."""
+
+
+def one_line(exc):
+    """
+    Return an exception as one line for a command's error message.
+
+    ``OSError``: ``<file>: <reason>`` (no errno); others: their text with line breaks and
+    runs of spaces collapsed (a YAML error spans several lines).
+    """
+    if isinstance(exc, OSError) and exc.strerror:
+        where = exc.filename if exc.filename is not None else ''
+        text = f'{where}: {exc.strerror}' if where != '' else exc.strerror
+    else:
+        text = str(exc) or type(exc).__name__
+    return ' '.join(text.split())

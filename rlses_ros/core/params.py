@@ -20,6 +20,7 @@ import difflib
 import math
 
 from .errors import ParameterRangeError, UnknownParameterError
+from .limits import MAX_DIMENSION
 
 __all__ = ['ParamSpec', 'COMMON', 'NODE_MACHINERY', 'ROS_BUILTIN', 'validate', 'resolve',
            'check_known', 'closest', 'parse_start_gate']
@@ -34,7 +35,7 @@ class ParamSpec:
     list of numbers), ``int``, ``string``, ``bool``, ``string_array``.  ``low``/``high``
     bound numbers (each entry of a list); ``low_open`` makes the lower bound strict.
     ``read_only`` parameters cannot change while a node runs (they fix the timeline or the
-    dimension).
+    dimension).  ``max_items`` bounds the length of a list.
     """
 
     name: str
@@ -46,9 +47,10 @@ class ParamSpec:
     low_open: bool = False
     choices: tuple = ()
     read_only: bool = False
+    max_items: int = None
 
-    def range_text(self):
-        """Human text of the allowed range ('> 0', 'in [0, 1]', "one of 'a', 'b'")."""
+    def range_text(self, items=True):
+        """Human text of the allowed range ('> 0', "one of 'a', 'b'"; lists: their length)."""
         if self.choices:
             return 'one of ' + ', '.join(repr(c) for c in self.choices)
         parts = []
@@ -56,6 +58,8 @@ class ParamSpec:
             parts.append(('> ' if self.low_open else '>= ') + f'{self.low:g}')
         if self.high is not None:
             parts.append(f'<= {self.high:g}')
+        if self.max_items is not None and items:
+            parts.append(f'at most {self.max_items} entries')
         return ' and '.join(parts) if parts else 'any value'
 
     def closed_range(self):
@@ -83,14 +87,16 @@ def validate(spec, value, node=''):
 
     def check_number(v):
         if not _num(v):
-            fail(f'is not a number: must be {spec.range_text()}')
+            fail(f'is not a number: must be {spec.range_text(items=False)}')
         v = float(v)
         if math.isnan(v) or math.isinf(v):
-            fail(f'is out of range: must be finite and {spec.range_text()}')
+            rule = spec.range_text(items=False)
+            fail('is out of range: must be finite' + (f' and {rule}' if rule != 'any value'
+                                                      else ''))
         if spec.low is not None and (v < spec.low or (spec.low_open and v == spec.low)):
-            fail(f'is out of range: must be {spec.range_text()}')
+            fail(f'is out of range: must be {spec.range_text(items=False)}')
         if spec.high is not None and v > spec.high:
-            fail(f'is out of range: must be {spec.range_text()}')
+            fail(f'is out of range: must be {spec.range_text(items=False)}')
         return v
 
     k = spec.kind
@@ -105,6 +111,9 @@ def validate(spec, value, node=''):
             return check_number(value)
         if not isinstance(value, (list, tuple)):
             fail(f'is not a list of numbers: must be a list with entries {spec.range_text()}')
+        if spec.max_items is not None and len(value) > spec.max_items:
+            raise ParameterRangeError(f'{where}: has {len(value)} entries: must have at most '
+                                      f'{spec.max_items}')
         return [check_number(v) for v in value]
     if k == 'int':
         if isinstance(value, bool) or not isinstance(value, int):
@@ -145,7 +154,7 @@ COMMON = [
     _p('rate', 100.0, 'timer rate in Hz in real-time mode', low=0.0, low_open=True,
        high=10000.0, read_only=True),
     _p('theta0', [0.0], 'initial theta_hat; its length sets the dimension N', 'double_array',
-       read_only=True),
+       read_only=True, max_items=MAX_DIMENSION),
     _p('stale_timeout', 0.5, 'real-time mode: inputs older than this (s) are stale',
        low=0.0, low_open=True),
 ]
@@ -166,6 +175,9 @@ NODE_MACHINERY = [
     _p('exit_when_done', True, 'lockstep: exit 0 once the last step of the run is through and '
        "every subscriber acknowledged this node's messages (false: keep running until "
        'stopped; `rlses run` sets false and stops the nodes itself)', 'bool'),
+    _p('stall_timeout', 10.0, 'wall-time seconds without a new step (after step 0, before the '
+       'last) after which the node reports ERROR on /diagnostics and `rlses run` ends the run '
+       'with exit code 1 naming the stalled node (0: never)', low=0.0, high=86400.0),
 ]
 
 #: parameters rclpy declares on every node (accepted in scenarios, never ours to check)

@@ -36,6 +36,7 @@ import numpy as np
 
 from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive
+from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls import RecursiveLeastSquares
 from .stacking import matvec, plain, stack_like, stacked, vecdot
 
@@ -107,6 +108,12 @@ class QuadraticRLSEstimator:
         if hessian not in HESSIANS:
             raise ParameterRangeError(
                 f"hessian: {hessian!r} is not allowed: must be 'full' or 'diagonal'")
+        if hessian == 'full' and self.n > MAX_FULL_QUADRATIC_DIMENSION:
+            raise ParameterRangeError(
+                f"hessian: 'full' is not allowed with N = {self.n}: must be 'diagonal' for N > "
+                f'{MAX_FULL_QUADRATIC_DIMENSION} (a full Hessian has '
+                f'{1 + self.n + self.n * (self.n + 1) // 2} coefficients; each update costs '
+                'their square)')
         self.output_kind = output
         self.hessian = hessian
         self.trust_radius = check_positive('trust_radius', trust_radius)

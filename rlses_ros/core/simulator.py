@@ -11,12 +11,14 @@ and an offline run of one scenario and seed agree to rounding (in practice: bit 
 
 import numpy as np
 
+from .errors import DimensionError, ParameterRangeError
+from .limits import check_steps
 from .registry import build, executable
 from .rundata import RunData
 from .scenario import check_names, load_scenario, Scenario
 from .timebase import ns_to_time, step_ns
 
-__all__ = ['simulate', 'build_run']
+__all__ = ['simulate', 'build_run', 'build_cores']
 
 
 def build_run(scenario, seed=None, duration=None):
@@ -24,7 +26,8 @@ def build_run(scenario, seed=None, duration=None):
     Resolve every node's parameters of ``scenario``; return (kinds, params).
 
     Unknown parameter names (in node sections, ``/**`` or ``--set`` overrides) are errors
-    naming the closest valid name, raised before anything is built.
+    naming the closest valid name, raised before anything is built; so is a run of more
+    than :data:`~rlses_ros.core.limits.MAX_STEPS` steps.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -39,11 +42,39 @@ def build_run(scenario, seed=None, duration=None):
         over = scenario.params(node)
         if node == 'plant':
             if seed is not None:
-                over['seed'] = int(seed)
+                over['seed'] = seed
             if duration is not None:
-                over['duration'] = float(duration)
+                over['duration'] = duration
         params[node] = exe.resolve(over, node)
+    check_steps(params['plant']['duration'], params['plant']['sample_time'])
     return kinds, params
+
+
+def _build(node, kind, params):
+    """Build a core object; an error names the node as the node processes do."""
+    try:
+        return build(kind, params)
+    except ValueError as exc:
+        text = str(exc)
+        if text.startswith(f'{node}.'):
+            raise
+        raise type(exc)(f'{node}.{text}') from None
+
+
+def build_cores(kinds, params):
+    """
+    Return (plant, estimator, controller) of a resolved run; errors name the node.
+
+    The same checks as the nodes make at start (the plant's dimension against theta0), so
+    that ``rlses run`` can refuse a scenario before it starts any process.
+    """
+    plant = _build('plant', kinds['plant'], params['plant'])
+    estimator = _build('estimator', kinds['estimator'], params['estimator'])
+    controller = _build('controller', 'es_controller', params['controller'])
+    if controller.n != plant.dimension:
+        raise DimensionError(f'plant.theta0: has {controller.n} entries: must have '
+                             f'{plant.dimension} (the dimension of the map)')
+    return plant, estimator, controller
 
 
 def simulate(scenario, seed=None, duration=None, overrides=()):
@@ -53,15 +84,14 @@ def simulate(scenario, seed=None, duration=None, overrides=()):
     if overrides:
         scenario = scenario.with_overrides(overrides)
     kinds, params = build_run(scenario, seed, duration)
-    plant = build(kinds['plant'], params['plant'])
-    estimator = build(kinds['estimator'], params['estimator'])
-    controller = build('es_controller', params['controller'])
+    plant, estimator, controller = build_cores(kinds, params)
     pp = params['plant']
     dt = pp['sample_time']
     dt_ns = step_ns(dt)
     steps = int(round(pp['duration'] / dt)) if pp['duration'] > 0 else 0
     if steps <= 0:
-        raise ValueError('duration: must be > 0 for an offline run')
+        raise ParameterRangeError(f"plant.duration: {pp['duration']!r} is out of range: must "
+                                  'be > 0 for an offline run (0 means endless)')
     n = controller.n
     fields = ('y_true',) + tuple(plant.state_fields)
     rec = {k: np.full(steps, np.nan) for k in ('t', 'y') + fields}

@@ -27,12 +27,13 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rlses_ros.core.errors import ParameterRangeError, RlsesError
 from rlses_ros.core.params import check_known, COMMON, NODE_MACHINERY, validate
 from rlses_ros.core.registry import executable
 
 from .gate import StartGate
-from .main import node_overrides
+from .main import namespaced_sections, node_overrides
 from .messages import plain, stamp_of
 from .qos import es_qos
 
@@ -59,13 +60,17 @@ def declare_validated(node, specs, argv=None):
     Declare ``specs`` on ``node``; return {name: validated value}.
 
     Raises ParameterRangeError for a value out of range and UnknownParameterError for a
-    name that ``argv`` gives this node but no spec declares.
+    name that ``argv`` gives this node but no spec declares.  A node in a namespace also
+    takes the sections of its parameter files that name it by its bare name
+    (:func:`~rlses_ros.nodes.main.namespaced_sections`), as in the root namespace.
     """
     if argv is not None:
         check_known(node_overrides(argv, node.get_fully_qualified_name()),
                     [s.name for s in specs], node.get_name())
     values = {}
     overrides = node._parameter_overrides          # (rclpy keeps no public accessor)
+    for name, value in namespaced_sections(argv, node.get_fully_qualified_name()).items():
+        overrides[name] = Parameter(name, value=value)
     for spec in specs:
         if spec.name in overrides:              # our message, before rclpy's range check
             validate(spec, plain(overrides[spec.name].value), node.get_name())

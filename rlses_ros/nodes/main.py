@@ -25,8 +25,8 @@ from rclpy.signals import SignalHandlerOptions
 from rlses_ros.core.errors import RlsesError
 import yaml
 
-__all__ = ['run_node', 'make_executor', 'node_overrides', 'wait_acked', 'SPIN_PERIOD',
-           'ACK_TIMEOUT']
+__all__ = ['run_node', 'make_executor', 'node_overrides', 'namespaced_sections', 'wait_acked',
+           'SPIN_PERIOD', 'ACK_TIMEOUT']
 
 #: longest time (s) the spin loop waits before it looks at the stop flag again
 SPIN_PERIOD = 0.1
@@ -101,6 +101,48 @@ def node_overrides(argv, fully_qualified_name):
     return names
 
 
+def _params_files(argv):
+    """Yield the parsed ``--params-file`` files of ``argv`` in order (unreadable: skipped)."""
+    tokens = list(_ros_arguments(argv or []))
+    for flag, value in zip(tokens, tokens[1:]):
+        if flag == '--params-file':
+            try:
+                with open(value, encoding='utf-8') as f:
+                    data = yaml.safe_load(f) or {}
+            except (OSError, yaml.YAMLError):
+                continue                             # rcl reports an unreadable file itself
+            if isinstance(data, dict):
+                yield data
+
+
+def namespaced_sections(argv, fully_qualified_name):
+    """
+    Return the values of the sections that name a namespaced node by its bare name.
+
+    rcl applies a section ``plant:`` (read as ``/plant``) to the node ``/plant`` only, so a
+    node started with ``-r __ns:=/a`` would silently lose the scenario's own section.  For
+    a node outside the root namespace this returns {name: value} of every section named
+    ``plant`` or ``/plant`` (files in order, later values win), without the names that a
+    section of the node's full name (``/a/plant``) sets: such sections apply like the full
+    name, above ``/**`` and below a section of the full name.  Empty in the root namespace.
+    """
+    bare = fully_qualified_name.rsplit('/', 1)[-1]
+    if fully_qualified_name == '/' + bare:
+        return {}
+    values, own = {}, set()
+    for data in _params_files(argv):
+        for section, body in data.items():
+            params = (body or {}).get('ros__parameters') if isinstance(body, dict) else None
+            if not isinstance(params, dict):
+                continue
+            section = str(section)
+            if section in (bare, '/' + bare):
+                values.update(params)
+            elif section == fully_qualified_name:
+                own.update(params)
+    return {k: v for k, v in values.items() if k not in own}
+
+
 def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
     """
     Run a node class as the ``main()`` of an executable; return the process exit code.
@@ -145,7 +187,11 @@ def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
         code = 2
     finally:
         if node is not None:
-            node.shutdown()
+            try:
+                node.shutdown()
+            except errors as exc:        # (e.g. the recorder cannot finish a full disk)
+                print(f'[{node_class.kind}] error: {exc}', file=sys.stderr, flush=True)
+                code = 2
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in handlers.items():

@@ -10,9 +10,11 @@ replayed), so nodes with ``use_sim_time`` follow the recording.
 
 Topics are created under their recorded names made relative (``/y`` -> ``y``; ``/clock``,
 ``/diagnostics`` and other ``/rosout``-like names stay absolute), so ``-r y:=y_old`` and
-``__ns:=`` apply.  QoS: the ES topics get :func:`rlses_ros.nodes.qos.es_qos` of ``mode``
-(lockstep by default: reliable, transient local, so a subscriber that matches late still
-gets the history), ``plant_info`` the latched QoS.
+``__ns:=`` apply; a run recorded in a namespace (metadata ``namespace``, e.g.
+``/rlses_1a2b/y``) is replayed relative to it (``y``, ``/clock``).  QoS: the ES topics
+get :func:`rlses_ros.nodes.qos.es_qos` of ``mode`` (lockstep by default: reliable,
+transient local, so a subscriber that matches late still gets the history), ``plant_info``
+the latched QoS.
 
 With ``pace_topic`` (e.g. ``gradient``) the replay is closed-loop paced like a lockstep run:
 after a step that holds every ``pace_inputs`` topic (y and theta) the player waits until a
@@ -58,8 +60,15 @@ ABSOLUTE_TOPICS = frozenset(('/clock', '/diagnostics', '/rosout', '/parameter_ev
 _ACK_BATCH = LOCKSTEP_DEPTH // 2
 
 
-def playback_name(recorded: str) -> str:
-    """Return the name a recorded topic is republished under (relative unless system)."""
+def playback_name(recorded: str, namespace: str = '/') -> str:
+    """
+    Return the name a recorded topic is republished under (relative unless system).
+
+    ``namespace``: that of the recorded run, taken off first (``/ns/clock`` -> ``/clock``).
+    """
+    prefix = namespace.rstrip('/')
+    if prefix and recorded.startswith(prefix + '/'):
+        recorded = recorded[len(prefix):]
     return recorded if recorded in ABSOLUTE_TOPICS else recorded.lstrip('/')
 
 
@@ -111,10 +120,11 @@ class PlayerNode(Node):
             self.get_logger().warning(record.message)
         chosen = self._choose(record, p['topics'])
         self.items = self._schedule(record, chosen)
+        namespace = record.run_info.get('namespace') or '/'
         self.publishers_by_topic = {
             topic: self.create_publisher(message_class(record.types[topic]),
-                                         playback_name(topic),
-                                         _topic_qos(playback_name(topic), self.mode))
+                                         playback_name(topic, namespace),
+                                         _topic_qos(playback_name(topic, namespace), self.mode))
             for topic in chosen}
         self.clock_pub = (self.create_publisher(Clock, '/clock', _clock_qos())
                           if self.publish_clock else None)
@@ -151,9 +161,9 @@ class PlayerNode(Node):
                 elif found not in chosen:
                     chosen.append(found)
         else:
-            chosen = [t for t in record.messages if t != '/diagnostics']
+            chosen = [t for t in record.messages if not t.endswith('/diagnostics')]
         if self.publish_clock:
-            chosen = [t for t in chosen if t != '/clock']
+            chosen = [t for t in chosen if not t.endswith('/clock')]
         return chosen
 
     @staticmethod

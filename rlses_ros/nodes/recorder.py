@@ -14,10 +14,15 @@ Messages are recorded as received (raw CDR of a raw subscription), with
 Each channel carries rosbag2's metadata: ``offered_qos_profiles`` and ``topic_type_hash``,
 both as the topic's publishers announce them (``get_publishers_info_by_topic``).
 
+Channels are named by the topics' full names, as rosbag2 does (``/rlses_1a2b/y`` in the
+namespace of a run); the metadata keeps the recorder's ``namespace`` and ``domain_id``, and
+the player replays the topics relative to that namespace.
+
 Every 0.5 s (wall time) the node publishes on ``/diagnostics`` (stamped with the latest
-simulation time recorded, or its clock before the first stamp) one status named
-``recorder`` with key/values ``count/<topic>`` (messages recorded so far; ``<topic>`` is the
-configured name without a leading ``/``, e.g. ``count/y``, ``count/clock``), ``total``,
+simulation time recorded, or its clock before the first stamp) one status named after the
+node (``recorder``; ``hardware_id``: its full name) with key/values ``count/<topic>``
+(messages recorded so far; ``<topic>`` is the configured name without a leading ``/``, e.g.
+``count/y``, ``count/clock``), ``total``,
 ``output`` and ``metadata`` (``written`` or ``pending``), so an orchestrator can tell when
 every step is in.  The file is flushed every 0.25 s, so SIGKILL loses at most that much.
 
@@ -163,7 +168,9 @@ class RecorderNode(Node):
         directory = os.path.dirname(os.path.abspath(self.output))
         os.makedirs(directory, exist_ok=True)
         self.writer = RunWriter(self.output)
-        self.writer.update_metadata(scenario=scenario, seed=p['seed'], mode=self.mode)
+        self.writer.update_metadata(scenario=scenario, seed=p['seed'], mode=self.mode,
+                                    namespace=self.get_namespace(),
+                                    domain_id=self.context.get_domain_id())
         self.latest_ns: Optional[int] = None
         self.latest_clock_ns: Optional[int] = None
         self.plant_info: Optional[str] = None
@@ -357,7 +364,8 @@ class RecorderNode(Node):
                    KeyValue(key='output', value=self.output),
                    KeyValue(key='metadata',
                             value='written' if self.writer.metadata_written else 'pending')]
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name='recorder',
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_name(),
+                                  hardware_id=self.get_fully_qualified_name(),
                                   message=f'recorded {total} messages', values=values)
         array = DiagnosticArray(status=[status])
         if self.latest_ns is None:

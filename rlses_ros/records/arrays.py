@@ -18,15 +18,27 @@ from .reader import RunRecord
 __all__ = ['run_data']
 
 
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+
+
 def _joint_states(record: RunRecord, name: str) -> Dict[int, Tuple[List[str], List[float]]]:
-    """Return stamp (ns) -> (names, positions) of a JointState topic; later samples win."""
+    """
+    Return stamp (ns) -> (names, positions) of a JointState topic; later samples win.
+
+    Raises RecordError for a topic of another type or a message that cannot be decoded.
+    """
     topic = record.find_topic(name)
     if topic is None:
         return {}
+    if record.types.get(topic) != JOINT_STATE:
+        raise RecordError(f'{record.path}: {topic} is {record.types.get(topic) or "untyped"}, '
+                          f'not {JOINT_STATE}: not a record of an rlses_ros run')
     samples = {}
-    for msg in record.messages[topic]:
+    for index, msg in enumerate(record.messages[topic]):
         if isinstance(msg, (bytes, bytearray, memoryview)):
-            raise RecordError('run_data needs a record read with decode=True')
+            raise RecordError(f'{record.path}: message {index} of {topic} cannot be decoded '
+                              'with the schema in the file (or the record was read with '
+                              'decode=False)')
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         samples[stamp] = (list(msg.name), list(msg.position))
     return samples
@@ -103,9 +115,19 @@ def run_data(record: RunRecord) -> RunData:
     RunData
         The run's per-step arrays, plant description and metadata.
 
+    Raises
+    ------
+    RecordError
+        Not a run of rlses_ros (no ES samples, an ES topic of another type) or a message
+        that cannot be decoded.
+
     """
     signals = {name: _joint_states(record, name)
                for name in ('y', 'theta', 'theta_hat', 'gradient', 'plant_state')}
+    if not any(signals.values()):
+        raise RecordError(f'{record.path}: no y, theta, theta_hat, gradient or plant_state '
+                          'samples: not a record of an rlses_ros run (topics: '
+                          f'{sorted(record.messages) or "none"})')
     step_stamps = set(signals['y']) | set(signals['plant_state'])
     if not step_stamps:
         step_stamps = set().union(*(set(s) for s in signals.values()))

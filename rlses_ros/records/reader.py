@@ -20,7 +20,10 @@ from rlses_ros.core.errors import RecordError
 
 from .writer import RUN_METADATA_NAME
 
-__all__ = ['RunRecord', 'read_run']
+__all__ = ['RunRecord', 'read_run', 'MCAP_MAGIC']
+
+#: the first bytes of every MCAP file (version 0)
+MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
 class _StrictStream:
@@ -153,7 +156,16 @@ def read_run(path: str, *, decode: bool = True,
     decoders = _Decoders() if decode else None
     footer = False
     problem = ''
-    with open(record.path, 'rb') as raw:
+    try:
+        raw = open(record.path, 'rb')
+    except OSError as err:
+        raise RecordError(f'{record.path}: cannot be read: {err.strerror}') from None
+    with raw:
+        magic = raw.read(len(MCAP_MAGIC))
+        if magic != MCAP_MAGIC:
+            raise RecordError(f'{record.path}: ' + (
+                'is empty' if not magic else 'not an MCAP file'))
+        raw.seek(0)
         reader = StreamReader(_StrictStream(raw), validate_crcs=True)
         try:
             for item in reader.records:

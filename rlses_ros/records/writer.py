@@ -17,11 +17,12 @@ was written).  Chunks (rather than an unchunked file) keep the per-chunk message
 which rosbags needs to read messages whose log times are not in arrival order.
 """
 
+import contextlib
 import importlib
 import json
 import os
 import time
-from typing import Any, BinaryIO, Dict, List, Optional
+from typing import Any, BinaryIO, Dict, Iterator, List, Optional
 
 from mcap.writer import CompressionType, Writer
 from rlses_ros.core.errors import RecordError
@@ -92,23 +93,46 @@ class RunWriter:
                 f'flush_interval: {flush_interval!r} is out of range: must be > 0')
         self.path = str(path)
         self.flush_interval = float(flush_interval)
-        self._stream: BinaryIO = open(self.path, 'wb')
+        self._finished = False
+        try:
+            self._stream: BinaryIO = open(self.path, 'wb')
+        except OSError as err:
+            raise RecordError(f'{self.path}: cannot be written: {err.strerror}') from None
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=CompressionType.NONE, use_statistics=True)
-        self._writer.start(profile='ros2',
-                           library=library or f'{LIBRARY} {package_version()}')
-        # rosbag2 writes this record when it closes the bag; here it comes first, so that a
-        # file cut short has it too
-        self._writer.add_metadata(ROSBAG2_METADATA_NAME, {'ROS_DISTRO': ros_distro()})
-        self._stream.flush()   # a valid (empty) MCAP from the start
+        with self._disk():
+            self._writer.start(profile='ros2',
+                               library=library or f'{LIBRARY} {package_version()}')
+            # rosbag2 writes this record when it closes the bag; here it comes first, so that
+            # a file cut short has it too
+            self._writer.add_metadata(ROSBAG2_METADATA_NAME, {'ROS_DISTRO': ros_distro()})
+            self._stream.flush()   # a valid (empty) MCAP from the start
         self._schemas: Dict[str, int] = {}
         self._channels: Dict[str, int] = {}
         self._sequence: Dict[str, int] = {}
         self._last_flush = time.monotonic()
         self._pending = False
-        self._finished = False
         self.metadata: Dict[str, str] = {}
         self.metadata_written: Optional[Dict[str, str]] = None
+
+    @contextlib.contextmanager
+    def _disk(self) -> Iterator[None]:
+        """
+        Turn a failed write (a full disk, a vanished folder) into RecordError.
+
+        The file then stays as it is (readable up to the last flush) and the writer is
+        finished: nothing more is written, :meth:`finish` only closes the file.
+        """
+        try:
+            yield
+        except OSError as err:
+            self._finished = True
+            try:
+                self._stream.close()
+            except OSError:
+                pass
+            raise RecordError(f'{self.path}: cannot be written: {err.strerror}; the file '
+                              'holds what was written before') from None
 
     def __enter__(self) -> 'RunWriter':
         """Return the writer."""
@@ -161,14 +185,15 @@ class RunWriter:
             return self._channels[topic]
         package, namespace, name = split_type_name(type_name)
         full_type = f'{package}/{namespace}/{name}'
-        if full_type not in self._schemas:
-            self._schemas[full_type] = self._writer.register_schema(
-                name=full_type, encoding='ros2msg',
-                data=message_definition(full_type).encode('utf-8'))
-        self._channels[topic] = self._writer.register_channel(
-            topic=topic, message_encoding='cdr', schema_id=self._schemas[full_type],
-            metadata={'offered_qos_profiles': qos_yaml,
-                      'topic_type_hash': topic_type_hash or type_hash(full_type)})
+        definition = message_definition(full_type).encode('utf-8')
+        with self._disk():
+            if full_type not in self._schemas:
+                self._schemas[full_type] = self._writer.register_schema(
+                    name=full_type, encoding='ros2msg', data=definition)
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding='cdr', schema_id=self._schemas[full_type],
+                metadata={'offered_qos_profiles': qos_yaml,
+                          'topic_type_hash': topic_type_hash or type_hash(full_type)})
         self._sequence[topic] = 0
         return self._channels[topic]
 
@@ -197,10 +222,11 @@ class RunWriter:
         except KeyError:
             raise RecordError(f'topic {topic!r} has no channel: call add_channel') from None
         self._sequence[topic] += 1
-        self._writer.add_message(
-            channel_id=channel_id, log_time=int(log_time), data=bytes(data),
-            publish_time=int(log_time if publish_time is None else publish_time),
-            sequence=self._sequence[topic])
+        with self._disk():
+            self._writer.add_message(
+                channel_id=channel_id, log_time=int(log_time), data=bytes(data),
+                publish_time=int(log_time if publish_time is None else publish_time),
+                sequence=self._sequence[topic])
         self._pending = True
         if time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
@@ -257,7 +283,8 @@ class RunWriter:
         content.setdefault('version', package_version())
         if content == self.metadata_written:
             return False
-        self._writer.add_metadata(RUN_METADATA_NAME, content)
+        with self._disk():
+            self._writer.add_metadata(RUN_METADATA_NAME, content)
         self.metadata_written = content
         self._pending = True
         return True
@@ -267,7 +294,8 @@ class RunWriter:
         if self._finished:
             return
         if self._pending:
-            self._writer.flush()
+            with self._disk():
+                self._writer.flush()
             self._pending = False
         self._last_flush = time.monotonic()
 
@@ -279,10 +307,9 @@ class RunWriter:
         """
         if self._finished:
             return
-        try:
+        with self._disk():
             if self.metadata_written is None:
                 self.write_metadata()
             self._writer.finish()
-        finally:
             self._finished = True
             self._stream.close()

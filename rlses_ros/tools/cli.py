@@ -124,7 +124,7 @@ def _print_params(names):
 
 
 def main(argv=None):
-    """Entry point of ``rlses``."""
+    """Entry point of ``rlses``: the command's exit code; 2 and one line for bad input."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] in ('-h', '--help', 'help'):
         print(_USAGE)
@@ -133,7 +133,14 @@ def main(argv=None):
     if func is None:
         print(f'rlses: unknown command {argv[0]!r}\n\n{_USAGE}', file=sys.stderr)
         return 2
-    code = func(argv[1:])
+    from rlses_ros.core.errors import one_line, RlsesError
+    try:
+        code = func(argv[1:])
+    except KeyboardInterrupt:
+        return 130
+    except (RlsesError, OSError) as exc:          # (each command reports its own first)
+        print(f'rlses {argv[0]}: error: {one_line(exc)}', file=sys.stderr)
+        return 2
     return 0 if code is None else int(code)
 
 

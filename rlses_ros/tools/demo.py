@@ -16,7 +16,7 @@ import numpy as np
 
 from rlses_ros.analysis.metrics import compute_metrics
 from rlses_ros.core.braking import G, ideal_distance
-from rlses_ros.core.errors import RlsesError
+from rlses_ros.core.errors import one_line, RlsesError
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.simulator import simulate
 
@@ -173,8 +173,8 @@ def simulate_main(argv=None):
     args = ap.parse_args(argv)
     try:
         run = simulate(args.scenario, args.seed, args.duration, args.set)
-    except RlsesError as exc:
-        print(f'rlses simulate: error: {exc}', file=sys.stderr)
+    except (RlsesError, OSError) as exc:
+        print(f'rlses simulate: error: {one_line(exc)}', file=sys.stderr)
         return 2
     metrics = compute_metrics(run)
     metrics['theta_hat_final'] = np.asarray(run.theta_hat[-1]).tolist()

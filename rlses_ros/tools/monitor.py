@@ -7,9 +7,16 @@ message of each JointState topic it watches, the latest key/values of every
 ``/diagnostics`` status (by node name) and the message counts the recorder reports.  It
 runs on a context of its own and spins in a background thread (:meth:`RunMonitor.start`),
 or is spun by its owner (:meth:`RunMonitor.spin_once`).
+
+In a run's namespace it watches the run's topics and its ``<namespace>/diagnostics``, and
+takes a status only from a node of that namespace (its ``hardware_id``, the node's full
+name); :meth:`RunMonitor.check_publishers` looks at the publishers of the loop's topics in
+the ROS graph and keeps every one that is not the node of the run that publishes the topic
+(:meth:`RunMonitor.foreign_report`).
 """
 
 import threading
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
@@ -19,10 +26,17 @@ from rlses_ros.nodes.main import make_executor, SPIN_PERIOD
 from rlses_ros.nodes.qos import es_qos
 from sensor_msgs.msg import JointState
 
-__all__ = ['RunMonitor', 'DEFAULT_WATCH']
+__all__ = ['RunMonitor', 'DEFAULT_WATCH', 'PUBLISHERS']
 
 #: JointState topics a run's monitor always watches
 DEFAULT_WATCH = ('plant_state', 'theta_hat', 'theta')
+#: node name of an endpoint whose node rmw has not announced (yet)
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+#: s a publisher may stay without a known node before it counts as foreign
+UNKNOWN_GRACE = 3.0
+#: topics of a run -> the node of the run that publishes them (all others are foreign)
+PUBLISHERS = {'y': 'plant', 'plant_state': 'plant', 'plant_info': 'plant', 'clock': 'plant',
+              'theta': 'controller', 'theta_hat': 'controller', 'gradient': 'estimator'}
 
 
 class RunMonitor:
@@ -41,6 +55,10 @@ class RunMonitor:
         Node name.
     domain_id : int, optional
         ROS domain (default: ``ROS_DOMAIN_ID`` of the environment).
+    namespace : str
+        Namespace of the run ('/': none).
+    publishers : dict, optional
+        Topic -> the run's node that publishes it (default :data:`PUBLISHERS`).
 
     Attributes
     ----------
@@ -50,6 +68,8 @@ class RunMonitor:
         Node name -> latest key/values of its /diagnostics status.
     diagnostics_stamps : dict
         Node name -> header stamp (ns) of that status.
+    diagnostics_levels : dict
+        Node name -> (level, message) of that status.
     recorded : dict
         Topic key (``y``, ``clock``, ...) -> messages the recorder has written.
     final_stamp : int or None
@@ -58,20 +78,27 @@ class RunMonitor:
     """
 
     def __init__(self, mode='lockstep', topics=DEFAULT_WATCH, recorder_output=None,
-                 name='rlses_run', domain_id=None):
+                 name='rlses_run', domain_id=None, namespace='/', publishers=None):
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node(name, context=self.context, enable_rosout=False)
+        self.namespace = namespace if namespace not in ('', '/') else '/'
+        self.node = rclpy.create_node(name, context=self.context, enable_rosout=False,
+                                      namespace=self.namespace)
         self.live = {t: {} for t in dict.fromkeys(topics)}
         self.recorder_output = recorder_output
         self.recorded, self.diagnostics, self.diagnostics_stamps = {}, {}, {}
+        self.diagnostics_levels = {}
+        self.publishers = dict(PUBLISHERS if publishers is None else publishers)
+        self.foreign = {}             # topic -> {node full name: description}
+        self._unknown = {}            # gid -> when first seen without a known node
         self.lock = threading.Lock()
         self.final_stamp = None
         qos = es_qos(mode)
         for topic, store in self.live.items():
             self.node.create_subscription(JointState, topic, self._keeper(topic, store), qos)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diag, 50)
+        self.node.create_subscription(DiagnosticArray, self.system_topic('/diagnostics'),
+                                      self._diag, 50)
         # the EventsExecutor takes less CPU per message than the single-threaded one: CPU
         # that the nodes of the run need
         self.executor = make_executor('events', context=self.context)
@@ -98,18 +125,69 @@ class RunMonitor:
                 self.final_stamp = ns
         return keep
 
+    def system_topic(self, topic):
+        """Return the name of an absolute topic (/clock, /diagnostics) in the run."""
+        return topic if self.namespace == '/' else self.namespace + topic
+
     def _diag(self, msg):
         for status in msg.status:
+            if self.namespace != '/' and status.hardware_id.rsplit('/', 1)[0] != self.namespace:
+                continue                    # not a node of this run
             values = {kv.key: kv.value for kv in status.values}
             name = status.name.split(':')[0]
             with self.lock:
                 self.diagnostics[name] = values
                 self.diagnostics_stamps[name] = stamp_ns(msg.header.stamp)
+                self.diagnostics_levels[name] = (int.from_bytes(status.level, 'little')
+                                                 if isinstance(status.level, bytes)
+                                                 else int(status.level), status.message)
             if status.name.startswith('recorder') and self.recorder_output in (
                     None, values.get('output')):
                 for key, value in values.items():
                     if key.startswith('count/'):
                         self.recorded[key[6:]] = int(value)
+
+    def check_publishers(self):
+        """
+        Look at the publishers of the run's topics; keep the foreign ones.
+
+        Foreign: any publisher that is not the run's node of that topic (by name and
+        namespace), and every publisher of a topic beyond the first that carries that
+        name (a process that took the node's name).  A publisher whose node is not known
+        yet (DDS announces endpoints before rmw announces their node) counts once it stayed
+        unknown for :data:`UNKNOWN_GRACE` s.  Return :meth:`foreign_report`.
+        """
+        now = time.monotonic()
+        for topic, owner in self.publishers.items():
+            name = self.system_topic('/clock') if topic == 'clock' else \
+                self.node.resolve_topic_name(topic)
+            try:
+                infos = self.node.get_publishers_info_by_topic(name)
+            except Exception:  # noqa: BLE001 (the context is shutting down)
+                return self.foreign_report()
+            own = [i for i in infos if i.node_name == owner and
+                   i.node_namespace == self.namespace]
+            others = [i for i in infos if i not in own] + own[1:]
+            for info in others:
+                full = info.node_namespace.rstrip('/') + '/' + info.node_name
+                gid = ''.join(f'{b:02x}' for b in info.endpoint_gid)[:24]
+                if info.node_name == UNKNOWN_NODE:
+                    first = self._unknown.setdefault(gid, now)
+                    if now - first < UNKNOWN_GRACE:
+                        continue
+                    full = 'without a ROS node (plain DDS)'
+
+                text = f'node {full} (gid {gid}...)'
+                if info in own[1:]:
+                    text += f": a second publisher named like the run's {owner}"
+                with self.lock:
+                    self.foreign.setdefault(topic, {})[full + gid] = text
+        return self.foreign_report()
+
+    def foreign_report(self):
+        """Return {topic: '; '.join(descriptions)} of the foreign publishers seen so far."""
+        with self.lock:
+            return {t: '; '.join(sorted(d.values())) for t, d in self.foreign.items() if d}
 
     def spin_once(self, timeout):
         """Process callbacks for at most ``timeout`` s (when not started in a thread)."""

@@ -12,22 +12,44 @@ the offline simulator), so the nodes run with exactly the values of
 import os
 import tempfile
 
+from rlses_ros.core.limits import check_steps
 from rlses_ros.core.params import parse_start_gate
 from rlses_ros.core.registry import executable
 from rlses_ros.core.scenario import check_names
-from rlses_ros.core.simulator import build_run
+from rlses_ros.core.simulator import build_cores, build_run
 import yaml
 
 from .procs import find_executable
 
-__all__ = ['node_commands', 'reader_counts', 'start_gates', 'merge_gates', 'LOOP_TOPICS']
+__all__ = ['node_commands', 'namespace_remaps', 'reader_counts', 'start_gates', 'merge_gates',
+           'LOOP_TOPICS', 'SYSTEM_TOPICS']
 
 
-def _write_overrides(path, node, params):
-    """Write ``params`` as the ``node`` section of a ROS 2 parameter file at ``path``."""
+def _write_overrides(path, section, params):
+    """Write ``params`` as the ``section`` of a ROS 2 parameter file at ``path``."""
     with open(path, 'w', encoding='utf-8') as f:
-        yaml.safe_dump({node: {'ros__parameters': params}}, f, default_flow_style=None)
+        yaml.safe_dump({section: {'ros__parameters': params}}, f, default_flow_style=None)
     return path
+
+
+#: absolute topics of a run that move into its namespace with it
+SYSTEM_TOPICS = ('/clock', '/diagnostics')
+
+
+def namespace_remaps(namespace):
+    """
+    Return the ``--ros-args`` tokens that put a node into ``namespace`` with its run.
+
+    ``-r __ns:=NS`` moves the node and its relative topics; ``/clock`` and ``/diagnostics``
+    are absolute names, remapped to ``NS/clock`` and ``NS/diagnostics`` so that the clock
+    and the health of one run never reach another.  Nothing in the root namespace.
+    """
+    if namespace in ('', '/'):
+        return []
+    out = ['-r', f'__ns:={namespace}']
+    for topic in SYSTEM_TOPICS:
+        out += ['-r', f'{topic}:={namespace}{topic}']
+    return out
 
 
 #: ES topics -> (publishing node, its readers inside the loop)
@@ -83,9 +105,14 @@ def merge_gates(node, *gate_lists):
 
 
 def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir=None,
-                  watch=(), observers=()):
+                  watch=(), observers=(), namespace='/'):
     """
     Return ({node name: argv}, kinds, params) for the run of ``scenario``.
+
+    Every node runs in ``namespace`` (:func:`namespace_remaps`); its section of the
+    overrides file is named by its full name (``/NS/plant``), and the scenario's own
+    sections (``plant:``) reach it there too
+    (:func:`rlses_ros.nodes.main.namespaced_sections`).
 
     Every node gets the scenario file, then a second parameter file (in ``workdir``, default
     a new temporary folder) with a section for the node that holds what the run sets on
@@ -100,6 +127,9 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
     none of them misses a step.
     """
     kinds, params = build_run(scenario, seed, duration)     # validates before any start
+    build_cores(kinds, params)                             # (what the nodes build at start)
+    if mode == 'realtime':
+        check_steps(params['plant']['duration'], 1.0 / params['plant']['rate'], unit='1/rate')
     kinds['controller'] = 'es_controller'
     if record:
         kinds['recorder'] = 'mcap_recorder'
@@ -143,7 +173,9 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
             over['use_sim_time'] = mode == 'lockstep'
             over.update({'output': os.path.abspath(record), 'scenario_file': scenario.path,
                          'seed': params['plant']['seed']})
-        extra = _write_overrides(os.path.join(workdir, f'{node}.params.yaml'), node, over)
-        cmds[node] = find_executable(exe) + ['--ros-args', '--params-file', scenario_path,
-                                             '--params-file', extra, '-r', f'__node:={node}']
+        section = node if namespace in ('', '/') else f'{namespace}/{node}'
+        extra = _write_overrides(os.path.join(workdir, f'{node}.params.yaml'), section, over)
+        cmds[node] = find_executable(exe) + [
+            '--ros-args', '--params-file', scenario_path, '--params-file', extra,
+            '-r', f'__node:={node}'] + namespace_remaps(namespace)
     return cmds, kinds, params

@@ -7,16 +7,21 @@ Every CLI command that starts nodes uses these helpers, so that each process
   chosen folder, a chosen domain),
 * runs in its own process group (a signal reaches it and anything it started), with its
   output in a log file,
+* starts with the default action of SIGINT and SIGTERM (whatever its parent ignores) and
+  gets SIGTERM when its parent dies (:mod:`rlses_ros.tools.child`), so no node outlives
+  the command that started it,
 * is always stopped: :func:`stop_all` sends SIGINT, then SIGTERM, then SIGKILL, and
   :class:`NodeGroup` does so when its ``with`` block ends, also on an exception.
 """
 
+import contextlib
 import importlib.metadata
 import os
 import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from typing import Dict, IO, List, Mapping, Optional, Sequence, Union
 
@@ -121,10 +126,53 @@ class NodeProcess(subprocess.Popen):
             self._log = None
 
 
-def spawn(name: str, argv: Sequence[str], env: Optional[Mapping[str, str]] = None,
-          log_path: Optional[str] = None, cwd: Optional[str] = None) -> NodeProcess:
+#: the script every process passes through on its way to its command
+CHILD = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'child.py')
+
+
+def _child_argv(argv: Sequence[str], env: Mapping[str, str]) -> List[str]:
+    """Return ``argv`` run through :mod:`rlses_ros.tools.child` (standard library only)."""
+    if shutil.which(argv[0], path=env.get('PATH', os.defpath)) is None:
+        raise FileNotFoundError(f'{argv[0]}: no such executable')
+    return [sys.executable, '-S', '-E', CHILD, str(os.getpid()), *argv]
+
+
+@contextlib.contextmanager
+def _signals_not_ignored():
     """
-    Start a process in its own process group.
+    Replace an ignored SIGINT / SIGTERM by a handler that does nothing, for a fork.
+
+    A child inherits ignored signals but not handlers (they become the default action at
+    ``exec``), so the process starts with SIGINT and SIGTERM at their default action from
+    its first instruction on; the handler has the effect of ignoring, so this process
+    behaves as before.  Only the main thread can change handlers; elsewhere
+    :mod:`rlses_ros.tools.child` restores the defaults a few ms later.
+    """
+    saved = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(sig) == signal.SIG_IGN:
+                saved[sig] = signal.signal(sig, _ignore)
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+
+
+def _ignore(signum, frame):
+    """Do nothing (an ignored signal, as a handler)."""
+
+
+def spawn(name: str, argv: Sequence[str], env: Optional[Mapping[str, str]] = None,
+          log_path: Optional[str] = None, cwd: Optional[str] = None,
+          pass_fds: Sequence[int] = ()) -> NodeProcess:
+    """
+    Start a process in its own process group, bound to the life of this process.
+
+    The process starts with the default action of SIGINT and SIGTERM and receives SIGTERM
+    when the thread that started it ends (:mod:`rlses_ros.tools.child`): start processes
+    from a thread that outlives them.
 
     Parameters
     ----------
@@ -139,6 +187,8 @@ def spawn(name: str, argv: Sequence[str], env: Optional[Mapping[str, str]] = Non
         ``communicate()``, or the process blocks when they fill).
     cwd : str, optional
         Working directory.
+    pass_fds : sequence of int
+        File descriptors the process inherits (e.g. the lock of a run).
 
     Returns
     -------
@@ -149,10 +199,12 @@ def spawn(name: str, argv: Sequence[str], env: Optional[Mapping[str, str]] = Non
     log = open(log_path, 'ab') if log_path else None
     out: Union[int, IO[bytes]] = log if log is not None else subprocess.PIPE
     try:
-        process = NodeProcess(list(argv), env=dict(env) if env is not None else ros_env(),
-                              cwd=cwd, stdin=subprocess.DEVNULL, stdout=out,
-                              stderr=subprocess.STDOUT if log is not None else subprocess.PIPE,
-                              start_new_session=True)
+        env = dict(env) if env is not None else ros_env()
+        with _signals_not_ignored():
+            process = NodeProcess(
+                _child_argv(argv, env), env=env, cwd=cwd, stdin=subprocess.DEVNULL,
+                stdout=out, stderr=subprocess.STDOUT if log is not None else subprocess.PIPE,
+                start_new_session=True, pass_fds=tuple(pass_fds))
     except BaseException:
         if log is not None:
             log.close()
@@ -230,6 +282,8 @@ class NodeGroup:
         ``ROS_LOG_DIR``; without one, pipes).
     timeout : float
         Passed to :func:`stop_all`.
+    pass_fds : sequence of int
+        File descriptors every process inherits (see :func:`spawn`).
 
     Examples
     --------
@@ -240,8 +294,10 @@ class NodeGroup:
     """
 
     def __init__(self, env: Optional[Mapping[str, str]] = None,
-                 log_dir: Optional[str] = None, timeout: float = STOP_TIMEOUT) -> None:
+                 log_dir: Optional[str] = None, timeout: float = STOP_TIMEOUT,
+                 pass_fds: Sequence[int] = ()) -> None:
         self.env = dict(env) if env is not None else ros_env()
+        self.pass_fds = tuple(pass_fds)
         self.log_dir = log_dir or self.env.get('ROS_LOG_DIR')
         self.timeout = timeout
         self.processes: List[NodeProcess] = []
@@ -262,7 +318,8 @@ class NodeGroup:
         if self.log_dir is not None:
             os.makedirs(self.log_dir, exist_ok=True)
             log_path = os.path.join(self.log_dir, f'{name}.log')
-        process = spawn(name, argv, self.env if env is None else env, log_path)
+        process = spawn(name, argv, self.env if env is None else env, log_path,
+                        pass_fds=self.pass_fds)
         self.processes.append(process)
         return process
 

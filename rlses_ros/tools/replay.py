@@ -19,21 +19,29 @@ so the estimator runs open loop on the recorded y and theta, and OUT.mcap holds 
 beside the replayed data.  The replay ends when every replayed y has a recorded gradient
 (or no new gradient came for ``--idle-timeout`` s, or a process failed); then every process
 is stopped.  A progress line on stderr says what is starting, then how many steps have a
-gradient; a process that fails is named with the line of its log that says why.
+gradient; a process that fails is named with the line of its log that says why (exit 2 if
+it refused its parameters, else 1).  The three run in a namespace of their own
+(``--namespace``, default a new one) with their /clock and /diagnostics, like a run.  A
+record that cannot be replayed (not an MCAP file, empty, without ``y``) or a scenario that
+cannot be read ends the replay before anything starts: one line, exit 2.
 """
 
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from typing import Dict, List, Optional, Sequence
 
-from rlses_ros.core.errors import RecordError
+from rlses_ros.core.errors import one_line, RecordError, RlsesError
 from rlses_ros.records.reader import read_run
 
+from .dds import discovery_env
+from .isolation import domain_id, new_namespace, RunLock, validate_namespace
+from .plan import namespace_remaps
 from .procs import find_executable, NodeGroup, ros_env
 from .progress import error_line, ProgressLine
 
@@ -118,12 +126,46 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     parser.add_argument('--idle-timeout', type=float, default=10.0,
                         help='s without a new gradient after the player ended (default 10)')
     parser.add_argument('--log-dir', help='folder for the process logs')
+    parser.add_argument('--namespace', metavar='NS',
+                        help='with --estimator: namespace of the three processes (default: a '
+                             'new /rlses_<hex>, or the __ns:= of --remap)')
     args = parser.parse_args(argv)
     if args.rate < 0:
         parser.error(f'--rate: {args.rate!r} is out of range: must be >= 0')
     if args.estimator and not (args.params_file and args.output):
         parser.error('--estimator needs --params-file and -o')
     return args
+
+
+def _check_inputs(args: argparse.Namespace) -> int:
+    """Raise RlsesError for a record or scenario that cannot be replayed; return the steps."""
+    if not os.path.isfile(args.run):
+        raise RlsesError(f'{args.run}: no such file')
+    record = read_run(args.run, decode=False)          # RecordError: not an MCAP file
+    if not any(record.messages.values()):
+        raise RecordError(f'{args.run}: no messages: {record.message}')
+    steps = record.count('y')
+    if args.estimator:
+        if not steps:
+            raise RecordError(f'{args.run}: no y recorded: not a record of an rlses_ros run '
+                              f'(topics: {sorted(record.messages)})')
+        from rlses_ros.core.scenario import load_scenario
+        load_scenario(args.params_file)                 # ScenarioError: unreadable
+    return steps
+
+
+def _namespace(args: argparse.Namespace) -> str:
+    """Return the namespace of a replay: --namespace, a ``__ns:=`` remap, else a new one."""
+    for rule in args.remap:
+        if rule.startswith('__ns:='):
+            return validate_namespace(rule[len('__ns:='):], '--remap __ns')
+    return validate_namespace(args.namespace) if args.namespace else new_namespace()
+
+
+def _exit_code(group: NodeGroup) -> int:
+    """Return 2 if every failed process refused its parameters (exit 2), else 1."""
+    codes = {p.returncode for p in group.processes if p.poll() not in (None, 0)}
+    return 2 if codes == {2} else 1
 
 
 def _failures(group: NodeGroup) -> List[str]:
@@ -142,15 +184,16 @@ def _play(args: argparse.Namespace, group: NodeGroup) -> int:
     player = group.start('player', player_command(args.run, args.rate, args.topics, extra,
                                                   args.remap))
     code = player.wait()
-    for line in _failures(group):
-        print(f'rlses replay: {line}', file=sys.stderr)
-    return code
+    failures = _failures(group)
+    for line in failures:
+        print(f'rlses replay: error: {line}', file=sys.stderr)
+    return _exit_code(group) if failures else code
 
 
-def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
+def _replay_estimator(args: argparse.Namespace, group: NodeGroup, steps: int,
+                      namespace: str) -> int:
     """Run recorder, estimator and player; return 0 when every step got a gradient."""
-    steps = read_run(args.run, decode=False).count('y')
-    remaps = [arg for rule in args.remap for arg in ('-r', rule)]
+    remaps = [arg for rule in args.remap for arg in ('-r', rule)] + namespace_remaps(namespace)
     recorder = group.start('recorder', find_executable('mcap_recorder') + ['--ros-args'] +
                            remaps + ros_args({'output': args.output, 'mode': 'lockstep',
                                               'scenario_file': args.params_file,
@@ -161,9 +204,10 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
         '-p', 'mode:=lockstep', '-p', 'use_sim_time:=true'])
     player = group.start('player', player_command(args.run, args.rate, REPLAYED, {
         'wait_subscribers': 2, 'wait_topics': ['y', 'theta'], 'pace_topic': 'gradient'},
-        args.remap))
+        args.remap + namespace_remaps(namespace)[1::2]))
     from .monitor import RunMonitor
-    monitor = RunMonitor(topics=(), recorder_output=args.output, name='rlses_replay')
+    monitor = RunMonitor(topics=(), recorder_output=args.output, name='rlses_replay',
+                         namespace=namespace)
     line = ProgressLine(not args.quiet)
     started = time.monotonic()
     try:
@@ -205,10 +249,12 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
         gradients = 0
     line.show(f'step {gradients}/{steps} have a gradient', final=True)
     for failure in failures:
-        print(f'rlses replay: {failure}', file=sys.stderr)
+        print(f'rlses replay: error: {failure}', file=sys.stderr)
+    if failures:
+        return _exit_code(group)
     print(f'{args.output}: {gradients} of {steps} steps have a gradient '
           f"(exit codes: {', '.join(f'{k} {v}' for k, v in codes.items())})")
-    return 0 if gradients >= steps and codes.get('recorder') == 0 and not failures else 1
+    return 0 if gradients >= steps and codes.get('recorder') == 0 else 1
 
 
 def replay_main(argv: Optional[Sequence[str]] = None) -> int:
@@ -223,21 +269,30 @@ def replay_main(argv: Optional[Sequence[str]] = None) -> int:
     Returns
     -------
     int
-        0 on success.
+        0 on success; 2 (one line) for bad input; 1 if the replay failed; 130 on SIGINT.
 
     """
     args = _parse(argv)
-    if not os.path.isfile(args.run):
-        print(f'rlses replay: {args.run}: no such file', file=sys.stderr)
-        return 1
-    log_dir = args.log_dir or os.environ.get('ROS_LOG_DIR') or tempfile.mkdtemp(
-        prefix='rlses_replay_')
+    work = tempfile.mkdtemp(prefix='rlses_replay_')
+    log_dir = args.log_dir or os.environ.get('ROS_LOG_DIR') or os.path.join(work, 'log')
+    lock = None
     try:
-        with NodeGroup(ros_env(log_dir=log_dir), log_dir=log_dir) as group:
-            if args.estimator:
-                return _replay_estimator(args, group)
-            return _play(args, group)
-    except (KeyboardInterrupt, RecordError, FileNotFoundError) as err:
-        if not isinstance(err, KeyboardInterrupt):
-            print(f'rlses replay: {err}', file=sys.stderr)
-        return 1
+        steps = _check_inputs(args)
+        env = discovery_env(ros_env(log_dir=log_dir), work)
+        with NodeGroup(env, log_dir=log_dir) as group:
+            if not args.estimator:
+                return _play(args, group)
+            namespace = _namespace(args)
+            domain = domain_id(env.get('ROS_DOMAIN_ID') or 0, 'ROS_DOMAIN_ID')
+            lock = RunLock(domain, namespace).acquire()
+            group.pass_fds = (lock.fd,)
+            return _replay_estimator(args, group, steps, namespace)
+    except KeyboardInterrupt:
+        return 130
+    except (RlsesError, OSError) as err:
+        print(f'rlses replay: error: {one_line(err)}', file=sys.stderr)
+        return 2
+    finally:
+        if lock is not None:
+            lock.release()
+        shutil.rmtree(work, ignore_errors=True)

@@ -7,28 +7,39 @@ run through ``plant_state`` / ``theta_hat`` / ``/diagnostics`` (printing a progr
 stops every node when the plant reports the last step and the recorder has written every
 step, and prints a metrics summary.  Lockstep mode (default) steps on simulation time as
 fast as the machine allows; ``--realtime`` runs wall-clock timers at the configured rates.
+
+Every run lives in a namespace of its own (``--namespace``, default a new
+``/rlses_<hex>``) with its /clock and /diagnostics, holds a lock on its domain and
+namespace that its nodes inherit (:mod:`rlses_ros.tools.isolation`), and its nodes end
+when it ends, however it ends (:mod:`rlses_ros.tools.child`).  SIGINT / SIGTERM stop the
+run: the nodes stop, the recorder finishes its file, and the exit code is 130 / 143.
 """
 
 import argparse
 import json
 import os
 import random
+import shutil
 import signal
 import sys
 import tempfile
 import time
 
 import numpy as np
-from rlses_ros.core.errors import RlsesError
+from rlses_ros.core.errors import one_line, RlsesError
 from rlses_ros.core.scenario import load_scenario
 
 from .dds import discovery_env
+from .isolation import (domain_id as checked_domain, new_namespace, output_lock, RunLock,
+                        validate_namespace)
 from .monitor import DEFAULT_WATCH, RunMonitor
 from .plan import node_commands
 from .procs import NodeGroup, ros_env
 from .progress import ProgressLine
+from .watch import RunFailure, RunWatch
 
-__all__ = ['run_main', 'run_scenario', 'RunResult', 'summarize', 'format_summary']
+__all__ = ['run_main', 'run_scenario', 'RunResult', 'summarize', 'format_summary',
+           'RunFailure']
 
 #: s to wait after the last step for the monitor's topics to be complete (a late DDS match
 #: gets them from the transient-local history)
@@ -47,9 +58,60 @@ class RunResult:
         self.info = info
 
 
+def _default_output(scenario):
+    """Return a new record path ``runs/<name>_<time>[_<n>].mcap`` (created empty, exclusive)."""
+    os.makedirs('runs', exist_ok=True)
+    base = os.path.join('runs', f'{scenario.name}_{time.strftime("%Y%m%d_%H%M%S")}')
+    for n in range(1000):
+        path = base + (f'_{n}' if n else '') + '.mcap'
+        try:
+            os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
+            return path
+        except FileExistsError:
+            continue
+    raise RlsesError(f'{base}_*.mcap: no free record name: give -o')
+
+
+def _domain(requested):
+    """Return the domain id of a run: ``requested``, else ROS_DOMAIN_ID, else 100..199."""
+    if requested is not None:
+        return checked_domain(requested)
+    if os.environ.get('ROS_DOMAIN_ID', '').strip():
+        return checked_domain(os.environ['ROS_DOMAIN_ID'], 'ROS_DOMAIN_ID')
+    return random.randint(100, 199)
+
+
+class _Folders:
+    """
+    The folders of a run: a work folder and where the process logs go.
+
+    The work folder (parameter files, DDS profile) is removed at the end.
+
+    Logs: ``log_dir`` if given (kept); else, when the user set ``ROS_LOG_DIR``, the nodes
+    log there as ROS does and the process logs go to ``$ROS_LOG_DIR/rlses_run_<time>_<ns>``
+    (kept); else everything goes to the work folder (removed).
+    """
+
+    def __init__(self, log_dir, namespace):
+        self.work = tempfile.mkdtemp(prefix='rlses_run_')
+        user = os.environ.get('ROS_LOG_DIR', '').strip()
+        if log_dir:
+            self.logs, self.ros_log_dir = str(log_dir), str(log_dir)
+        elif user:
+            self.ros_log_dir = user
+            self.logs = os.path.join(user, f'rlses_run_{time.strftime("%Y%m%d_%H%M%S")}_' + (
+                namespace.strip('/').replace('/', '.') or 'root'))
+        else:
+            self.logs = self.ros_log_dir = os.path.join(self.work, 'log')
+        os.makedirs(self.logs, exist_ok=True)
+
+    def remove(self):
+        shutil.rmtree(self.work, ignore_errors=True)
+
+
 def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False,
                  record=True, progress=True, domain_id=None, log_dir=None, timeout=None,
-                 live_topics=(), foxglove=None, foxglove_host=None):
+                 live_topics=(), foxglove=None, foxglove_host=None, namespace=None):
     """
     Run ``scenario`` through the node processes; return a :class:`RunResult`.
 
@@ -57,25 +119,52 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     in-process monitor keeps; they appear in ``RunResult.arrays`` beside ``t``,
     ``theta_hat`` and ``plant_state``.  ``foxglove``: a port to serve every topic of the run
     on over the Foxglove WebSocket protocol (:mod:`rlses_ros.tools.foxglove_bridge`; a
-    lockstep run starts once a client has subscribed).
+    lockstep run starts once a client has subscribed).  ``namespace``: of the run (default:
+    a new one).
+    Raises :class:`RunFailure` when the run fails (a node exits, the loop stalls) and
+    RlsesError for anything that prevents the start.
     """
     mode = 'realtime' if realtime else 'lockstep'
-    if record and output is None:
-        os.makedirs('runs', exist_ok=True)
-        output = os.path.join('runs', f'{scenario.name}_{time.strftime("%Y%m%d_%H%M%S")}.mcap')
-    log_dir = log_dir or tempfile.mkdtemp(prefix='rlses_run_')
-    from rlses_ros.nodes.tables import DEFAULT_TOPICS
-    cmds, kinds, params = node_commands(scenario, mode, seed, duration,
-                                        output if record else None, log_dir,
-                                        watch=DEFAULT_WATCH + tuple(live_topics),
-                                        observers=[DEFAULT_TOPICS] if foxglove is not None
-                                        else ())
+    namespace = validate_namespace(namespace) if namespace else new_namespace()
+    domain = _domain(domain_id)
+    watch = DEFAULT_WATCH + tuple(t for t in live_topics if t not in DEFAULT_WATCH)
+    folders = _Folders(log_dir, namespace)
+    locks = []
+    try:
+        locks.append(RunLock(domain, namespace).acquire())
+        if record:
+            output = output or _default_output(scenario)
+            locks.append(output_lock(output).acquire())
+        from rlses_ros.nodes.tables import DEFAULT_TOPICS
+        cmds, kinds, params = node_commands(scenario, mode, seed, duration,
+                                            output if record else None, folders.work,
+                                            watch=watch, namespace=namespace,
+                                            observers=[DEFAULT_TOPICS] if foxglove is not None
+                                            else ())
+        env = discovery_env(ros_env(domain_id=domain, log_dir=folders.ros_log_dir),
+                            folders.work)
+        if progress:
+            sys.stderr.write(f'rlses run: domain {domain}, namespace {namespace}, '
+                             f'logs {folders.logs}\n')
+        result = _run(cmds, params, mode, env, folders.logs, [lock.fd for lock in locks],
+                      watch, namespace, progress, timeout, record, (foxglove, foxglove_host))
+    finally:
+        for lock in reversed(locks):
+            lock.release()
+        folders.remove()
+    result.record = output if record else None
+    result.info.update({'kinds': kinds, 'params': params, 'domain_id': domain,
+                        'namespace': namespace})
+    return result
+
+
+def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout, record,
+         foxglove):
+    """Start the nodes, follow the run until it is complete, stop every node."""
+    realtime = mode == 'realtime'
     pp = params['plant']
-    dt = pp['sample_time'] if mode == 'lockstep' else 1.0 / pp['rate']
+    dt = pp['sample_time'] if not realtime else 1.0 / pp['rate']
     total = int(round(pp['duration'] / dt)) if pp['duration'] else None
-    if domain_id is None:
-        domain_id = os.environ.get('ROS_DOMAIN_ID') or random.randint(100, 199)
-    env = discovery_env(ros_env(domain_id=domain_id, log_dir=log_dir), log_dir)
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)      # the in-process monitor joins the same domain
     t_start = time.monotonic()
@@ -83,16 +172,17 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     interrupted = []
     old_handlers = {s: signal.signal(s, lambda *a: interrupted.append(a[0]))
                     for s in (signal.SIGINT, signal.SIGTERM)}
-    monitor = RunMonitor(mode, DEFAULT_WATCH + tuple(live_topics)).start()
+    monitor = RunMonitor(mode, watch, namespace=namespace).start()
     bridge = None
     line = ProgressLine(progress)
     try:
-        if foxglove is not None:
-            bridge = _serve_foxglove(mode, foxglove, foxglove_host, interrupted)
-        with NodeGroup(env=env, log_dir=log_dir) as group:
+        if foxglove[0] is not None:
+            bridge = _serve_foxglove(mode, foxglove[0], foxglove[1], interrupted, namespace)
+        with NodeGroup(env=env, log_dir=logs, pass_fds=fds) as group:
             procs = {node: group.start(node, cmds[node])
                      for node in ('recorder', 'plant', 'estimator', 'controller') if node in cmds}
             t_start = time.monotonic()
+            loop = RunWatch(monitor, procs, mode, pp['stall_timeout'])
             last_print = 0.0
             final_seen = None
             limit = timeout if timeout is not None else (
@@ -100,10 +190,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
             while not interrupted:
                 time.sleep(0.05)          # polling the monitor's state, not synchronising
                 now = time.monotonic()
-                dead = {n: p.poll() for n, p in procs.items() if p.poll() is not None}
-                if dead:
-                    raise RlsesError('node exited early: ' + '; '.join(
-                        f'{n} (exit {c}): {_tail(procs[n].log_path)}' for n, c in dead.items()))
+                loop.check(now)                           # raises RunFailure
                 if progress and now - last_print > 0.5:
                     last_print = now
                     line.show(_progress(monitor, total, dt, now - t_start, procs))
@@ -131,7 +218,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
                 if done:
                     break
                 if now - t_start > limit:
-                    raise RlsesError(f'run did not finish within {limit:.0f} s '
+                    raise RunFailure(f'run did not finish within {limit:.0f} s '
                                      f'(steps so far: {len(monitor.state)})')
             nodes = [p for n, p in procs.items() if n != 'recorder']
             group.stop(nodes)                                 # the recorder finishes last
@@ -151,18 +238,10 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
         line.show(_progress(monitor, total, dt, time.monotonic() - t_start, {}), final=True)
     wall = time.monotonic() - t_start
     arrays = _live_arrays(monitor, dt)
-    return RunResult(output if record else None, arrays, codes, len(monitor.state), wall,
-                     {'kinds': kinds, 'params': params, 'interrupted': bool(interrupted),
-                      'diagnostics': dict(monitor.diagnostics)})
-
-
-def _tail(path, lines=3):
-    """Last lines of a log file (for error messages)."""
-    try:
-        with open(path, encoding='utf-8', errors='replace') as f:
-            return ' | '.join(f.read().strip().splitlines()[-lines:])
-    except (OSError, TypeError):
-        return '(no log)'
+    return RunResult(None, arrays, codes, len(monitor.state), wall,
+                     {'interrupted': interrupted[0] if interrupted else None,
+                      'diagnostics': dict(monitor.diagnostics),
+                      'foreign': monitor.foreign_report()})
 
 
 def _progress(monitor, total, dt, elapsed, procs):
@@ -182,7 +261,7 @@ def _progress(monitor, total, dt, elapsed, procs):
             f'{np.array2string(np.asarray(th), precision=4)}  ({rate:.0f} steps/s)')
 
 
-def _serve_foxglove(mode, port, host, interrupted):
+def _serve_foxglove(mode, port, host, interrupted, namespace):
     """Start the Foxglove bridge; in lockstep wait for a client (see foxglove_bridge)."""
     try:
         from .foxglove_bridge import DEFAULT_HOST, FoxgloveBridge
@@ -191,7 +270,8 @@ def _serve_foxglove(mode, port, host, interrupted):
         raise RlsesError('--foxglove needs the foxglove-sdk package: pip install '
                          'foxglove-sdk') from None
     try:
-        bridge = FoxgloveBridge(mode, port=port, host=host or DEFAULT_HOST)
+        bridge = FoxgloveBridge(mode, port=port, host=host or DEFAULT_HOST,
+                                namespace=namespace)
     except (OSError, RuntimeError) as exc:
         raise RlsesError(f'--foxglove: cannot serve on {host}:{port}: {exc}') from None
     if mode == 'lockstep':
@@ -232,7 +312,7 @@ def _live_arrays(monitor, dt):
 
 
 def run_main(argv=None):
-    """``rlses run SCENARIO.yaml [...]``."""
+    """``rlses run SCENARIO.yaml [...]``; 0, 1 (the run failed), 2 (bad input), 130, 143."""
     ap = argparse.ArgumentParser(prog='rlses run', description=__doc__.split('\n\n')[0])
     ap.add_argument('scenario', help='scenario YAML file (ROS 2 parameter-file format)')
     ap.add_argument('-o', '--output', help='MCAP file to record (default runs/<name>_<time>)')
@@ -242,7 +322,9 @@ def run_main(argv=None):
                     help='override a parameter (VALUE is YAML), e.g. plant.u_star=[0.5,-1]')
     ap.add_argument('--realtime', action='store_true', help='wall-clock timers at `rate`')
     ap.add_argument('--no-record', action='store_true', help='do not record an MCAP file')
-    ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: env or random)')
+    ap.add_argument('--domain-id', help='ROS_DOMAIN_ID, 0..232 (default: env or random)')
+    ap.add_argument('--namespace', metavar='NS',
+                    help='ROS namespace of the run (default: a new /rlses_<hex>); / for none')
     ap.add_argument('--quiet', action='store_true', help='no progress line')
     ap.add_argument('--json', action='store_true', help='print the metrics as JSON')
     ap.add_argument('--foxglove', nargs='?', type=int, const=8765, metavar='PORT',
@@ -256,15 +338,24 @@ def run_main(argv=None):
         scenario = load_scenario(args.scenario).with_overrides(args.set)
         result = run_scenario(scenario, args.output, args.seed, args.duration, args.realtime,
                               not args.no_record, not args.quiet, args.domain_id,
-                              foxglove=args.foxglove, foxglove_host=args.foxglove_host)
-    except RlsesError as exc:
-        print(f'rlses run: error: {exc}', file=sys.stderr)
+                              foxglove=args.foxglove, foxglove_host=args.foxglove_host,
+                              namespace=args.namespace)
+        summary = summarize(result)
+    except RunFailure as exc:
+        print(f'rlses run: error: {one_line(exc)}', file=sys.stderr)
+        return exc.exit_code
+    except (RlsesError, OSError) as exc:
+        print(f'rlses run: error: {one_line(exc)}', file=sys.stderr)
         return 2
-    summary = summarize(result)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         print(format_summary(summary))
+    sig = result.info.get('interrupted')
+    if sig:
+        print(f'rlses run: stopped by {signal.Signals(sig).name} at step {result.steps}',
+              file=sys.stderr)
+        return 128 + int(sig)
     return 0
 
 
@@ -272,13 +363,15 @@ def summarize(result):
     """
     Metrics of a finished run (from its record when there is one).
 
-    Always: steps, wall time, steps per second, exit codes, theta_hat at the first and the
-    last step seen, and the ``achieved_rate_hz`` that the nodes report on /diagnostics
-    (their timer rates in real-time mode).
+    Always: steps, wall time, steps per second, exit codes, domain and namespace, theta_hat
+    at the first and the last step seen, the ``achieved_rate_hz`` that the nodes report on
+    /diagnostics (their timer rates in real-time mode), and every foreign publisher seen on
+    a topic of the loop.
     """
     out = {'steps': result.steps, 'wall_time_s': round(result.wall_time, 3),
            'steps_per_s': round(result.steps / result.wall_time, 1) if result.wall_time else None,
-           'record': result.record, 'exit_codes': result.exit_codes}
+           'record': result.record, 'exit_codes': result.exit_codes,
+           'domain_id': result.info.get('domain_id'), 'namespace': result.info.get('namespace')}
     theta_hat = (result.arrays or {}).get('theta_hat')
     if isinstance(theta_hat, np.ndarray) and len(theta_hat):
         out['theta_hat_first'] = theta_hat[0].tolist()
@@ -288,6 +381,8 @@ def summarize(result):
              if 'achieved_rate_hz' in values}
     if rates:
         out['achieved_rate_hz'] = rates
+    if result.info.get('foreign'):
+        out['foreign_publishers'] = result.info['foreign']
     if result.record and os.path.exists(result.record):
         from rlses_ros.analysis.metrics import compute_metrics
         from rlses_ros.records.arrays import run_data
@@ -299,12 +394,15 @@ def summarize(result):
 def format_summary(summary):
     """Human-readable summary lines."""
     lines = [f"steps: {summary['steps']}  wall time: {summary['wall_time_s']} s  "
-             f"({summary['steps_per_s']} steps/s)"]
+             f"({summary['steps_per_s']} steps/s)  domain {summary.get('domain_id')}  "
+             f"namespace {summary.get('namespace')}"]
     if summary.get('achieved_rate_hz'):
         lines.append('  achieved rate (Hz): ' + ', '.join(
             f'{name} {rate:.1f}' for name, rate in sorted(summary['achieved_rate_hz'].items())))
     if 'theta_hat_final' in summary:
         lines.append(f"  theta_hat: {summary['theta_hat_first']} -> {summary['theta_hat_final']}")
+    for topic, text in sorted((summary.get('foreign_publishers') or {}).items()):
+        lines.append(f'  foreign publisher on {topic}: {text}')
     from rlses_ros.analysis.units import format_metric
     for key, value in (summary.get('metrics') or {}).items():
         lines.append(f'  {key}: {format_metric(key, value)}')
