@@ -209,11 +209,11 @@ def test_replay_shows_the_error_line_of_a_node_that_refuses_its_parameters(recor
     path = write_scenario(tmp_path / 'bad.yaml', sections)
     done = subprocess.run(find_executable('rlses') + [
         'replay', str(records['good']), '--rate', '0', '--estimator', 'rls', '--params-file',
-        path, '-o', str(tmp_path / 'o.mcap')], env=ros_env, capture_output=True, text=True,
-        timeout=TIMEOUT)
+        path, '-o', str(tmp_path / 'o.mcap'), '--quiet'], env=ros_env, capture_output=True,
+        text=True, timeout=TIMEOUT)
     lines = done.stderr.strip().splitlines()
     assert done.returncode == 2 and len(lines) == 1, done.stderr
-    assert 'estimator (exit 2)' in lines[0] and 'estimator.forgetting: -1.0' in lines[0]
+    assert 'estimator exited with code 2' in lines[0] and 'estimator.forgetting: -1.0' in lines[0]
 
 
 @pytest.mark.ros

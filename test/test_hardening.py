@@ -399,20 +399,21 @@ def test_sigterm_stops_idle_nodes_within_2_s_with_exit_0(nodes, probe, tmp_path)
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_signal_to_rlses_run_stops_every_node(sig, nodes, probe, tmp_path):
     path = write_scenario(tmp_path / 'endless.yaml', quadratic_scenario(duration=0.0))
-    theta_hat = probe.listen('theta_hat')
+    theta_hat = probe.listen('/sig/theta_hat')            # the run's namespace
     run = nodes.start('rlses', find_executable('rlses') + [
-        'run', path, '--no-record', '--quiet', '--json',
+        'run', path, '--no-record', '--quiet', '--json', '--namespace', '/sig',
         '--domain-id', os.environ['ROS_DOMAIN_ID']])
     probe.processes = [run]
     probe.wait_for(lambda: theta_hat.count() > 50, 'the loop running')
     children = descendants(run.pid)
     assert len(children) == 3, children                   # plant, estimator, controller
     run.send_signal(sig)
-    assert run.wait(timeout=5.0) == 0                     # (raises if still running)
+    assert run.wait(timeout=TIMEOUT) == 128 + sig         # (raises if still running)
     assert not [pid for pid in children if alive(pid)]
     text = (tmp_path / 'logs' / 'rlses.log').read_text()
-    summary = json.loads(text[text.index('{'):])
+    summary, end = json.JSONDecoder().raw_decode(text[text.index('{'):])
     assert summary['exit_codes'] == {'plant': 0, 'estimator': 0, 'controller': 0}
+    assert f'stopped by {signal.Signals(sig).name}' in text[text.index('{') + end:]
     assert summary['steps'] > 50
 
 

@@ -14,9 +14,10 @@ Messages are recorded as received (raw CDR of a raw subscription), with
 Each channel carries rosbag2's metadata: ``offered_qos_profiles`` and ``topic_type_hash``,
 both as the topic's publishers announce them (``get_publishers_info_by_topic``).
 
-Channels are named by the topics' full names, as rosbag2 does (``/rlses_1a2b/y`` in the
-namespace of a run); the metadata keeps the recorder's ``namespace`` and ``domain_id``, and
-the player replays the topics relative to that namespace.
+Channels are named by the topics' full names, as rosbag2 does, or with ``relative_names``
+(``rlses run`` sets it) relative to the recorder's namespace (``/rlses_1a2b/y`` as ``/y``);
+the metadata keeps the recorder's ``namespace`` and ``domain_id``, and the player replays
+the topics relative to that namespace.
 
 Every 0.5 s (wall time) the node publishes on ``/diagnostics`` (stamped with the latest
 simulation time recorded, or its clock before the first stamp) one status named after the
@@ -157,6 +158,7 @@ class RecorderNode(Node):
         super().__init__('recorder', **kwargs)
         p = declare_validated(self, RECORDER_PARAMS, argv)
         self.output, self.mode = p['output'], p['mode']
+        self.relative_names = p['relative_names']
         scenario = ''
         if p['scenario_file']:
             try:
@@ -213,6 +215,13 @@ class RecorderNode(Node):
         hashes = [str(info.topic_type_hash) for info in infos]
         return qos, (hashes[0] if hashes else None)
 
+    def channel_name(self, resolved: str) -> str:
+        """Return the recorded name of a topic (``relative_names``: without the namespace)."""
+        prefix = self.get_namespace().rstrip('/')
+        if self.relative_names and prefix and resolved.startswith(prefix + '/'):
+            return resolved[len(prefix):]
+        return resolved
+
     def record(self, key: str, data: bytes) -> None:
         """Write one received message (raw CDR) of a configured topic."""
         topic = self.topics[key]
@@ -237,8 +246,9 @@ class RecorderNode(Node):
         else:
             log_ns = max(0, self.get_clock().now().nanoseconds)
         if topic.channel is None:
-            topic.channel = topic.subscription.topic_name
-            qos, type_hash = self._publisher_metadata(topic.channel, topic.qos)
+            topic.channel = self.channel_name(topic.subscription.topic_name)
+            qos, type_hash = self._publisher_metadata(topic.subscription.topic_name,
+                                                      topic.qos)
             self.writer.add_channel(topic.channel, topic.type_name, qos, type_hash)
         self.writer.write(topic.channel, data, log_time=log_ns, publish_time=receive_ns)
         topic.count += 1

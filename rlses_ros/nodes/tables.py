@@ -33,6 +33,9 @@ RECORDER_PARAMS = _read_only([
     ParamSpec('seed', 0, 'seed of the run, stored in the metadata', 'int'),
     ParamSpec('node_names', ['plant', 'estimator', 'controller'],
               'nodes whose parameters go into the metadata', 'string_array'),
+    ParamSpec('relative_names', False, 'record each topic under its name relative to the '
+              "recorder's namespace ('/ns/y' as '/y'; `rlses run` sets true: the namespace of "
+              'a run only keeps runs apart)', 'bool'),
     ParamSpec('param_timeout', 10.0, 's to wait for those parameters and plant_info before '
               'the metadata is written', low=0.0),
     ParamSpec('exit_when_done', True, "lockstep: finish the file and exit 0 once the 'final' "

@@ -83,11 +83,15 @@ class FoxgloveBridge:
         Address to bind (default the loopback only).
     topics : sequence of str
         ROS topics to serve (default: those the recorder records).
+    namespace : str
+        Namespace of the run: the bridge subscribes there (``/clock`` and ``/diagnostics``
+        as ``NS/clock``, ``NS/diagnostics``) and serves each topic under its name in the
+        run (``/y``, ``/clock``), so a layout fits every run.
 
     """
 
     def __init__(self, mode='lockstep', port=DEFAULT_PORT, host=DEFAULT_HOST,
-                 topics=DEFAULT_TOPICS, domain_id=None):
+                 topics=DEFAULT_TOPICS, domain_id=None, namespace='/'):
         import foxglove
         self.mode = mode
         self.topics = tuple(topics)
@@ -103,14 +107,20 @@ class FoxgloveBridge:
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        namespace = namespace if namespace not in ('', '/') else '/'
         self.node = rclpy.create_node('rlses_foxglove', context=self.context,
-                                      enable_rosout=False)
+                                      enable_rosout=False, namespace=namespace)
+        prefix = namespace.rstrip('/')
         for name in self.topics:
             key = name.lstrip('/')
             type_name = KNOWN_TYPES.get(key.rsplit('/', 1)[-1])
             if type_name is None:
                 continue
             topic = self.node.resolve_topic_name(name)
+            if name.startswith('/') and prefix:
+                name = prefix + name              # /clock, /diagnostics of the run
+            elif prefix and topic.startswith(prefix + '/'):
+                topic = topic[len(prefix):]       # served under its name in the run
             self.channels[key] = (foxglove.Channel(
                 topic, message_encoding='cdr', context=self.fox, schema=foxglove.Schema(
                     name=type_name, encoding='ros2msg',

@@ -237,10 +237,12 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup, steps: int,
     finally:
         monitor.close()
     try:
-        player.wait(timeout=PLAYER_EXIT_TIMEOUT)   # it exits once its data is acknowledged
+        if not _failures(group):
+            player.wait(timeout=PLAYER_EXIT_TIMEOUT)   # it exits once its data is acked
     except subprocess.TimeoutExpired:
         pass
     failures = _failures(group)          # before stop: SIGINT exits are no failures
+    failed_code = _exit_code(group)
     codes = group.stop([p for p in group.processes if p is not recorder])
     codes.update(group.stop([recorder]))
     try:
@@ -251,7 +253,7 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup, steps: int,
     for failure in failures:
         print(f'rlses replay: error: {failure}', file=sys.stderr)
     if failures:
-        return _exit_code(group)
+        return failed_code
     print(f'{args.output}: {gradients} of {steps} steps have a gradient '
           f"(exit codes: {', '.join(f'{k} {v}' for k, v in codes.items())})")
     return 0 if gradients >= steps and codes.get('recorder') == 0 else 1
