@@ -18,6 +18,9 @@ the run so far with the same noise stream and continues exactly where the old pl
 
 Real-time: a timer at ``rate`` steps the model with the newest theta, from the first theta
 received on (the run's ``duration`` counts from then).
+
+A foreign theta (not tagged by the run, :mod:`rlses_ros.nodes.seal`) is dropped; the stall
+detector reports a theta that does not come (:mod:`rlses_ros.nodes.stall`).
 """
 
 import json
@@ -29,6 +32,7 @@ from rlses_ros.nodes.base import ESNode
 from rlses_ros.nodes.main import run_node
 from rlses_ros.nodes.messages import joint_state, read_vector
 from rlses_ros.nodes.qos import latched_qos
+from rlses_ros.nodes.stall import StallWatchdog
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -54,7 +58,8 @@ class PlantNode(ESNode):
         self.state_pub = self.create_publisher(JointState, 'plant_state', self.qos)
         self.info_pub = self.create_publisher(String, 'plant_info', latched_qos())
         self.sub = self.create_subscription(JointState, 'theta',
-                                            self.gate.wrap(self.theta_callback), self.qos)
+                                            self.gate.wrap(self.theta_callback),
+                                            self.reader_qos)
         self.gate.bind()          # the first theta waits until y, plant_state... are matched
         self.publish_info()
         self.theta = np.array(self.p['theta0'], dtype=float)   # applied when input is bad
@@ -62,6 +67,7 @@ class PlantNode(ESNode):
         self.finished = False
         self.started = False      # real-time: stepping starts with the first theta
         self.emitted_ns = None    # stamp of the last step published
+        self.watchdog = StallWatchdog(self)
         if self.mode == 'lockstep':
             self.dt = self.p['sample_time']
             self.dt_ns = step_ns(self.dt)
@@ -100,19 +106,26 @@ class PlantNode(ESNode):
         y, truth = self.model.measure(ns_to_time(ns), theta)
         final = final or self.model.done
         frame = FINAL_FRAME if final else ''
-        self.y_pub.publish(joint_state(ns, ['y'], [y], frame))
-        self.state_pub.publish(joint_state(ns, self.fields, [truth[f] for f in self.fields],
-                                           frame))
+        self.y_pub.publish(self.sealed('y', joint_state(ns, ['y'], [y], frame)))
+        self.state_pub.publish(self.sealed('plant_state', joint_state(
+            ns, self.fields, [truth[f] for f in self.fields], frame)))
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = int(ns // 10 ** 9), int(ns % 10 ** 9)
         self.clock_pub.publish(clock)
         self.counters['steps'] += 1
         self.emitted_ns = ns
+        self.watchdog.step()
+        if final:
+            self.watchdog.finish()
         return final
 
     def theta_callback(self, msg):
         """Lockstep: step the model with theta_k; real-time: keep the newest theta."""
         self.counters['received/theta'] += 1
+        ns = self.stamp_of(msg)
+        if self.accept('theta', ns, msg.header.frame_id, msg.position, msg.velocity,
+                       msg.effort) is None:
+            return
         values, reason = read_vector(msg, self.n)
         if reason:
             self.drop('theta', reason)
@@ -121,7 +134,6 @@ class PlantNode(ESNode):
                 self.theta = values
                 self.started = True
             return
-        ns = self.stamp_of(msg)
         if self.step is None:
             if reason:
                 return                            # a bad theta cannot set the step
@@ -142,6 +154,12 @@ class PlantNode(ESNode):
             return
         self.model.advance(ns_to_time(ns), self.theta, self.dt)
         self.step += 1
+
+    def waiting_for(self):
+        """Return what the plant waits for when the loop stalls."""
+        if self.mode == 'realtime':
+            return 'its timer'
+        return f'theta of t = {ns_to_time(self.step * self.dt_ns):g} s'
 
     def timer_callback(self):
         """Real-time step at ``rate`` with the newest theta (once a theta has arrived)."""

@@ -16,6 +16,12 @@ Every node is a thin adapter: message -> array -> core call -> message.  What th
   current step in lockstep, with its clock in real time), with a throttled log line per
   fault.
 
+- samples of a run carry the run's tag (:mod:`rlses_ros.nodes.seal`): :meth:`ESNode.sealed`
+  tags what the node publishes, :meth:`ESNode.accept` drops a foreign sample
+  (``dropped/<topic>/foreign``); loop nodes have a stall detector
+  (:mod:`rlses_ros.nodes.stall`) whose ERROR this base reports;
+- subscriptions take :func:`~rlses_ros.nodes.qos.reader_qos` (lockstep: keep all).
+
 The start gate (:mod:`rlses_ros.nodes.gate`) and the process main
 (:mod:`rlses_ros.nodes.main`) are objects of their own.
 """
@@ -35,7 +41,8 @@ from rlses_ros.core.registry import executable
 from .gate import StartGate
 from .main import namespaced_sections, node_overrides
 from .messages import plain, stamp_of
-from .qos import es_qos
+from .qos import es_qos, reader_qos
+from .seal import RunSeal
 
 __all__ = ['ESNode', 'descriptor', 'declare_validated']
 
@@ -97,6 +104,9 @@ class ESNode(Node):
         self._ticks = 0               # real-time timer ticks (for the achieved rate)
         self._first_tick = None
         self.qos = es_qos(self.mode)
+        self.reader_qos = reader_qos(self.mode)
+        self.seal = RunSeal()             # the run's key, if the node belongs to a run
+        self.watchdog = None              # a StallWatchdog (loop nodes)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.diag_timer = self.create_timer(self.p['diagnostics_period'],
@@ -209,6 +219,27 @@ class ESNode(Node):
             self.get_logger().warning(
                 f'dropped a message on {topic}: {reason} ({self.counters[key]} so far)')
 
+    def accept(self, topic, stamp, frame_id, position, velocity=(), effort=()):
+        """
+        Return the frame of a received sample, or None for a foreign one (counted, dropped).
+
+        Foreign: the node has the run's key and the sample's tag is not the run's
+        (:mod:`rlses_ros.nodes.seal`).
+        """
+        frame, genuine = self.seal.check(topic, stamp, frame_id, position, velocity, effort)
+        if not genuine:
+            self.drop(topic, 'foreign')
+            return None
+        return frame
+
+    def sealed(self, topic, msg):
+        """Return a JointState to publish with the run's tag in its frame_id."""
+        return self.seal.seal(topic, msg)
+
+    def waiting_for(self):
+        """Return what the node waits for when its loop stalls (loop nodes override)."""
+        return 'its inputs'
+
     def count_tick(self):
         """Count a real-time timer tick (for ``achieved_rate_hz`` in /diagnostics)."""
         self._ticks += 1
@@ -241,6 +272,11 @@ class ESNode(Node):
         faults = sum(v for k, v in self.counters.items() if k.startswith(('dropped/', 'stale')))
         status.level = DiagnosticStatus.WARN if faults else DiagnosticStatus.OK
         status.message = f'{faults} faults' if faults else 'ok'
+        if self.watchdog is not None:
+            values.update({k: str(v) for k, v in self.watchdog.values().items()})
+            if self.watchdog.stalled is not None:
+                status.level = DiagnosticStatus.ERROR
+                status.message = f'stalled: {self.watchdog.stalled}'
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray()
         ns = self.diagnostics_stamp_ns()

@@ -12,6 +12,10 @@ at ``rate`` (running once ``wait_for_subscribers`` subscribers matched ``theta``
 the newest gradient while it is fresh; while it is older than ``stale_timeout`` theta_hat is
 held (``gradient_stale: true`` in /diagnostics), and integration resumes with the next
 gradient that arrives (e.g. from a restarted estimator).
+
+A controller restarted in a running lockstep loop resumes at the loop's step
+(:meth:`ControllerNode.resume`); a foreign gradient (not tagged by the run) is dropped; the
+stall detector reports a gradient that does not come (:mod:`rlses_ros.nodes.stall`).
 """
 
 import numpy as np
@@ -21,6 +25,7 @@ from sensor_msgs.msg import JointState
 from .base import ESNode
 from .main import run_node
 from .messages import joint_state, read_vector
+from .stall import StallWatchdog
 
 __all__ = ['ControllerNode', 'integrate', 'main']
 
@@ -54,10 +59,12 @@ class ControllerNode(ESNode):
         self.theta_pub = self.create_publisher(JointState, 'theta', self.qos)
         self.theta_hat_pub = self.create_publisher(JointState, 'theta_hat', self.qos)
         self.sub = self.create_subscription(JointState, 'gradient', self.gradient_callback,
-                                            self.qos)
+                                            self.reader_qos)
         self.gate.bind()          # theta_0 waits for `theta_hat` too (start_gate)
         self.step = 0
+        self.integrated = 0         # lockstep: gradients taken (0: the step can be adopted)
         self.finished = False
+        self.watchdog = StallWatchdog(self)
         self.latest = None          # real-time: (gradient, receive time ns)
         self.stale = False
         if self.mode == 'lockstep':
@@ -86,13 +93,20 @@ class ControllerNode(ESNode):
         """Publish theta and theta_hat of ``step``."""
         ns = step * self.dt_ns
         theta = self.core.theta(ns_to_time(ns))
-        self.theta_pub.publish(joint_state(ns, self.names, theta))
-        self.theta_hat_pub.publish(joint_state(ns, self.names, self.core.theta_hat))
+        self.theta_pub.publish(self.sealed('theta', joint_state(ns, self.names, theta)))
+        self.theta_hat_pub.publish(self.sealed('theta_hat', joint_state(
+            ns, self.names, self.core.theta_hat)))
         self.counters['published'] += 1
+        self.watchdog.step()
 
     def gradient_callback(self, msg):
         """Integrate the gradient of the current step (lockstep) or keep it (real-time)."""
         self.counters['received/gradient'] += 1
+        ns = self.stamp_of(msg)
+        frame = self.accept('gradient', ns, msg.header.frame_id, msg.position, msg.velocity,
+                            msg.effort)
+        if frame is None:
+            return
         values, reason = read_vector(msg, self.n)
         if self.mode == 'realtime':
             if reason:
@@ -102,24 +116,53 @@ class ControllerNode(ESNode):
             return
         if reason:
             self.drop('gradient', reason)
-        ns = self.stamp_of(msg)
         expected = self.step * self.dt_ns
+        if ns > expected and not self.integrated and not self.finished and \
+                ns % self.dt_ns == 0:
+            self.resume(ns)
+            expected = ns
         if self.finished or ns < expected:
             self.drop('gradient', 'old_or_repeated')
             return
         if ns > expected:
             self.drop('gradient', 'unexpected_step')
             return
+        self.integrated += 1
         if not reason:                              # else: hold theta_hat for this step
             reason = integrate(self.core, values)
             if reason:
                 self.drop('gradient', reason)
-        if msg.header.frame_id == FINAL_FRAME:
+        if frame == FINAL_FRAME:
             self.finished = self.completed = True
+            self.watchdog.finish()
             self.diagnostics_callback()
             return
         self.step += 1
         self.publish(self.step)
+
+    def resume(self, ns):
+        """
+        Join a running loop at the step of the first gradient (a restarted controller).
+
+        A controller started while the loop runs receives the transient-local history of
+        ``gradient``, which begins at step 0 in a run shorter than the history (then
+        nothing is adopted: the history is integrated from theta0 and theta_hat is exactly
+        that of the controller before) or later: then it takes the step of the oldest
+        gradient and integrates from there, starting from theta0 (the estimate of the
+        controller before is gone with it).  Every theta it publishes while it catches up
+        is one the loop already had (dropped there as old); the first new one moves it.
+        """
+        self.step = ns // self.dt_ns
+        self.counters['resumed_at_step'] = self.step
+        self.get_logger().warning(
+            f'resuming at step {self.step} (t = {ns_to_time(ns):g} s): the gradient history '
+            'starts there; theta_hat restarts from theta0')
+
+    def waiting_for(self):
+        """Return what the controller waits for when the loop stalls."""
+        if self.mode == 'realtime':
+            return 'a fresh gradient'
+        return f'the gradient of t = {ns_to_time(self.step * self.dt_ns):g} s'
 
     # -- real time ------------------------------------------------------------------------
     def timer_callback(self):
@@ -137,6 +180,7 @@ class ControllerNode(ESNode):
             reason = integrate(self.core, self.latest[0])
             if reason:
                 self.drop('gradient', reason)
+            self.watchdog.step()
         else:
             self.counters['stale_gradient_ticks'] += 1
         if fresh == self.stale and self.latest is not None:
@@ -147,8 +191,9 @@ class ControllerNode(ESNode):
                 self.get_logger().info('gradient fresh again: integrating')
         ns = self.get_clock().now().nanoseconds
         theta = self.core.theta((ns - self.t0) / 1e9)
-        self.theta_pub.publish(joint_state(ns, self.names, theta))
-        self.theta_hat_pub.publish(joint_state(ns, self.names, self.core.theta_hat))
+        self.theta_pub.publish(self.sealed('theta', joint_state(ns, self.names, theta)))
+        self.theta_hat_pub.publish(self.sealed('theta_hat', joint_state(
+            ns, self.names, self.core.theta_hat)))
 
     def diagnostics_stamp_ns(self):
         """Lockstep: the time of the current step."""

@@ -23,6 +23,12 @@ estimator that ran before: its gradient is not published again (``catch_up_steps
 otherwise (it depends on which history arrives first) the controller drops the repeat.
 
 Real-time: a timer at ``rate`` updates with the newest y and theta when both are fresh.
+
+Inputs of a run must carry its tag (a foreign sample is dropped before anything else,
+``dropped/<topic>/foreign``); a stamp more than :data:`LEAD` steps ahead of the loop is
+dropped before it is buffered; the buffers hold at most :data:`LEAD` stamps each and, when
+full, give up the stamp farthest ahead.  The stall detector reports a step that does not
+come (:mod:`rlses_ros.nodes.stall`).
 """
 
 import numpy as np
@@ -34,11 +40,14 @@ from sensor_msgs.msg import JointState
 from .base import ESNode
 from .main import run_node
 from .messages import joint_state, read_vector
+from .qos import LOCKSTEP_DEPTH
+from .stall import StallWatchdog
 
-__all__ = ['EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode', 'estimate',
+__all__ = ['LEAD', 'EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode', 'estimate',
            'rls_main', 'demod_main']
 
-_BUFFER = 4096   # stamps kept while waiting for the partner message
+#: steps a buffered input may be ahead of the loop: the deepest history a writer keeps
+LEAD = LOCKSTEP_DEPTH
 
 
 def estimate(core, t, y, theta, dither):
@@ -69,9 +78,10 @@ class EstimatorNode(ESNode):
         self.names = [f'theta_{i}' for i in range(self.n)]
         self.pub = self.create_publisher(JointState, 'gradient', self.qos)
         self.y_sub = self.create_subscription(JointState, 'y', self.gate.wrap(self.y_callback),
-                                              self.qos)
+                                              self.reader_qos)
         self.theta_sub = self.create_subscription(JointState, 'theta',
-                                                  self.gate.wrap(self.theta_callback), self.qos)
+                                                  self.gate.wrap(self.theta_callback),
+                                                  self.reader_qos)
         self.gate.bind()          # inputs wait until `gradient` is matched (start_gate)
         self.ys = {}          # stamp -> (y or None for a fault, frame_id)
         self.thetas = {}      # stamp -> (theta or None for a fault, '')
@@ -80,6 +90,7 @@ class EstimatorNode(ESNode):
         self.latest_y = self.latest_theta = None
         self.trace_peak = 0.0
         self.dt_ns = step_ns(self.p['sample_time'])
+        self.watchdog = StallWatchdog(self)
         if self.mode == 'realtime':
             self.timer = self.create_timer(1.0 / self.p['rate'], self.timer_callback)
 
@@ -119,23 +130,29 @@ class EstimatorNode(ESNode):
     def y_callback(self, msg):
         """Keep y_k (or its fault) by stamp and process the steps that are complete."""
         self.counters['received/y'] += 1
-        value, reason = read_vector(msg, 1)
         ns = self.stamp_of(msg)
+        frame = self.accept('y', ns, msg.header.frame_id, msg.position, msg.velocity,
+                            msg.effort)
+        if frame is None:
+            return
+        value, reason = read_vector(msg, 1)
         if reason:
             self.drop('y', reason)
         if self.mode == 'realtime':
             if not reason:
                 self.latest_y = (value[0], ns, self.steady.now().nanoseconds)
             return
-        if self.keep('y', self.ys, ns, None if reason else float(value[0]),
-                     msg.header.frame_id):
+        if self.keep('y', self.ys, ns, None if reason else float(value[0]), frame):
             self.advance()
 
     def theta_callback(self, msg):
         """Keep theta_k (or its fault) by stamp and process the steps that are complete."""
         self.counters['received/theta'] += 1
-        value, reason = read_vector(msg, self.n)
         ns = self.stamp_of(msg)
+        if self.accept('theta', ns, msg.header.frame_id, msg.position, msg.velocity,
+                       msg.effort) is None:
+            return
+        value, reason = read_vector(msg, self.n)
         if reason:
             self.drop('theta', reason)
         if self.mode == 'realtime':
@@ -145,6 +162,7 @@ class EstimatorNode(ESNode):
         if self.keep('theta', self.thetas, ns, None if reason else value, ''):
             if self.start is None and not reason:
                 self.start = ns                           # the run starts at the first theta
+                self.prune()
             self.advance()
 
     def keep(self, topic, buf, ns, value, frame):
@@ -153,15 +171,48 @@ class EstimatorNode(ESNode):
 
         Dropped: a stamp already processed, off the step grid, or already buffered; a valid
         value replaces a buffered fault of its stamp (a bad message does not take the slot
-        of the good one that follows).
+        of the good one that follows); a stamp more than :data:`LEAD` steps ahead of the
+        loop (``far_ahead``: no writer of the run can be that far ahead, not even the
+        history a restarted node receives).  The buffer holds at most :data:`LEAD` stamps;
+        when it is full the stamp farthest ahead goes (``buffer_full``), never the one the
+        loop needs next.
         """
         old = buf.get(ns)
         if ns <= self.last or ns % self.dt_ns or (old is not None and (
                 value is None or old[0] is not None)):
             self.drop(topic, 'old_or_repeated' if ns % self.dt_ns == 0 else 'off_step')
             return False
+        ref = self.last if self.last >= 0 else self.start
+        if ref is not None and ns > ref + LEAD * self.dt_ns:
+            self.drop(topic, 'far_ahead')
+            return False
+        if old is None and len(buf) >= LEAD:
+            farthest = max(buf)
+            self.drop(topic, 'buffer_full')
+            if ns > farthest:
+                return False
+            del buf[farthest]
         buf[ns] = (value, frame)
         return True
+
+    def prune(self):
+        """Drop what was buffered before the first step was known and is far ahead of it."""
+        limit = self.start + LEAD * self.dt_ns
+        for name, buf in (('y', self.ys), ('theta', self.thetas)):
+            for stamp in [s for s in buf if s > limit]:
+                del buf[stamp]
+                self.drop(name, 'far_ahead')
+
+    def waiting_for(self):
+        """Return the inputs of the next step that have not arrived (lockstep)."""
+        if self.mode == 'realtime':
+            return 'fresh y and theta'
+        ns = self.start if self.last < 0 else self.last + self.dt_ns
+        if ns is None:
+            return 'the first theta'
+        missing = [name for name, buf in (('y', self.ys), ('theta', self.thetas))
+                   if ns not in buf]
+        return f'{" and ".join(missing) or "nothing"} of t = {ns_to_time(ns):g} s'
 
     def advance(self):
         """
@@ -196,17 +247,17 @@ class EstimatorNode(ESNode):
         if following is not None and following[0] is not None and frame != FINAL_FRAME:
             self.counters['catch_up_steps'] += 1          # answered before a restart
         else:
-            self.pub.publish(joint_state(ns, self.names, grad, frame, self.core.gradient))
+            self.pub.publish(self.sealed('gradient', joint_state(
+                ns, self.names, grad, frame, self.core.gradient)))
+        self.watchdog.step()
         if frame == FINAL_FRAME:
             self.completed = True
+            self.watchdog.finish()
             self.diagnostics_callback()                   # final counters right away
         for name, buf in (('y', self.ys), ('theta', self.thetas)):
             while buf and next(iter(buf)) < ns:           # oldest first (arrival order)
                 del buf[next(iter(buf))]
                 self.drop(name, 'unpaired')
-            while len(buf) > _BUFFER:
-                del buf[min(buf)]
-                self.drop(name, 'buffer_full')
 
     def note_covariance(self):
         """Keep the peak of tr(P) (RLS), reported in /diagnostics."""
@@ -237,7 +288,9 @@ class EstimatorNode(ESNode):
         self.counters['updates'] += 1
         self.note_covariance()
         self.last = ns
-        self.pub.publish(joint_state(ns, self.names, grad, velocity=self.core.gradient))
+        self.pub.publish(self.sealed('gradient', joint_state(ns, self.names, grad,
+                                                             velocity=self.core.gradient)))
+        self.watchdog.step()
 
     def diagnostics_stamp_ns(self):
         """Lockstep: the time of the last step processed."""

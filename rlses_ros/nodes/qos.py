@@ -6,11 +6,20 @@ subscriber that matches late (a recorder started last, an estimator restarted mi
 still receives every step that is in the writer's history, so no step is lost at start-up
 and no start barrier based on sleeps is needed.  Real-time topics are reliable and volatile
 with a moderate depth: the controller uses the newest sample, the recorder keeps them all.
+
+Lockstep *readers* keep all samples (:func:`reader_qos`): a reader that keeps the last N
+loses the oldest sample it has not taken yet when N newer ones arrive, from any writer, so
+a flood of foreign samples on a topic would push the genuine sample of the current step out
+and freeze the loop for good.  A reader that keeps all refuses samples once its resource
+limits are reached (the writer sends them again when there is room), so a flood slows the
+loop but takes nothing from it.  History depth is not part of the QoS that must match, so
+every writer stays as it is.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ['LOCKSTEP_DEPTH', 'REALTIME_DEPTH', 'es_qos', 'latched_qos', 'qos_to_yaml']
+__all__ = ['LOCKSTEP_DEPTH', 'REALTIME_DEPTH', 'es_qos', 'reader_qos', 'latched_qos',
+           'qos_to_yaml']
 
 #: history depth of the lockstep topics (steps kept for late joiners)
 LOCKSTEP_DEPTH = 2000
@@ -33,6 +42,14 @@ def es_qos(mode='lockstep', depth=None):
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE)
     raise ValueError(f"mode: {mode!r} is not allowed: must be 'lockstep' or 'realtime'")
+
+
+def reader_qos(mode='lockstep'):
+    """Return the QoS of a subscription to the ES topics (lockstep: keep all, see above)."""
+    qos = es_qos(mode)
+    if mode == 'lockstep':
+        qos.history = HistoryPolicy.KEEP_ALL
+    return qos
 
 
 def latched_qos():

@@ -35,6 +35,10 @@ the file cleanly and exit 0.  With ``exit_when_done`` (lockstep) the recorder al
 itself once the step marked ``final`` has arrived on every recorded topic that carries the
 mark (``y``, ``plant_state``, ``gradient``) and :data:`QUIET_PERIOD` s passed without a
 message: what a hand-started or launched run needs to end on its own.
+
+The recorder of a run (it has the run's key, :mod:`rlses_ros.nodes.seal`) records only the
+run's JointState samples: a foreign one is counted (``dropped/<topic>/foreign`` in its
+/diagnostics) and not written, so the record holds the run alone.
 """
 
 import dataclasses
@@ -57,11 +61,13 @@ from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.records.cdr import cdr_frame_id, cdr_stamp_ns
 from rlses_ros.records.msgdefs import message_class
 from rlses_ros.records.writer import RunWriter
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from .base import declare_validated
 from .main import run_node
-from .qos import es_qos, latched_qos, qos_to_yaml, REALTIME_DEPTH
+from .qos import latched_qos, qos_to_yaml, reader_qos, REALTIME_DEPTH
+from .seal import frame_of, RunSeal
 from .tables import DEFAULT_TOPICS, RECORDER_PARAMS
 
 __all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderNode', 'main', 'topic_key']
@@ -109,7 +115,8 @@ def topic_qos(key: str, mode: str) -> QoSProfile:
     -------
     QoSProfile
         ``plant_info``: latched; ``clock``: best effort (matches any publisher) with a deep
-        history; ``diagnostics``: reliable, volatile; others: :func:`es_qos`.
+        history; ``diagnostics``: reliable, volatile; others: :func:`reader_qos` (lockstep:
+        keep all, so that a flood cannot push a sample of the run out).
 
     """
     last = key.rsplit('/', 1)[-1]
@@ -121,7 +128,7 @@ def topic_qos(key: str, mode: str) -> QoSProfile:
     if last == 'diagnostics':
         return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
-    return es_qos(mode)
+    return reader_qos(mode)
 
 
 @dataclasses.dataclass
@@ -169,6 +176,8 @@ class RecorderNode(Node):
                                           f'cannot be read: {err}') from None
         directory = os.path.dirname(os.path.abspath(self.output))
         os.makedirs(directory, exist_ok=True)
+        self.seal = RunSeal()           # a run's recorder records only the run's samples
+        self.foreign: Dict[str, int] = {}
         self.writer = RunWriter(self.output)
         self.writer.update_metadata(scenario=scenario, seed=p['seed'], mode=self.mode,
                                     namespace=self.get_namespace(),
@@ -227,6 +236,9 @@ class RecorderNode(Node):
         topic = self.topics[key]
         receive_ns = time.time_ns()
         self.last_receive = time.monotonic()
+        if self.seal.enabled and topic.type_name == 'sensor_msgs/msg/JointState' and \
+                not self._genuine(key, data):
+            return
         if topic.type_name in STAMPED_TYPES:
             try:
                 log_ns = cdr_stamp_ns(data)
@@ -237,7 +249,7 @@ class RecorderNode(Node):
                 self.latest_ns = max(log_ns, self.latest_ns or 0)
             if topic.type_name == 'rosgraph_msgs/msg/Clock':
                 self.latest_clock_ns = log_ns
-            elif key in self.finals and cdr_frame_id(data) == FINAL_FRAME:
+            elif key in self.finals and frame_of(cdr_frame_id(data)) == FINAL_FRAME:
                 self.finals.discard(key)
         elif self.latest_clock_ns is not None:
             log_ns = self.latest_clock_ns
@@ -254,6 +266,17 @@ class RecorderNode(Node):
         topic.count += 1
         if topic.type_name == 'std_msgs/msg/String' and key.endswith('plant_info'):
             self._store_plant_info(data)
+
+    def _genuine(self, key: str, data: bytes) -> bool:
+        """Return True for a sample tagged by the run (:mod:`rlses_ros.nodes.seal`)."""
+        try:
+            _, genuine = self.seal.unseal(key.rsplit('/', 1)[-1],
+                                          deserialize_message(data, JointState))
+        except Exception:  # noqa: BLE001 (bytes that do not decode are not the run's)
+            genuine = False
+        if not genuine:
+            self.foreign[key] = self.foreign.get(key, 0) + 1
+        return genuine
 
     def _store_plant_info(self, data: bytes) -> None:
         """Keep the plant description (JSON text) for the metadata."""
@@ -370,6 +393,8 @@ class RecorderNode(Node):
         total = sum(t.count for t in self.topics.values())
         values = [KeyValue(key=f'count/{key}', value=str(t.count))
                   for key, t in self.topics.items()]
+        values += [KeyValue(key=f'dropped/{key}/foreign', value=str(n))
+                   for key, n in sorted(self.foreign.items())]
         values += [KeyValue(key='total', value=str(total)),
                    KeyValue(key='output', value=self.output),
                    KeyValue(key='metadata',

@@ -23,7 +23,8 @@ import rclpy
 from rclpy.context import Context
 from rlses_ros.core.timebase import FINAL_FRAME, stamp_ns
 from rlses_ros.nodes.main import make_executor, SPIN_PERIOD
-from rlses_ros.nodes.qos import es_qos
+from rlses_ros.nodes.qos import reader_qos
+from rlses_ros.nodes.seal import RunSeal
 from sensor_msgs.msg import JointState
 
 __all__ = ['RunMonitor', 'DEFAULT_WATCH', 'PUBLISHERS']
@@ -59,6 +60,9 @@ class RunMonitor:
         Namespace of the run ('/': none).
     publishers : dict, optional
         Topic -> the run's node that publishes it (default :data:`PUBLISHERS`).
+    key : str, optional
+        The run's key (:mod:`rlses_ros.nodes.seal`): samples without the run's tag are
+        counted in :attr:`foreign_samples` and not kept.
 
     Attributes
     ----------
@@ -78,7 +82,7 @@ class RunMonitor:
     """
 
     def __init__(self, mode='lockstep', topics=DEFAULT_WATCH, recorder_output=None,
-                 name='rlses_run', domain_id=None, namespace='/', publishers=None):
+                 name='rlses_run', domain_id=None, namespace='/', publishers=None, key=None):
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -91,10 +95,12 @@ class RunMonitor:
         self.diagnostics_levels = {}
         self.publishers = dict(PUBLISHERS if publishers is None else publishers)
         self.foreign = {}             # topic -> {node full name: description}
+        self.seal = RunSeal(key or '')
+        self.foreign_samples = {}     # topic -> samples without the run's tag
         self._unknown = {}            # gid -> when first seen without a known node
         self.lock = threading.Lock()
         self.final_stamp = None
-        qos = es_qos(mode)
+        qos = reader_qos(mode)
         for topic, store in self.live.items():
             self.node.create_subscription(JointState, topic, self._keeper(topic, store), qos)
         self.node.create_subscription(DiagnosticArray, self.system_topic('/diagnostics'),
@@ -120,8 +126,13 @@ class RunMonitor:
     def _keeper(self, topic, store):
         def keep(msg):
             ns = stamp_ns(msg.header.stamp)
+            frame, genuine = self.seal.unseal(topic, msg)
+            if not genuine:
+                with self.lock:
+                    self.foreign_samples[topic] = self.foreign_samples.get(topic, 0) + 1
+                return
             store.setdefault(ns, list(msg.position))
-            if topic == 'plant_state' and msg.header.frame_id == FINAL_FRAME:
+            if topic == 'plant_state' and frame == FINAL_FRAME:
                 self.final_stamp = ns
         return keep
 
@@ -185,9 +196,23 @@ class RunMonitor:
         return self.foreign_report()
 
     def foreign_report(self):
-        """Return {topic: '; '.join(descriptions)} of the foreign publishers seen so far."""
+        """
+        Return {topic: text} of what came from outside the run on each topic so far.
+
+        The foreign publishers seen in the graph, the foreign samples this monitor got and
+        those the run's nodes dropped (their ``dropped/<topic>/foreign`` counts).
+        """
         with self.lock:
-            return {t: '; '.join(sorted(d.values())) for t, d in self.foreign.items() if d}
+            report = {t: sorted(d.values()) for t, d in self.foreign.items() if d}
+            for topic, n in self.foreign_samples.items():
+                report.setdefault(topic, []).append(f'{n} foreign samples seen by the monitor')
+            for node, values in sorted(self.diagnostics.items()):
+                for key, value in values.items():
+                    parts = key.split('/')
+                    if len(parts) == 3 and parts[0] == 'dropped' and parts[2] == 'foreign':
+                        report.setdefault(parts[1], []).append(
+                            f'{value} foreign samples dropped by {node}')
+        return {topic: '; '.join(texts) for topic, texts in sorted(report.items())}
 
     def spin_once(self, timeout):
         """Process callbacks for at most ``timeout`` s (when not started in a thread)."""
@@ -195,7 +220,7 @@ class RunMonitor:
 
     def watch(self, topic, callback, mode='lockstep'):
         """Subscribe ``callback`` to a JointState ``topic`` with the QoS of ``mode``."""
-        return self.node.create_subscription(JointState, topic, callback, es_qos(mode))
+        return self.node.create_subscription(JointState, topic, callback, reader_qos(mode))
 
     def start(self):
         """Spin in a background thread (the caller's thread watches the run)."""

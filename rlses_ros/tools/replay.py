@@ -37,6 +37,7 @@ import time
 from typing import Dict, List, Optional, Sequence
 
 from rlses_ros.core.errors import one_line, RecordError, RlsesError
+from rlses_ros.nodes.seal import KEY_VARIABLE
 from rlses_ros.records.reader import read_run
 
 from .dds import discovery_env
@@ -281,6 +282,7 @@ def replay_main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         steps = _check_inputs(args)
         env = discovery_env(ros_env(log_dir=log_dir), work)
+        env.pop(KEY_VARIABLE, None)    # the record's tags are another run's: accept them
         with NodeGroup(env, log_dir=log_dir) as group:
             if not args.estimator:
                 return _play(args, group)

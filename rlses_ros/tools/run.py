@@ -28,6 +28,7 @@ import time
 import numpy as np
 from rlses_ros.core.errors import one_line, RlsesError
 from rlses_ros.core.scenario import load_scenario
+from rlses_ros.nodes.seal import KEY_VARIABLE, new_key
 
 from .dds import discovery_env
 from .isolation import (domain_id as checked_domain, new_namespace, output_lock, RunLock,
@@ -146,6 +147,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
                                             else ())
         env = discovery_env(ros_env(domain_id=domain, log_dir=folders.ros_log_dir),
                             folders.work)
+        env[KEY_VARIABLE] = new_key()         # the nodes' proof that a sample is the run's
         if progress:
             sys.stderr.write(f'rlses run: domain {domain}, namespace {namespace}, '
                              f'logs {folders.logs}\n')
@@ -168,14 +170,16 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
     pp = params['plant']
     dt = pp['sample_time'] if not realtime else 1.0 / pp['rate']
     total = int(round(pp['duration'] / dt)) if pp['duration'] else None
+    key = env.pop(KEY_VARIABLE)
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)      # the in-process monitor joins the same domain
+    env[KEY_VARIABLE] = key
     t_start = time.monotonic()
     codes = {}
     interrupted = []
     old_handlers = {s: signal.signal(s, lambda *a: interrupted.append(a[0]))
                     for s in (signal.SIGINT, signal.SIGTERM)}
-    monitor = RunMonitor(mode, watch, namespace=namespace).start()
+    monitor = RunMonitor(mode, watch, namespace=namespace, key=key).start()
     bridge = None
     line = ProgressLine(progress)
     try:

@@ -75,9 +75,12 @@ class RunWatch:
                 for n, c in dead.items()), code)
         with self.monitor.lock:
             levels = dict(self.monitor.diagnostics_levels)
-        for node, (level, message) in sorted(levels.items()):
-            if level >= 2 and node in self.processes:
-                raise RunFailure(f'{node} reports ERROR: {message}')
+        errors = {node: message for node, (level, message) in sorted(levels.items())
+                  if level >= 2 and node in self.processes}
+        if errors:
+            node, what = self.stalled_node()
+            raise RunFailure(f'the loop stalled ({what}): {node} is stalled; ' + '; '.join(
+                f'{n} reports ERROR: {m}' for n, m in errors.items()))
         if self.graph_at is None or now - self.graph_at >= GRAPH_PERIOD:
             self.graph_at = now
             self.monitor.check_publishers()
