@@ -39,6 +39,7 @@ from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.nodes.main import make_executor
 from rlses_ros.nodes.qos import es_qos
+from rlses_ros.nodes.seal import frame_of
 from rlses_ros.tools.dds import discovery_env
 from rlses_ros.tools.plan import node_commands
 from rlses_ros.tools.procs import NodeGroup, ros_env, spawn, stop_all
@@ -142,7 +143,7 @@ def lockstep(env, executor_name, steps, skip, workdir):
     def seen(msg):
         k = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // 10_000_000
         arrival.setdefault(k, time.perf_counter())
-        if msg.header.frame_id == FINAL_FRAME:
+        if frame_of(msg.header.frame_id) == FINAL_FRAME:
             done.set()
 
     node = rclpy.create_node('bench_observer', context=context)

@@ -26,6 +26,7 @@ from rclpy.parameter import Parameter
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.timebase import FINAL_FRAME, stamp_ns
 from rlses_ros.nodes.qos import es_qos
+from rlses_ros.nodes.seal import frame_of
 from rlses_ros.tools.dds import discovery_env
 from rlses_ros.tools.monitor import RunMonitor
 from rlses_ros.tools.plan import node_commands
@@ -150,7 +151,7 @@ class Stream:
         with self.lock:
             self.messages.append((ns, values, msg.header.frame_id))
             self.by_stamp.setdefault(ns, values)
-            if msg.header.frame_id == FINAL_FRAME:
+            if frame_of(msg.header.frame_id) == FINAL_FRAME:
                 self.final = ns
         if self.on_message is not None:
             self.on_message(ns, values, msg)

@@ -18,6 +18,7 @@ from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 from rlses_ros.core.timebase import FINAL_FRAME
+from rlses_ros.nodes.seal import frame_of
 from rlses_ros.records.reader import read_run
 from rlses_ros.tools.procs import find_executable
 from websockets.sync.client import connect
@@ -97,7 +98,7 @@ def test_a_websocket_client_decodes_y_while_the_run_goes_on(mode, ros_env, nodes
             stamp = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
             assert log_time == stamp                          # the record's time line
             received[stamp] = list(msg.position)
-            final = msg.header.frame_id == FINAL_FRAME
+            final = frame_of(msg.header.frame_id) == FINAL_FRAME
     run.wait(timeout=TIMEOUT)
     assert run.returncode == 0, Path(run.log_path).read_text()[-3000:]
     record = read_run(str(output))

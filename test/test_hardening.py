@@ -22,6 +22,7 @@ from rlses_ros.core.registry import build, resolve_params
 from rlses_ros.core.simulator import simulate
 from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.nodes.messages import joint_state
+from rlses_ros.nodes.seal import frame_of
 from rlses_ros.tools.procs import find_executable
 
 pytestmark = pytest.mark.ros
@@ -179,7 +180,7 @@ def test_plant_drops_bad_theta_and_applies_the_last_good_one(nodes, probe, tmp_p
             pub.publish(msg(3, [100.0]))                            # old stamp
 
     def answered(ns, values, m):
-        if m.header.frame_id != FINAL_FRAME:
+        if frame_of(m.header.frame_id) != FINAL_FRAME:
             send(ns // STEP_NS + 1)
 
     y = probe.listen('y', on_message=answered)
@@ -312,7 +313,8 @@ class Relay:
 
 
 @pytest.mark.parametrize('victim, relayed, into', [('estimator', 'gradient', 'controller'),
-                                                   ('plant', 'theta', 'plant')])
+                                                   ('plant', 'theta', 'plant'),
+                                                   ('controller', 'theta', 'plant')])
 def test_lockstep_node_restarted_mid_run_catches_up(victim, relayed, into, nodes, probe,
                                                     tmp_path):
     """
@@ -349,6 +351,10 @@ def test_lockstep_node_restarted_mid_run_catches_up(victim, relayed, into, nodes
     assert abs(th[-1] - 0.5) < 0.05
     if victim == 'estimator':                                       # replayed from step 0
         probe.wait_diag('estimator', lambda d: d.get('updates') == str(steps), 'all updates')
+    elif victim == 'controller':                # the history from step 0: nothing adopted
+        diag = probe.wait_diag('controller', lambda d: d.get('step') == str(steps - 1),
+                               'the last step')
+        assert 'resumed_at_step' not in diag
     else:
         probe.wait_diag('plant', lambda d: d.get('steps') == str(steps), 'all steps')
 

@@ -8,7 +8,8 @@ float t_k (and with it the dither sin(w t_k)) is bit-identical everywhere.
 
 __all__ = ['step_ns', 'ns_to_time', 'stamp_ns', 'FINAL_FRAME']
 
-#: ``header.frame_id`` of the last step of a run (duration reached or the wheel stopped)
+#: ``header.frame_id`` of the last step of a run (duration reached or the wheel stopped);
+#: in a run it carries the run's tag after a '#' (``rlses_ros.nodes.seal.frame_of``)
 FINAL_FRAME = 'final'
 
 

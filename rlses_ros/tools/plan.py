@@ -172,7 +172,9 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
         if node == 'recorder':
             over['use_sim_time'] = mode == 'lockstep'
             over.update({'output': os.path.abspath(record), 'scenario_file': scenario.path,
-                         'seed': params['plant']['seed'], 'relative_names': True})
+                         'seed': params['plant']['seed']})
+            if namespace not in ('', '/'):     # a run's own namespace: records say /y
+                over['relative_names'] = True
         section = node if namespace in ('', '/') else f'{namespace}/{node}'
         extra = _write_overrides(os.path.join(workdir, f'{node}.params.yaml'), section, over)
         cmds[node] = find_executable(exe) + [

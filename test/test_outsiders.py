@@ -1,0 +1,199 @@
+"""
+Outsiders in a run's domain and namespace cannot steer it or freeze it without a word.
+
+Each test runs ``rlses run`` (or the nodes) as real processes next to a rogue process
+(``rogue_node.py``) or a probe that publishes where it should not, and fails without the
+guard it names: the run's tag on every sample (steering, pre-sent stamps), keep-all
+readers (a flood that would push the genuine sample out), the stall detector, the held
+output of the estimator, and the restart of a controller at the loop's step.
+"""
+
+import json
+import math
+import os
+from pathlib import Path
+import signal
+import sys
+
+from conftest import (descendants, node_argv, quadratic_scenario, STEP_NS, T, TIMEOUT,
+                      write_scenario)
+import numpy as np
+import pytest
+from rlses_ros.core.registry import build, resolve_params
+from rlses_ros.core.simulator import simulate
+from rlses_ros.core.timebase import FINAL_FRAME
+from rlses_ros.nodes.estimator import LEAD
+from rlses_ros.nodes.messages import joint_state
+from rlses_ros.records.arrays import run_data
+from rlses_ros.records.reader import read_run
+from rlses_ros.tools.procs import find_executable
+
+pytestmark = pytest.mark.ros
+
+ROGUE = str(Path(__file__).with_name('rogue_node.py'))
+
+
+def run_with_rogue(nodes, spawn_piped, ros_env, tmp_path, mode, count=0, **scenario):
+    """Run a 20 s scalar run in /victim next to a rogue; return (code, summary, stderr)."""
+    path = write_scenario(tmp_path / 'victim.yaml', quadratic_scenario(
+        noise_sigma=0.01, duration=20.0, **scenario))
+    rogue = nodes.start('rogue', [sys.executable, ROGUE, '/victim', mode, str(count)])
+    run = spawn_piped('rlses', find_executable('rlses') + [
+        'run', path, '--namespace', '/victim', '--quiet', '--json', '-o',
+        str(tmp_path / 'victim.mcap'), '--domain-id', ros_env['ROS_DOMAIN_ID']])
+    out, err = run.communicate(timeout=TIMEOUT * 5)
+    assert rogue.poll() is None, (tmp_path / 'logs' / 'rogue.log').read_text()
+    summary = json.loads(out) if run.returncode == 0 else {}
+    return run.returncode, summary, err.decode(), path
+
+
+def assert_as_offline(tmp_path, path):
+    """Check that the run's record holds exactly the offline run of its scenario."""
+    record = run_data(read_run(str(tmp_path / 'victim.mcap')))
+    offline = simulate(path)
+    assert len(record) == len(offline.t)
+    np.testing.assert_allclose(record.theta_hat, offline.theta_hat, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(record.y, offline.y, rtol=0, atol=1e-9)
+
+
+# -- (2) only the run's publishers count -----------------------------------------------------
+def test_a_process_answering_every_theta_on_gradient_does_not_steer_the_run(
+        nodes, spawn_piped, ros_env, tmp_path):
+    code, summary, err, path = run_with_rogue(nodes, spawn_piped, ros_env, tmp_path, 'steer')
+    assert code == 0, err
+    assert_as_offline(tmp_path, path)                        # (untagged: theta_hat -> 0.9)
+    foreign = summary['foreign_publishers']
+    assert 'node /victim/rogue' in foreign['gradient'], foreign
+    assert 'foreign samples dropped by controller' in foreign['gradient'], foreign
+
+
+def test_pre_sent_future_stamps_take_no_slot_of_the_run(nodes, spawn_piped, ros_env,
+                                                        tmp_path):
+    code, summary, err, path = run_with_rogue(nodes, spawn_piped, ros_env, tmp_path,
+                                              'future', count=2000)
+    assert code == 0, err
+    assert_as_offline(tmp_path, path)
+    assert 'dropped by estimator' in summary['foreign_publishers']['y']
+
+
+def test_a_flood_slows_the_loop_but_cannot_freeze_or_bend_it(nodes, spawn_piped, ros_env,
+                                                             tmp_path):
+    """
+    Publish NaN and off-grid y as fast as a process can, for many steps.
+
+    With readers that keep the last 2000 samples the flood pushes the genuine y of the
+    current step out of the estimator's queue and the loop stops for good.
+    """
+    code, summary, err, path = run_with_rogue(nodes, spawn_piped, ros_env, tmp_path, 'flood',
+                                              count=150_000)
+    assert code == 0, err
+    assert_as_offline(tmp_path, path)
+    assert 'dropped by estimator' in summary['foreign_publishers']['y']
+
+
+def test_stamps_far_ahead_are_dropped_before_they_are_buffered(nodes, probe, tmp_path):
+    """A node without a run key (started by hand): far-future stamps take no buffer."""
+    sections = quadratic_scenario()
+    path = write_scenario(tmp_path / 'est.yaml', sections)
+    pubs = {'y': probe.publisher('y'), 'theta': probe.publisher('theta')}
+    gradient = probe.listen('gradient')
+    probe.processes = [nodes.start('estimator', node_argv('rls_estimator', 'estimator',
+                                                          path))]
+    probe.wait_for(lambda: pubs['y'].get_subscription_count(), 'the estimator')
+    for k in range(LEAD + 1, LEAD + 501):            # ahead of the loop's first step (0)
+        pubs['y'].publish(joint_state(k * STEP_NS, ['y'], [9.0]))
+    pubs['theta'].publish(joint_state(0, ['theta_0'], [0.1]))
+    for k in range(LEAD + 501, LEAD + 1001):         # ahead of it once it is known
+        pubs['y'].publish(joint_state(k * STEP_NS, ['y'], [9.0]))
+    pubs['y'].publish(joint_state(0, ['y'], [-0.16]))
+    probe.wait_for(lambda: gradient.count() == 1, 'the gradient of step 0')
+    diag = probe.wait_diag('estimator', lambda d: int(d.get('dropped/y/far_ahead', 0)) == 1000,
+                           'every far-ahead y dropped')
+    assert 'dropped/y/buffer_full' not in diag
+
+
+# -- (3) a loop that cannot freeze silently ----------------------------------------------------
+def test_a_stalled_loop_ends_the_run_naming_the_stalled_node(nodes, probe, spawn_piped,
+                                                             ros_env, tmp_path):
+    path = write_scenario(tmp_path / 'endless.yaml', quadratic_scenario(
+        duration=0.0, common={'stall_timeout': 2.0}))
+    theta_hat = probe.listen('/st/theta_hat')
+    run = spawn_piped('rlses', find_executable('rlses') + [
+        'run', path, '--namespace', '/st', '--quiet', '--no-record',
+        '--domain-id', ros_env['ROS_DOMAIN_ID']])
+    probe.wait_for(lambda: theta_hat.count() > 50, 'the loop running')
+    estimator = [pid for pid in descendants(run.pid)
+                 if 'rls_estimator' in Path(f'/proc/{pid}/cmdline').read_text()]
+    assert len(estimator) == 1
+    os.kill(estimator[0], signal.SIGSTOP)         # (SIGKILL at the end still ends it)
+    out, err = run.communicate(timeout=TIMEOUT)
+    lines = err.decode().strip().splitlines()
+    assert run.returncode == 1 and len(lines) == 1, err
+    assert 'estimator is stalled' in lines[0], lines
+    assert 'reports ERROR: stalled' in lines[0] or 'no new step' in lines[0], lines
+
+
+def test_the_estimator_holds_its_last_output_on_a_dropped_input(nodes, probe, tmp_path):
+    """Newton output: a NaN y holds the published step (position and velocity)."""
+    sections = quadratic_scenario(estimator_params={'output': 'newton', 'trust_radius': 4.0})
+    path = write_scenario(tmp_path / 'newton.yaml', sections)
+    last = 30
+    theta = [0.3 + 0.002 * k + 0.05 * math.sin(30.0 * k * T) for k in range(last + 1)]
+    y = [-(th - 0.5) ** 2 for th in theta]
+    y[15] = math.nan
+    pubs = {'y': probe.publisher('y'), 'theta': probe.publisher('theta')}
+
+    def send(k):
+        pubs['theta'].publish(joint_state(k * STEP_NS, ['theta_0'], [theta[k]]))
+        pubs['y'].publish(joint_state(k * STEP_NS, ['y'], [y[k]],
+                                      FINAL_FRAME if k == last else ''))
+
+    gradient = probe.listen('gradient', on_message=lambda ns, v, m: ns // STEP_NS < last and
+                            send(ns // STEP_NS + 1))
+    probe.processes = [nodes.start('estimator', node_argv('rls_estimator', 'estimator',
+                                                          path))]
+    send(0)
+    probe.wait_for(lambda: gradient.final is not None, 'the final gradient')
+    over = dict(sections['/**'], **sections['estimator'])
+    core = build('rls_estimator', resolve_params('rls_estimator', over, 'estimator'))
+    dither = build('es_controller', resolve_params('es_controller', dict(
+        sections['/**'], **sections['controller']), 'controller')).dither
+    expected, raw = [], []
+    for k in range(last + 1):
+        if k != 15:
+            core.update(k * T, y[k], theta[k], dither.sample(k * T))
+        expected.append(core.output.copy())
+        raw.append(core.gradient.copy())
+    got = np.array(gradient.values())
+    np.testing.assert_allclose(got, np.array(expected), rtol=0, atol=1e-12)
+    assert got[15, 0] == got[14, 0]                          # held: the last output ...
+    assert abs(raw[14][0] - got[15, 0]) > 1e-3               # ... not the raw gradient
+
+
+def test_a_controller_restarted_after_the_history_resumes_at_the_loops_step(
+        nodes, probe, tmp_path):
+    """
+    Kill the controller at step 2100 of 2500 (its gradient history then starts at step 100).
+
+    A controller that started at step 0 again would publish theta_0 (old for the plant) and
+    drop the history as ``unexpected_step``: the loop would stop for good.
+    """
+    from test_hardening import Relay
+    from conftest import start_loop
+    steps, kill_at = 2500, 2100
+    path = write_scenario(tmp_path / 'long.yaml', quadratic_scenario(duration=steps * T))
+    relay = Relay(probe, 'theta', kill_at)
+    state = probe.listen('plant_state')
+    procs, cmds = start_loop(nodes, probe, path, remaps={'plant': ['theta:=theta_relay']})
+    probe.wait_for(lambda: relay.held, f'theta of step {kill_at} held')
+    procs['controller'].send_signal(signal.SIGKILL)
+    procs['controller'].wait(timeout=TIMEOUT)
+    probe.processes = [procs['plant'], procs['estimator'],
+                       nodes.start('controller_2', cmds['controller'])]
+    relay.release()
+    probe.wait_for(lambda: state.count() == steps and state.final is not None,
+                   'every step to the end')
+    diag = probe.wait_diag('controller', lambda d: d.get('step') == str(steps - 1),
+                           'the restarted controller at the last step')
+    assert int(diag['resumed_at_step']) == kill_at - 2000     # the oldest gradient kept
+    assert all(math.isfinite(v[0]) for v in state.values())
