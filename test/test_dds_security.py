@@ -45,7 +45,7 @@ GOVERNANCE = """<?xml version="1.0" encoding="UTF-8"?>
 </domain_rule></domain_access_rules></dds>
 """
 PERMISSIONS = """<?xml version="1.0" encoding="UTF-8"?>
-<dds><permissions><grant name="/rlses"><subject_name>CN=/rlses</subject_name>
+<dds><permissions><grant name="/rlses"><subject_name>CN=rlses</subject_name>
   <validity><not_before>2020-01-01T00:00:00</not_before>
     <not_after>2040-01-01T00:00:00</not_after></validity>
   <allow_rule><domains><id_range><min>0</min><max>232</max></id_range></domains>
@@ -72,7 +72,7 @@ def make_keystore(root):
     for name in ('identity_ca.cert.pem', 'permissions_ca.cert.pem'):
         shutil.copy(ca, enclave / name)
     openssl('ecparam', '-name', 'prime256v1', '-genkey', '-noout', '-out', enclave / 'key.pem')
-    openssl('req', '-new', '-key', enclave / 'key.pem', '-subj', '/CN=/rlses', '-out',
+    openssl('req', '-new', '-key', enclave / 'key.pem', '-subj', '/CN=rlses', '-out',
             root / 'req.csr')
     openssl('x509', '-req', '-in', root / 'req.csr', '-CA', ca, '-CAkey', ca_key,
             '-CAcreateserial', '-days', '3650', '-sha256', '-out', enclave / 'cert.pem')

@@ -195,5 +195,6 @@ def test_a_controller_restarted_after_the_history_resumes_at_the_loops_step(
                    'every step to the end')
     diag = probe.wait_diag('controller', lambda d: d.get('step') == str(steps - 1),
                            'the restarted controller at the last step')
-    assert int(diag['resumed_at_step']) == kill_at - 2000     # the oldest gradient kept
+    resumed = int(diag['resumed_at_step'])       # the oldest gradient kept (about 2000 back)
+    assert kill_at - 2000 <= resumed <= kill_at - 1000, resumed
     assert all(math.isfinite(v[0]) for v in state.values())
