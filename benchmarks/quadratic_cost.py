@@ -6,7 +6,9 @@ The basis of :data:`rlses_ros.core.limits.MAX_FULL_QUADRATIC_DIMENSION`: the mod
 the coefficients, the size of the covariance and the mean time of an update (up to 200
 updates or 1 s each, in this process).
 
-    .venv/bin/python benchmarks/quadratic_cost.py [N ...]
+    .venv/bin/python benchmarks/quadratic_cost.py [--beyond-limit] [N ...]
+
+``--beyond-limit`` lifts the limit in this process, to measure what it keeps out.
 """
 
 import sys
@@ -38,6 +40,10 @@ def update_ms(n):
 
 def main(argv):
     """Print the table for the dimensions in ``argv`` (default 2 10 20 30)."""
+    if '--beyond-limit' in argv:
+        argv = [a for a in argv if a != '--beyond-limit']
+        import rlses_ros.core.rls_quadratic as quadratic
+        quadratic.MAX_FULL_QUADRATIC_DIMENSION = 10 ** 6
     for n in [int(a) for a in argv] or [2, 10, 20, 30]:
         coefficients = 1 + n + n * (n + 1) // 2
         print(f'N = {n:3d}: {coefficients:5d} coefficients, covariance '
