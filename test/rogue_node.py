@@ -5,7 +5,8 @@ A process that attacks a run from inside its domain and namespace (a test helper
 uses the QoS of the lockstep topics and
 
 * ``steer``: answers every theta_k of the run on ``gradient`` with the stamp of theta_k and a
-  value that drags theta_hat to 0.9 (the run's optimum is elsewhere);
+  value that drags theta_hat to 0.9 (the run's optimum is elsewhere), and repeats the
+  latest answer as fast as it can (in real time the controller takes the newest);
 * ``future``: once the loop is past step 20, publishes COUNT ``y`` samples stamped on the
   next COUNT steps (the first sample of a stamp wins a slot in the estimator's buffer);
 * ``flood``: from step 20 on, publishes COUNT ``y`` samples on the grid just ahead of the
@@ -24,9 +25,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 
 STEP = 10_000_000
+#: writers transient local, readers volatile: they match the lockstep and the real-time QoS
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                  reliability=ReliabilityPolicy.RELIABLE,
                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
+READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
 
 
 def sample(ns, names, values):
@@ -49,17 +54,19 @@ def main(namespace, mode, count):
     seen = {'k': -1}
 
     def on_theta(msg):
-        k = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // STEP
-        seen['k'] = max(seen['k'], k)
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        seen['k'] = max(seen['k'], ns // STEP)
         if mode == 'steer':
-            pubs['gradient'].publish(sample(k * STEP, ['theta_0'],
-                                            [20.0 * (0.9 - msg.position[0])]))
+            seen['answer'] = sample(ns, ['theta_0'], [20.0 * (0.9 - msg.position[0])])
+            pubs['gradient'].publish(seen['answer'])
 
-    node.create_subscription(JointState, 'theta', on_theta, QOS)
+    node.create_subscription(JointState, 'theta', on_theta, READER_QOS)
     sent = 0
     while not stop and rclpy.ok():
-        rclpy.spin_once(node, timeout_sec=0.01)
+        rclpy.spin_once(node, timeout_sec=0.001)
         k = seen['k']
+        if mode == 'steer' and 'answer' in seen:     # again and again: in real time the
+            pubs['gradient'].publish(seen['answer'])  # controller takes the newest
         if mode == 'future' and not sent and k >= 20:
             for j in range(1, count + 1):
                 pubs['y'].publish(sample((k + j) * STEP, ['y'], [5.0]))

@@ -33,14 +33,16 @@ pytestmark = pytest.mark.ros
 ROGUE = str(Path(__file__).with_name('rogue_node.py'))
 
 
-def run_with_rogue(nodes, spawn_piped, ros_env, tmp_path, mode, count=0, **scenario):
-    """Run a 20 s scalar run in /victim next to a rogue; return (code, summary, stderr)."""
+def run_with_rogue(nodes, spawn_piped, ros_env, tmp_path, mode, count=0, realtime=False,
+                   duration=20.0):
+    """Run a scalar run in /victim next to a rogue; return (code, summary, stderr, path)."""
     path = write_scenario(tmp_path / 'victim.yaml', quadratic_scenario(
-        noise_sigma=0.01, duration=20.0, **scenario))
+        noise_sigma=0.01, duration=duration, common={'rate': 100.0}))
     rogue = nodes.start('rogue', [sys.executable, ROGUE, '/victim', mode, str(count)])
     run = spawn_piped('rlses', find_executable('rlses') + [
         'run', path, '--namespace', '/victim', '--quiet', '--json', '-o',
-        str(tmp_path / 'victim.mcap'), '--domain-id', ros_env['ROS_DOMAIN_ID']])
+        str(tmp_path / 'victim.mcap'), '--domain-id', ros_env['ROS_DOMAIN_ID']] + (
+            ['--realtime'] if realtime else []))
     out, err = run.communicate(timeout=TIMEOUT * 5)
     assert rogue.poll() is None, (tmp_path / 'logs' / 'rogue.log').read_text()
     summary = json.loads(out) if run.returncode == 0 else {}
@@ -65,6 +67,16 @@ def test_a_process_answering_every_theta_on_gradient_does_not_steer_the_run(
     foreign = summary['foreign_publishers']
     assert 'node /victim/rogue' in foreign['gradient'], foreign
     assert 'foreign samples dropped by controller' in foreign['gradient'], foreign
+
+
+def test_a_real_time_run_is_not_steered_either(nodes, spawn_piped, ros_env, tmp_path):
+    """Real time: the controller takes the newest gradient, and the rogue's come fastest."""
+    code, summary, err, _ = run_with_rogue(nodes, spawn_piped, ros_env, tmp_path, 'steer',
+                                           realtime=True, duration=6.0)
+    assert code == 0, err
+    assert abs(summary['theta_hat_final'][0] - 0.5) < 0.2, summary      # (steered: 0.9)
+    assert 'foreign samples dropped by controller' in summary['foreign_publishers'][
+        'gradient']
 
 
 def test_pre_sent_future_stamps_take_no_slot_of_the_run(nodes, spawn_piped, ros_env,

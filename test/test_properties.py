@@ -157,7 +157,10 @@ def test_controller_node_keeps_theta_hat_finite_bounded_and_rate_limited(bounded
             assert all(BOUNDS[0] <= v <= BOUNDS[1] for v in th)
             assert np.all(np.abs(np.diff([0.1] + th)) <= RATE_LIMIT * T * (1 + 1e-9))
         stamps_sent = [stamp_of(m) for m in sent['theta_hat_pub']]
-        assert stamps_sent == [(k + 1) * STEP_NS for k in range(len(stamps_sent))]
+        # one theta per step, in order, from the step after the first gradient taken (a
+        # controller that gets a valid gradient of a later step first resumes there)
+        first = stamps_sent[0] if stamps_sent else 0
+        assert stamps_sent == [first + k * STEP_NS for k in range(len(stamps_sent))]
     finally:
         node.destroy_node()
 

@@ -117,7 +117,7 @@ class ControllerNode(ESNode):
         if reason:
             self.drop('gradient', reason)
         expected = self.step * self.dt_ns
-        if ns > expected and not self.integrated and not self.finished and \
+        if ns > expected and not reason and not self.integrated and not self.finished and \
                 ns % self.dt_ns == 0:
             self.resume(ns)
             expected = ns
