@@ -45,9 +45,6 @@ __all__ = ['run_main', 'run_scenario', 'RunResult', 'summarize', 'format_summary
 #: s to wait after the last step for the monitor's topics to be complete (a late DDS match
 #: gets them from the transient-local history)
 _GRACE = 10.0
-#: s a node gets to end after SIGINT (then SIGTERM, then SIGKILL): the recorder finishes its
-#: file meanwhile, which can take seconds on a loaded machine
-STOP_TIMEOUT = 10.0
 
 
 class RunResult:
@@ -185,7 +182,7 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
     try:
         if foxglove[0] is not None:
             bridge = _serve_foxglove(mode, foxglove[0], foxglove[1], interrupted, namespace)
-        with NodeGroup(env=env, log_dir=logs, pass_fds=fds, timeout=STOP_TIMEOUT) as group:
+        with NodeGroup(env=env, log_dir=logs, pass_fds=fds) as group:
             procs = {node: group.start(node, cmds[node])
                      for node in ('recorder', 'plant', 'estimator', 'controller') if node in cmds}
             t_start = time.monotonic()
