@@ -7,6 +7,8 @@
   <arg name="duration" default="40.0" description="s of the run from the first y (0: until stopped)"/>
   <let name="y_from_topic_start_gate" value="y:2" if="$(var record)"/>
   <let name="y_from_topic_start_gate" value="y:1" unless="$(var record)"/>
+  <let name="theta_to_params_start_gate" value="theta_applied:1" if="$(var record)"/>
+  <let name="theta_to_params_start_gate" value="theta_hat:0" unless="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:2" if="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:1" unless="$(var record)"/>
   <let name="controller_start_gate" value="theta_hat:2" if="$(var record)"/>
@@ -19,6 +21,7 @@
       <param name="mode" value="realtime"/>
       <param name="node_names" value="y_from_topic,theta_to_params,estimator,controller" value-sep=","/>
       <param name="output" value="$(var output)"/>
+      <param name="relative_names" value="false"/>
       <param name="scenario_file" value="$(find-pkg-share rlses_ros)/config/tune_parameters.yaml"/>
       <param name="seed" value="0"/>
       <param name="topics" value="y,theta,theta_hat,gradient,/diagnostics,theta_applied,/tracking_error" value-sep=","/>
@@ -43,6 +46,7 @@
     <param name="mode" value="realtime"/>
     <param name="parameter_names" value="kd" value-sep=","/>
     <param name="rate" value="50.0"/>
+    <param name="start_gate" value="$(var theta_to_params_start_gate)" value-sep=","/>
     <param name="target_node" value="/mass_spring_pid"/>
     <param name="theta0" value="[3.0]"/>
     <param name="use_sim_time" value="false"/>

@@ -22,8 +22,10 @@ from rlses_ros.core.simulator import simulate
 from rlses_ros.core.stacking import matvec, vecdot
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SCENARIOS = sorted(glob.glob(os.path.join(ROOT, 'config', '*.yaml'))
-                   + glob.glob(os.path.join(ROOT, 'config', 'paper', '*.yaml')))
+#: every shipped scenario with an offline model (not those of your own system, plant: none)
+SCENARIOS = sorted(p for p in glob.glob(os.path.join(ROOT, 'config', '*.yaml'))
+                   + glob.glob(os.path.join(ROOT, 'config', 'paper', '*.yaml'))
+                   if not load_scenario(p).own_system)
 FIELDS = ('t', 'y', 'y_true', 'theta', 'theta_hat', 'gradient', 'stamps')
 #: the issue's bound; the cores are written so that a batch row is the single run exactly
 TOL = 1e-12

@@ -22,6 +22,7 @@ from rlses_ros.core.registry import build, resolve_params
 from rlses_ros.core.simulator import simulate
 from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.nodes.messages import joint_state
+from rlses_ros.nodes.seal import frame_of
 from rlses_ros.tools.procs import find_executable
 
 pytestmark = pytest.mark.ros
@@ -179,7 +180,7 @@ def test_plant_drops_bad_theta_and_applies_the_last_good_one(nodes, probe, tmp_p
             pub.publish(msg(3, [100.0]))                            # old stamp
 
     def answered(ns, values, m):
-        if m.header.frame_id != FINAL_FRAME:
+        if frame_of(m.header.frame_id) != FINAL_FRAME:
             send(ns // STEP_NS + 1)
 
     y = probe.listen('y', on_message=answered)
@@ -312,7 +313,8 @@ class Relay:
 
 
 @pytest.mark.parametrize('victim, relayed, into', [('estimator', 'gradient', 'controller'),
-                                                   ('plant', 'theta', 'plant')])
+                                                   ('plant', 'theta', 'plant'),
+                                                   ('controller', 'theta', 'plant')])
 def test_lockstep_node_restarted_mid_run_catches_up(victim, relayed, into, nodes, probe,
                                                     tmp_path):
     """
@@ -349,6 +351,10 @@ def test_lockstep_node_restarted_mid_run_catches_up(victim, relayed, into, nodes
     assert abs(th[-1] - 0.5) < 0.05
     if victim == 'estimator':                                       # replayed from step 0
         probe.wait_diag('estimator', lambda d: d.get('updates') == str(steps), 'all updates')
+    elif victim == 'controller':                # the history from step 0: nothing adopted
+        diag = probe.wait_diag('controller', lambda d: d.get('step') == str(steps - 1),
+                               'the last step')
+        assert 'resumed_at_step' not in diag
     else:
         probe.wait_diag('plant', lambda d: d.get('steps') == str(steps), 'all steps')
 
@@ -399,20 +405,21 @@ def test_sigterm_stops_idle_nodes_within_2_s_with_exit_0(nodes, probe, tmp_path)
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_signal_to_rlses_run_stops_every_node(sig, nodes, probe, tmp_path):
     path = write_scenario(tmp_path / 'endless.yaml', quadratic_scenario(duration=0.0))
-    theta_hat = probe.listen('theta_hat')
+    theta_hat = probe.listen('/sig/theta_hat')            # the run's namespace
     run = nodes.start('rlses', find_executable('rlses') + [
-        'run', path, '--no-record', '--quiet', '--json',
+        'run', path, '--no-record', '--quiet', '--json', '--namespace', '/sig',
         '--domain-id', os.environ['ROS_DOMAIN_ID']])
     probe.processes = [run]
     probe.wait_for(lambda: theta_hat.count() > 50, 'the loop running')
     children = descendants(run.pid)
     assert len(children) == 3, children                   # plant, estimator, controller
     run.send_signal(sig)
-    assert run.wait(timeout=5.0) == 0                     # (raises if still running)
+    assert run.wait(timeout=TIMEOUT) == 128 + sig         # (raises if still running)
     assert not [pid for pid in children if alive(pid)]
     text = (tmp_path / 'logs' / 'rlses.log').read_text()
-    summary = json.loads(text[text.index('{'):])
+    summary, end = json.JSONDecoder().raw_decode(text[text.index('{'):])
     assert summary['exit_codes'] == {'plant': 0, 'estimator': 0, 'controller': 0}
+    assert f'stopped by {signal.Signals(sig).name}' in text[text.index('{') + end:]
     assert summary['steps'] > 50
 
 

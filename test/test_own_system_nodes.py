@@ -150,7 +150,7 @@ def test_rejected_sets_are_held_reported_and_the_originals_restored(sig, nodes, 
     applied = probe.listen('theta_applied', mode='realtime')
     proc = nodes.start('theta_to_params', adapter_argv('theta_to_params', 'theta_to_params', {
         'target_node': '/mass_spring_pid', 'parameter_names': '[kd]', 'theta0': '[3.0]',
-        'rate': 20.0}))
+        'rate': 20.0, 'start_gate': "['theta_applied:1']"}))    # the probe gets the original
     probe.processes = [proc]
     probe.wait_diag('theta_to_params', lambda d: d.get('target_ready') == 'true', 'ready')
     probe.wait_for(lambda: theta.get_subscription_count(), 'theta matched')
@@ -246,8 +246,8 @@ def test_stopping_rlses_run_restores_the_target(sig, nodes, probe, spawn_piped, 
                                                 tmp_path):
     example(nodes, kd=3.0)
     probe.wait_for(lambda: probe.get_parameters('mass_spring_pid', 'kd') == [3.0], 'example')
-    applied = probe.listen('theta_applied', mode='realtime')
-    proc = rlses_run(spawn_piped, ros_env, tmp_path, '--duration', '0')   # until stopped
+    applied = probe.listen('/tuning/theta_applied', mode='realtime')     # the run's namespace
+    proc = rlses_run(spawn_piped, ros_env, tmp_path, '--duration', '0', '--namespace', '/tuning')
     probe.wait_for(lambda: applied.count() > 20 and kd_of(probe) != 3.0, 'kd being tuned')
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=TIMEOUT)

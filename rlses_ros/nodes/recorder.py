@@ -14,10 +14,16 @@ Messages are recorded as received (raw CDR of a raw subscription), with
 Each channel carries rosbag2's metadata: ``offered_qos_profiles`` and ``topic_type_hash``,
 both as the topic's publishers announce them (``get_publishers_info_by_topic``).
 
+Channels are named by the topics' full names, as rosbag2 does, or with ``relative_names``
+(``rlses run`` sets it) relative to the recorder's namespace (``/rlses_1a2b/y`` as ``/y``);
+the metadata keeps the recorder's ``namespace`` and ``domain_id``, and the player replays
+the topics relative to that namespace.
+
 Every 0.5 s (wall time) the node publishes on ``/diagnostics`` (stamped with the latest
-simulation time recorded, or its clock before the first stamp) one status named
-``recorder`` with key/values ``count/<topic>`` (messages recorded so far; ``<topic>`` is the
-configured name without a leading ``/``, e.g. ``count/y``, ``count/clock``), ``total``,
+simulation time recorded, or its clock before the first stamp) one status named after the
+node (``recorder``; ``hardware_id``: its full name) with key/values ``count/<topic>``
+(messages recorded so far; ``<topic>`` is the configured name without a leading ``/``, e.g.
+``count/y``, ``count/clock``), ``total``,
 ``output`` and ``metadata`` (``written`` or ``pending``), so an orchestrator can tell when
 every step is in.  The file is flushed every 0.25 s, so SIGKILL loses at most that much.
 
@@ -29,6 +35,10 @@ the file cleanly and exit 0.  With ``exit_when_done`` (lockstep) the recorder al
 itself once the step marked ``final`` has arrived on every recorded topic that carries the
 mark (``y``, ``plant_state``, ``gradient``) and :data:`QUIET_PERIOD` s passed without a
 message: what a hand-started or launched run needs to end on its own.
+
+The recorder of a run (it has the run's key, :mod:`rlses_ros.nodes.seal`) records only the
+run's JointState samples: a foreign one is counted (``dropped/<topic>/foreign`` in its
+/diagnostics) and not written, so the record holds the run alone.
 """
 
 import dataclasses
@@ -51,11 +61,13 @@ from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.records.cdr import cdr_frame_id, cdr_stamp_ns
 from rlses_ros.records.msgdefs import message_class
 from rlses_ros.records.writer import RunWriter
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from .base import declare_validated
 from .main import run_node
-from .qos import es_qos, latched_qos, qos_to_yaml, REALTIME_DEPTH
+from .qos import latched_qos, qos_to_yaml, reader_qos, REALTIME_DEPTH
+from .seal import frame_of, RUN_TOPICS, RunSeal
 from .tables import DEFAULT_TOPICS, RECORDER_PARAMS
 
 __all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderNode', 'main', 'topic_key']
@@ -103,7 +115,8 @@ def topic_qos(key: str, mode: str) -> QoSProfile:
     -------
     QoSProfile
         ``plant_info``: latched; ``clock``: best effort (matches any publisher) with a deep
-        history; ``diagnostics``: reliable, volatile; others: :func:`es_qos`.
+        history; ``diagnostics``: reliable, volatile; others: :func:`reader_qos` (lockstep:
+        keep all, so that a flood cannot push a sample of the run out).
 
     """
     last = key.rsplit('/', 1)[-1]
@@ -115,7 +128,7 @@ def topic_qos(key: str, mode: str) -> QoSProfile:
     if last == 'diagnostics':
         return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
-    return es_qos(mode)
+    return reader_qos(mode)
 
 
 @dataclasses.dataclass
@@ -152,6 +165,7 @@ class RecorderNode(Node):
         super().__init__('recorder', **kwargs)
         p = declare_validated(self, RECORDER_PARAMS, argv)
         self.output, self.mode = p['output'], p['mode']
+        self.relative_names = p['relative_names']
         scenario = ''
         if p['scenario_file']:
             try:
@@ -162,8 +176,12 @@ class RecorderNode(Node):
                                           f'cannot be read: {err}') from None
         directory = os.path.dirname(os.path.abspath(self.output))
         os.makedirs(directory, exist_ok=True)
+        self.seal = RunSeal()           # a run's recorder records only the run's samples
+        self.foreign: Dict[str, int] = {}
         self.writer = RunWriter(self.output)
-        self.writer.update_metadata(scenario=scenario, seed=p['seed'], mode=self.mode)
+        self.writer.update_metadata(scenario=scenario, seed=p['seed'], mode=self.mode,
+                                    namespace=self.get_namespace(),
+                                    domain_id=self.context.get_domain_id())
         self.latest_ns: Optional[int] = None
         self.latest_clock_ns: Optional[int] = None
         self.plant_info: Optional[str] = None
@@ -206,11 +224,21 @@ class RecorderNode(Node):
         hashes = [str(info.topic_type_hash) for info in infos]
         return qos, (hashes[0] if hashes else None)
 
+    def channel_name(self, resolved: str) -> str:
+        """Return the recorded name of a topic (``relative_names``: without the namespace)."""
+        prefix = self.get_namespace().rstrip('/')
+        if self.relative_names and prefix and resolved.startswith(prefix + '/'):
+            return resolved[len(prefix):]
+        return resolved
+
     def record(self, key: str, data: bytes) -> None:
         """Write one received message (raw CDR) of a configured topic."""
         topic = self.topics[key]
         receive_ns = time.time_ns()
         self.last_receive = time.monotonic()
+        if self.seal.enabled and topic.type_name == 'sensor_msgs/msg/JointState' and \
+                self._run_topic(topic) and not self._genuine(key, data):
+            return
         if topic.type_name in STAMPED_TYPES:
             try:
                 log_ns = cdr_stamp_ns(data)
@@ -221,7 +249,7 @@ class RecorderNode(Node):
                 self.latest_ns = max(log_ns, self.latest_ns or 0)
             if topic.type_name == 'rosgraph_msgs/msg/Clock':
                 self.latest_clock_ns = log_ns
-            elif key in self.finals and cdr_frame_id(data) == FINAL_FRAME:
+            elif key in self.finals and frame_of(cdr_frame_id(data)) == FINAL_FRAME:
                 self.finals.discard(key)
         elif self.latest_clock_ns is not None:
             log_ns = self.latest_clock_ns
@@ -230,13 +258,32 @@ class RecorderNode(Node):
         else:
             log_ns = max(0, self.get_clock().now().nanoseconds)
         if topic.channel is None:
-            topic.channel = topic.subscription.topic_name
-            qos, type_hash = self._publisher_metadata(topic.channel, topic.qos)
+            topic.channel = self.channel_name(topic.subscription.topic_name)
+            qos, type_hash = self._publisher_metadata(topic.subscription.topic_name,
+                                                      topic.qos)
             self.writer.add_channel(topic.channel, topic.type_name, qos, type_hash)
         self.writer.write(topic.channel, data, log_time=log_ns, publish_time=receive_ns)
         topic.count += 1
         if topic.type_name == 'std_msgs/msg/String' and key.endswith('plant_info'):
             self._store_plant_info(data)
+
+    def _run_topic(self, topic) -> bool:
+        """Return True for a topic of the run's own nodes (tagged), not one of your system."""
+        resolved = topic.subscription.topic_name
+        leaf = resolved.rsplit('/', 1)[-1]
+        return leaf in RUN_TOPICS and resolved == \
+            self.get_namespace().rstrip('/') + '/' + leaf
+
+    def _genuine(self, key: str, data: bytes) -> bool:
+        """Return True for a sample tagged by the run (:mod:`rlses_ros.nodes.seal`)."""
+        try:
+            _, genuine = self.seal.unseal(key.rsplit('/', 1)[-1],
+                                          deserialize_message(data, JointState))
+        except Exception:  # noqa: BLE001 (bytes that do not decode are not the run's)
+            genuine = False
+        if not genuine:
+            self.foreign[key] = self.foreign.get(key, 0) + 1
+        return genuine
 
     def _store_plant_info(self, data: bytes) -> None:
         """Keep the plant description (JSON text) for the metadata."""
@@ -365,11 +412,14 @@ class RecorderNode(Node):
         total = sum(t.count for t in self.topics.values())
         values = [KeyValue(key=f'count/{key}', value=str(t.count))
                   for key, t in self.topics.items()]
+        values += [KeyValue(key=f'dropped/{key}/foreign', value=str(n))
+                   for key, n in sorted(self.foreign.items())]
         values += [KeyValue(key='total', value=str(total)),
                    KeyValue(key='output', value=self.output),
                    KeyValue(key='metadata',
                             value='written' if self.writer.metadata_written else 'pending')]
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name='recorder',
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_name(),
+                                  hardware_id=self.get_fully_qualified_name(),
                                   message=f'recorded {total} messages', values=values)
         array = DiagnosticArray(status=[status])
         if self.latest_ns is None:

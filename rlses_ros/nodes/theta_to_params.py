@@ -135,6 +135,10 @@ class ThetaToParamsNode(ESNode):
             f'; theta is applied at most {self.p["rate"]:g} times a second; the values are '
             + ('restored at exit' if self.p['restore_on_exit'] else 'left at theta_hat at exit'))
         self.accepted = list(self.original)
+        while not self.gate.is_open():          # start_gate: theta_applied's readers first
+            if stopped():
+                return False
+            executor.spin_once(timeout_sec=0.05)
         self.publish_applied(self.original)
         # theta is read from now on: the controller, which waits for its readers, starts
         # once the target's values are known (not while nothing could be applied)
@@ -164,6 +168,8 @@ class ThetaToParamsNode(ESNode):
     def theta_callback(self, msg):
         """Keep the newest valid theta (applied by the timer)."""
         self.counters['received/theta'] += 1
+        if self.accept_message('theta', msg) is None:     # not the run's (counted)
+            return
         values, reason = read_vector(msg, self.n)
         if reason:
             self.drop('theta', reason)
@@ -172,6 +178,8 @@ class ThetaToParamsNode(ESNode):
 
     def theta_hat_callback(self, msg):
         """Keep the newest valid theta_hat (left on the target with restore_on_exit false)."""
+        if self.accept_message('theta_hat', msg) is None:
+            return
         values, reason = read_vector(msg, self.n)
         if not reason:
             self.latest_hat = values
@@ -232,8 +240,8 @@ class ThetaToParamsNode(ESNode):
 
     def publish_applied(self, values):
         """Publish values the target holds now on ``theta_applied``."""
-        self.applied_pub.publish(joint_state(self.get_clock().now().nanoseconds,
-                                             self.mapping.names, values))
+        self.applied_pub.publish(self.sealed('theta_applied', joint_state(
+            self.get_clock().now().nanoseconds, self.mapping.names, values)))
 
     # -- end: restore ---------------------------------------------------------------------
     def shutdown(self):

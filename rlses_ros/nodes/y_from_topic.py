@@ -162,8 +162,9 @@ class YFromTopicNode(ESNode):
         self.reading = self.build_core()
 
     def theta_callback(self, msg):
-        """Start with the first theta (the loop is running)."""
-        self.started = True
+        """Start with the first theta of the run (the loop is running)."""
+        if self.accept_message('theta', msg) is not None:
+            self.started = True
 
     def message_callback(self, msg):
         """Publish y of one message of the user's topic (or count why it is dropped)."""
@@ -194,7 +195,8 @@ class YFromTopicNode(ESNode):
         if self.first_ns is None:
             self.first_ns = ns
         final = bool(self.p['duration']) and ns - self.first_ns >= self.p['duration'] * 1e9
-        self.pub.publish(joint_state(ns, ['y'], [value], FINAL_FRAME if final else ''))
+        frame = FINAL_FRAME if final else ''
+        self.pub.publish(self.sealed('y', joint_state(ns, ['y'], [value], frame)))
         self.counters['published'] += 1
         self.last_ns, self.last_y = ns, value
         if final:

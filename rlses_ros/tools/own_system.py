@@ -17,7 +17,11 @@ Choices that differ from a simulated plant, and why:
 - the readers each publisher waits for are those of a plant run (``plan.LOOP_TOPICS``, the
   adapters reading what the plant would), plus ``theta_to_params`` reading ``theta_hat``
   and ``y_from_topic`` reading ``theta`` (it starts with the first theta, as a plant).  The
-  controller's first theta therefore waits until ``theta_to_params`` has read the target.
+  controller's first theta therefore waits until ``theta_to_params`` has read the target;
+- the run's nodes live in the run's namespace like those of any run (two runs never mix);
+  your topic and your node are outside it, so a relative ``topic`` or ``target_node`` is
+  taken from the root (``tracking_error`` is ``/tracking_error``), as you would write it
+  for ``ros2 topic echo``.
 """
 
 import os
@@ -29,10 +33,11 @@ from rlses_ros.nodes.tables import DEFAULT_TOPICS
 from rlses_ros.nodes.y_from_topic import check_field, message_type
 import yaml
 
-from .plan import LOOP_TOPICS, merge_gates, reader_counts
+from .plan import LOOP_TOPICS, merge_gates, namespace_remaps, reader_counts
 from .procs import find_executable
 
-__all__ = ['STEP_NODE', 'ADAPTERS', 'resolve_run', 'recorder_topics', 'node_commands']
+__all__ = ['STEP_NODE', 'ADAPTERS', 'PUBLISHERS', 'resolve_run', 'recorder_topics',
+           'node_commands']
 
 #: the node whose y are the steps of the run (the plant's role in a simulated run)
 STEP_NODE = 'y_from_topic'
@@ -41,6 +46,9 @@ ADAPTERS = ('y_from_topic', 'theta_to_params')
 #: who publishes each topic of the loop here (the plant's topics: y only)
 _PUBLISHER = {'plant': STEP_NODE, 'estimator': 'estimator', 'controller': 'controller'}
 _NOT_PUBLISHED = ('plant_state', 'plant_info', '/clock')
+#: topics of the run -> the node of the run that publishes them (all others are foreign)
+PUBLISHERS = {'y': STEP_NODE, 'theta': 'controller', 'theta_hat': 'controller',
+              'gradient': 'estimator', 'theta_applied': 'theta_to_params'}
 
 
 class _Quoted(str):
@@ -102,14 +110,19 @@ def resolve_run(scenario, duration=None):
 def recorder_topics(params):
     """Return the topics recorded by default: the ES topics, theta_applied, your topic."""
     topics = [t for t in DEFAULT_TOPICS if t not in _NOT_PUBLISHED] + ['theta_applied']
-    yours = params[STEP_NODE]['topic']
+    yours = _absolute(params[STEP_NODE]['topic'])
     return topics + ([yours] if yours not in topics else [])
 
 
 def _gates(counts):
     """Return {node: [...]} start gates and the controller's wait_for_subscribers."""
-    gates = {node: [] for node in ('y_from_topic', 'estimator', 'controller')}
+    gates = {node: [] for node in ('y_from_topic', 'theta_to_params', 'estimator',
+                                   'controller')}
     for topic, n in counts.items():
+        if topic == 'theta_applied':
+            if n:
+                gates['theta_to_params'].append(f'{topic}:{n}')
+            continue
         publisher = _PUBLISHER.get(LOOP_TOPICS[topic][0])
         if n and topic != 'theta' and topic not in _NOT_PUBLISHED:
             gates[publisher].append(f'{topic}:{n}')
@@ -117,7 +130,7 @@ def _gates(counts):
 
 
 def node_commands(scenario, seed=None, duration=None, record=None, workdir=None, watch=(),
-                  observers=()):
+                  observers=(), namespace='/'):
     """
     Return ({node name: argv}, kinds, params) of a run against your own system.
 
@@ -147,6 +160,8 @@ def node_commands(scenario, seed=None, duration=None, record=None, workdir=None,
     counts = reader_counts(recorded, recorder_clock=False, watch=watch, observers=observers)
     counts['theta_hat'] += 1                                 # theta_to_params reads it
     counts['theta'] += 1                     # y_from_topic too (it starts with the loop)
+    # the recorder gets theta_applied from the first sample on (the target's originals)
+    counts['theta_applied'] = int('theta_applied' in {t.lstrip('/') for t in recorded})
     gates = _gates(counts)
     cmds = {}
     for node in tuple(ADAPTERS) + ('estimator', 'controller') + (
@@ -158,6 +173,9 @@ def node_commands(scenario, seed=None, duration=None, record=None, workdir=None,
         over.update({'mode': 'realtime', 'use_sim_time': False})
         if node == STEP_NODE:
             over['duration'] = params[node]['duration']
+            over['topic'] = _absolute(params[node]['topic'])
+        if node == 'theta_to_params':
+            over['target_node'] = _absolute(params[node]['target_node'])
         if node == 'controller':
             over['wait_for_subscribers'] = counts['theta']
         if node in gates:
@@ -165,9 +183,16 @@ def node_commands(scenario, seed=None, duration=None, record=None, workdir=None,
         if node == 'recorder':
             over.update({'output': os.path.abspath(record), 'scenario_file': scenario.path,
                          'seed': int(seed or 0), 'topics': params['recorder']['topics'],
-                         'node_names': params['recorder']['node_names']})
-        extra = _write(os.path.join(workdir, f'{node}.params.yaml'), node, over)
+                         'node_names': params['recorder']['node_names'],
+                         'relative_names': namespace not in ('', '/')})
+        section = node if namespace in ('', '/') else f'{namespace}/{node}'
+        extra = _write(os.path.join(workdir, f'{node}.params.yaml'), section, over)
         cmds[node] = find_executable(kinds[node]) + [
             '--ros-args', '--params-file', scenario_path, '--params-file', extra,
-            '-r', f'__node:={node}']
+            '-r', f'__node:={node}'] + namespace_remaps(namespace)
     return cmds, kinds, params
+
+
+def _absolute(name):
+    """Return a topic or node name of your system from the root ('a/b' -> '/a/b')."""
+    return name if name.startswith(('/', '~')) else '/' + name
