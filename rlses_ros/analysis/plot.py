@@ -130,9 +130,12 @@ def _es(axes: List[Any], runs: List[Tuple[str, RunData]], colors: List[Any]) -> 
             y_stars.append(arrays.y_star)
         settles.append((metrics.get('settle_time'), t[-1] if t.size else 0.0))
         _settle_marker(axes[0], metrics.get('settle_time'), color, name)
-        axes[1].plot(t, arrays.y, color=color, linewidth=0.4, alpha=0.35)
-        axes[1].plot(t, arrays.y_true, color=color, linewidth=1.4,
-                     label=f'{name}: y (noise-free; thin: measured)')
+        if np.isfinite(arrays.y_true).any():
+            axes[1].plot(t, arrays.y, color=color, linewidth=0.4, alpha=0.35)
+            axes[1].plot(t, arrays.y_true, color=color, linewidth=1.4,
+                         label=f'{name}: y (noise-free; thin: measured)')
+        else:                       # your own system: y as measured is all there is
+            axes[1].plot(t, arrays.y, color=color, linewidth=1.0, label=f'{name}: y (measured)')
         estimate = _estimate(arrays)
         if estimate is not None:
             for i in range(n):
