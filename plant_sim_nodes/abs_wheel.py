@@ -69,6 +69,13 @@ snow     (0.1946, 94.129, 0.0646)    0.19     0.060
 =======  ==========================  =======  =======
 
 The wet values (0.80 at 0.131) are the ones fixed for the paper's wet-road scenario.
+
+Road change (SPEC section 11): after ``road_change_distance`` metres travelled (0: never) the
+road becomes ``road_after`` (a preset) or has ``mu_max_after`` / ``lambda_star_after`` (each
+0: the value of ``road_after``, or of the first road when no ``road_after`` is given).  The
+friction map switches within the RK4 integration at the first substep that starts past the
+change.  ``plant_state`` carries ``mu_max`` and ``lambda_star`` of the current road, and
+``plant_info`` the piecewise ideal stop (:func:`rlses_ros.core.braking.ideal_distance`).
 """
 
 import math
@@ -141,14 +148,23 @@ class ABSWheel(Plant):
         stays below 1 and the integration cannot diverge.
     theta0 : list of float
         Initial slip reference (length 1), reported in :meth:`info` only.
+    road_change_distance : float
+        Distance (m) after which the road changes (0: never).
+    road_after : str or None
+        Preset of the road after the change.
+    mu_max_after, lambda_star_after : float or None
+        Peak of the road after the change (None: ``road_after``'s, or the first road's).
 
     """
 
-    state_fields = ('v', 'omega', 'slip', 'mu', 'distance', 'torque', 'done')
+    state_fields = ('v', 'omega', 'slip', 'mu', 'distance', 'torque', 'done', 'mu_max',
+                    'lambda_star')
 
     def __init__(self, mass=400.0, radius=0.3, inertia=1.7, bearing_friction=0.01,
                  road='wet', mu_max=None, lambda_star=None, v0=30.0, v_stop=1.0,
-                 noise_sigma=0.1, seed=0, slip_gain=50.0, substeps=20, theta0=(0.05,)):
+                 noise_sigma=0.1, seed=0, slip_gain=50.0, substeps=20, theta0=(0.05,),
+                 road_change_distance=0.0, road_after=None, mu_max_after=None,
+                 lambda_star_after=None):
         super().__init__(noise_sigma=noise_sigma, seed=seed, dimension=1)
         if road not in ROAD_PRESETS:
             raise PlantParameterError(
@@ -188,7 +204,39 @@ class ABSWheel(Plant):
             raise PlantParameterError(
                 f'theta0: {theta0!r} is out of range: must be a list of 1 finite number')
         self.theta0 = theta0
+        self._road_change(road_change_distance, road_after, mu_max_after, lambda_star_after)
         self.reset()
+
+    def _road_change(self, distance, road_after, mu_max_after, lambda_star_after):
+        """Validate and keep the road after the change (distance 0: no change)."""
+        self.change_distance = _finite('road_change_distance', distance)
+        if self.change_distance < 0.0:
+            raise PlantParameterError(
+                f'road_change_distance: {distance!r} is out of range: must be >= 0')
+        self.road_after = road_after or None
+        if self.road_after is not None and self.road_after not in ROAD_PRESETS:
+            raise PlantParameterError(f'road_after: {road_after!r} is out of range: must be '
+                                      f'one of {sorted(ROAD_PRESETS)}')
+        given = self.road_after is not None or mu_max_after or lambda_star_after
+        if self.change_distance > 0.0 and not given:
+            raise PlantParameterError(
+                'road_after: a road change (road_change_distance > 0) needs road_after or '
+                'mu_max_after / lambda_star_after')
+        base = (ROAD_PRESETS[self.road_after] if self.road_after
+                else (self.mu_max, self.lambda_star))
+        self.mu_max_after = _positive('mu_max_after', mu_max_after or base[0])
+        self.lambda_star_after = _positive('lambda_star_after', lambda_star_after or base[1])
+        if self.lambda_star_after >= 1.0:
+            raise PlantParameterError(f'lambda_star_after: {self.lambda_star_after!r} is out '
+                                      'of range: must be > 0 and < 1')
+        if not self.change_distance:
+            self.mu_max_after, self.lambda_star_after = self.mu_max, self.lambda_star
+
+    def road_at(self, distance):
+        """Return (mu_max, lambda_star) of the road at ``distance`` metres travelled."""
+        if self.change_distance and distance >= self.change_distance:
+            return self.mu_max_after, self.lambda_star_after
+        return self.mu_max, self.lambda_star
 
     # -- parameters ------------------------------------------------------------------------
     @property
@@ -228,10 +276,12 @@ class ABSWheel(Plant):
     def _measure_true(self, t, theta):
         v, omega, distance = (float(value) for value in self.x)
         lam = slip(v, omega, self.radius)
-        mu = _mu_scalar(lam, self.mu_max, self.lambda_star)
+        mu_max, lambda_star = self.road_at(distance)
+        mu = _mu_scalar(lam, mu_max, lambda_star)
         return {
             'y_true': mu, 'v': v, 'omega': omega, 'slip': lam, 'mu': mu,
             'distance': distance, 'torque': 0.0, 'done': 1.0 if self._done else 0.0,
+            'mu_max': mu_max, 'lambda_star': lambda_star,
         }
 
     def _add_noise(self, truth, noise):
@@ -267,16 +317,19 @@ class ABSWheel(Plant):
             return
         ref = _clip_reference(theta[0])
         m, r, inertia, b = self.mass, self.radius, self.inertia, self.bearing_friction
-        mu_max, lam_star, c, mu_hat = self.mu_max, self.lambda_star, self.slip_gain, self.mu_meas
+        c, mu_hat = self.slip_gain, self.mu_meas
         v, omega, s = (float(value) for value in self.x)
         h, n = self._step_size(v, dt)
+        road = [self.road_at(s)]
 
         def rhs(v, omega):
             tau = _torque(v, omega, mu_hat, ref, m, r, inertia, b, c)
+            mu_max, lam_star = road[0]
             dv, domega, ds, _ = _derivatives(v, omega, tau, m, r, inertia, b, mu_max, lam_star)
             return dv, domega, ds
 
         for _ in range(n):
+            road[0] = self.road_at(s)        # the road under the wheel at the substep start
             # classical RK4 on x = [v, omega, s], tau recomputed at every stage
             k1 = rhs(v, omega)
             k2 = rhs(v + 0.5 * h * k1[0], omega + 0.5 * h * k1[1])
@@ -294,10 +347,13 @@ class ABSWheel(Plant):
     def _step_size(self, v, dt):
         """Return (h, n): n >= substeps RK4 steps of size h = dt/n with h * rate <= 1."""
         # fastest slip rate: c + (R N/(v I) + g/v) max|mu'| + B/I, max|mu'| = 2 mu_max/lambda*
-        ve = max(v - G * self.mu_max * dt, 0.5 * self.v_stop, V_MIN)
-        rate = (self.slip_gain + self.bearing_friction / self.inertia
-                + (self.radius * self.mass * G / (ve * self.inertia) + G / ve)
-                * 2.0 * self.mu_max / self.lambda_star)
+        rate = 0.0
+        for mu_max, lam_star in {(self.mu_max, self.lambda_star),
+                                 (self.mu_max_after, self.lambda_star_after)}:
+            ve = max(v - G * mu_max * dt, 0.5 * self.v_stop, V_MIN)
+            rate = max(rate, self.slip_gain + self.bearing_friction / self.inertia
+                       + (self.radius * self.mass * G / (ve * self.inertia) + G / ve)
+                       * 2.0 * mu_max / lam_star)
         n = max(self.substeps, min(int(math.ceil(dt * rate)), 100000))
         return dt / n, n
 
@@ -309,8 +365,9 @@ class ABSWheel(Plant):
 
     # -- reference values ------------------------------------------------------------------
     def ideal_distance(self):
-        """Stop distance at constant μ_max: (v0² − v_stop²)/(2 g μ_max)."""
-        return ideal_distance(self.v0, self.v_stop, self.mu_max)
+        """Stop distance at peak friction: (v0² − v_stop²)/(2 g μ_max), piecewise on a change."""
+        return ideal_distance(self.v0, self.v_stop, self.mu_max, G, self.change_distance,
+                              self.mu_max_after if self.change_distance else None)
 
     def optimum(self):
         """Return ``(array([lambda_star]), mu_max)``, the peak of eq. (krsticmu)."""
@@ -323,7 +380,9 @@ class ABSWheel(Plant):
             'road': self.road, 'mu_max': self.mu_max, 'lambda_star': self.lambda_star,
             'v0': self.v0, 'v_stop': self.v_stop, 'g': G,
             'ideal_distance': self.ideal_distance(), 'slip_gain': self.slip_gain,
-            'theta0': list(self.theta0),
+            'theta0': list(self.theta0), 'road_change_distance': self.change_distance,
+            'road_after': self.road_after, 'mu_max_after': self.mu_max_after,
+            'lambda_star_after': self.lambda_star_after,
         })
         return info
 
@@ -351,6 +410,15 @@ ABS_PARAMS = [s for s in PLANT_PARAMS if s.name != 'noise_sigma'] + [
               low_open=True),
     ParamSpec('substeps', 20, 'RK4 substeps per sample', 'int', low=1, high=10000,
               read_only=True),
+    ParamSpec('road_change_distance', 0.0, 'distance travelled (m) after which the road '
+              'changes (0: never)', low=0.0),
+    ParamSpec('road_after', '', "road preset after the change ('': the first road's values, "
+              'changed by mu_max_after / lambda_star_after)', 'string',
+              choices=('',) + tuple(sorted(ROAD_PRESETS))),
+    ParamSpec('mu_max_after', 0.0, "peak friction after the change (0: road_after's)",
+              low=0.0, high=2.0),
+    ParamSpec('lambda_star_after', 0.0, 'slip at peak friction after the change (0: '
+              "road_after's)", low=0.0, high=1.0),
 ]
 
 
@@ -361,7 +429,9 @@ def build_abs_wheel(p):
                     mu_max=p['mu_max'] or None, lambda_star=p['lambda_star'] or None,
                     v0=p['v0'], v_stop=p['v_stop'], noise_sigma=p['noise_sigma'],
                     seed=p['seed'], slip_gain=p['slip_gain'], substeps=p['substeps'],
-                    theta0=p['theta0'])
+                    theta0=p['theta0'], road_change_distance=p['road_change_distance'],
+                    road_after=p['road_after'] or None, mu_max_after=p['mu_max_after'] or None,
+                    lambda_star_after=p['lambda_star_after'] or None)
 
 
 ABS_WHEEL_PLANT = Executable(

@@ -7,13 +7,16 @@ An :math:`\dot x = f(x, u)`, :math:`y = h(x)` plant whose equilibria :math:`x = 
 \theta` are exponentially stable (Assumption assump3) and whose output has its maximum at
 :math:`x^* = \theta^*` (Assumption assump5).  The state update is exact for theta held over
 the sample: :math:`x_{k+1} = x_k + (1 - e^{-T/\tau})(\theta_k - x_k)`.  Any map of
-:mod:`plant_sim_nodes.maps` (a plug-in included) can sit behind the lag.
+:mod:`plant_sim_nodes.maps` (a plug-in included) can sit behind the lag, with its changes
+(:mod:`plant_sim_nodes.changes`): :math:`y = h(x - s(t), t) + o(t)`, so the steady-state
+optimum is :math:`\theta^*(t) = \theta^*_0 + s(t)`.
 """
 
 import numpy as np
 from rlses_ros.core.params import ParamSpec
 from rlses_ros.core.registry import Executable
 
+from .changes import change_arguments
 from .maps import map_arguments, MAP_PARAMS, StaticMapPlant
 from .plant import PLANT_PARAMS, PlantParameterError
 
@@ -24,9 +27,9 @@ class DynamicPlant(StaticMapPlant):
     """First-order lag of time constant ``tau`` (s) in front of a static map."""
 
     def __init__(self, map='paper_scalar', tau=0.1, theta0=None, noise_sigma=0.0,  # noqa: A002
-                 seed=0, **params):
+                 seed=0, change=None, **params):
         dimension = None if theta0 is None else len(np.atleast_1d(theta0)) or None
-        super().__init__(map, noise_sigma, seed, dimension=dimension, **params)
+        super().__init__(map, noise_sigma, seed, dimension=dimension, change=change, **params)
         if not np.isfinite(tau) or tau <= 0:
             raise PlantParameterError(f'tau: {tau!r} is out of range: must be > 0')
         self.tau = float(tau)
@@ -35,7 +38,8 @@ class DynamicPlant(StaticMapPlant):
         if x0.size != self.dimension:
             raise PlantParameterError(f'theta0: has {x0.size} entries: must have {self.dimension}')
         self.x0 = x0
-        self.state_fields = tuple(f'x_{i}' for i in range(self.dimension))
+        self.state_fields = tuple(f'x_{i}' for i in range(self.dimension)) + \
+            self.optimum_fields
         self.x = x0.copy()
 
     def reset(self, seed=None):
@@ -53,8 +57,9 @@ class DynamicPlant(StaticMapPlant):
         self.x = np.array(state['x'], dtype=float)
 
     def _measure_true(self, t, theta):
-        truth = {'y_true': float(self.value(self.x, t))}       # y = h(x)
+        truth = {'y_true': float(self.value(self.x, t))}       # y = h(x - s(t)) + o(t)
         truth.update({f'x_{i}': float(v) for i, v in enumerate(self.x)})
+        truth.update(self.optimum_truth(t))
         return truth
 
     def advance(self, t, theta, dt):
@@ -72,7 +77,8 @@ class DynamicPlant(StaticMapPlant):
 def build_dynamic_plant(p):
     """Build ``dynamic_plant`` from resolved parameters ``p``."""
     model, args = map_arguments(p)
-    return DynamicPlant(model, p['tau'], p['theta0'], p['noise_sigma'], p['seed'], **args)
+    return DynamicPlant(model, p['tau'], p['theta0'], p['noise_sigma'], p['seed'],
+                        change=change_arguments(p), **args)
 
 
 DYNAMIC_PLANT = Executable(

@@ -14,10 +14,16 @@ The entry point is either
     :math:`u^* = \ln(k_1 k_2/k_3)/k_2` (0.16688 with the defaults, y* = 9.4061);
   - ``paper_vector`` (VI-B): :math:`y = \sum_i a\,2 m^*_i u^*_i u_i/(u^{*2}_i + u_i^2)`,
     maximum y* = a sum m*_i at u = u*;
-  - ``quadratic``: :math:`y = y^* - \tfrac12 \sum_i c_i (u_i - u^*_i)^2`.
+  - ``quadratic``: :math:`y = y^* - \tfrac12 \sum_i c_i (u_i - u^*_i)^2`;
+  - ``rotated_quadratic``: :math:`y = y^* - \tfrac12 (u - u^*)^T Q\,\mathrm{diag}(c)\,Q^T
+    (u - u^*)`, a full Hessian with eigenvalues c_i: Q is the product of the plane rotations
+    by ``rotation`` rad in the planes (0, 1), (1, 2), ..., (N-2, N-1).
 
 :class:`StaticMapPlant` wraps a map in the :class:`~plant_sim_nodes.plant.Plant`
-interface with additive Gaussian measurement noise.
+interface with additive Gaussian measurement noise, and with the changes of
+:mod:`plant_sim_nodes.changes` (the optimum moves, the output level steps or drifts): its
+``plant_state`` carries the current optimum, ``theta_star_<i>`` and ``y_star`` (NaN for a
+map without a known optimum).
 """
 
 from dataclasses import dataclass
@@ -28,11 +34,12 @@ import numpy as np
 from rlses_ros.core.params import ParamSpec
 from rlses_ros.core.registry import Executable
 
+from .changes import change_arguments, CHANGE_PARAMS, PlantChange
 from .plant import Plant, PLANT_PARAMS, PlantParameterError
 
 __all__ = ['MAP_GROUP', 'MapModel', 'StaticMapPlant', 'available_maps', 'load_map',
            'MAP_PARAMS', 'STATIC_MAP_PLANT', 'paper_scalar', 'paper_vector', 'quadratic',
-           'build_static_map_plant']
+           'rotated_quadratic', 'rotation_matrix', 'build_static_map_plant']
 
 #: entry point group of the maps
 MAP_GROUP = 'rlses_ros.maps'
@@ -123,12 +130,48 @@ def _quadratic_optimum(p):
     return np.asarray(p['u_star'], dtype=float).copy(), float(p['y_star'])
 
 
+def rotation_matrix(n, angle):
+    """Return Q = G(0, 1) G(1, 2) ... G(n-2, n-1), plane rotations by ``angle`` rad."""
+    q = np.eye(n)
+    c, s = np.cos(angle), np.sin(angle)
+    for i in range(n - 1):
+        g = np.eye(n)
+        g[i, i], g[i, i + 1], g[i + 1, i], g[i + 1, i + 1] = c, -s, s, c
+        q = q @ g
+    return q
+
+
+def _rotated_hessian(p):
+    us = np.asarray(p['u_star'], dtype=float)
+    c = np.broadcast_to(np.asarray(p['curvature'], dtype=float), us.shape)
+    q = rotation_matrix(us.size, float(p['rotation']))
+    return q @ np.diag(c) @ q.T                                      # H = Q diag(c) Q'
+
+
+def _check_rotated(p):
+    n = _check_quadratic(p)
+    _vec('rotation', p['rotation'], 1)
+    return n
+
+
+def _rotated_value(u, t, p):
+    d = u - np.asarray(p['u_star'], dtype=float)
+    hess = p.get('_hessian')
+    if hess is None:
+        hess = _rotated_hessian(p)
+    return float(p['y_star'] - 0.5 * d @ hess @ d)                   # y* - d' H d / 2
+
+
 paper_scalar = MapModel('paper_scalar', {'gain': 10.0, 'k1': 1.05, 'k2': 23.0, 'k3': 0.52},
                         _scalar_value, _scalar_optimum, _check_scalar)
 paper_vector = MapModel('paper_vector', {'a': 1.0, 'm_star': [5.0, 9.0], 'u_star': [0.2, 0.3]},
                         _vector_value, _vector_optimum, _check_vector)
 quadratic = MapModel('quadratic', {'y_star': 0.0, 'curvature': [1.0], 'u_star': [0.0]},
                      _quadratic_value, _quadratic_optimum, _check_quadratic)
+rotated_quadratic = MapModel(
+    'rotated_quadratic', {'y_star': 0.0, 'curvature': [1.0, 10.0], 'u_star': [0.0, 0.0],
+                          'rotation': 0.5},
+    _rotated_value, _quadratic_optimum, _check_rotated)
 
 
 def _user_map(name, function):
@@ -168,12 +211,15 @@ def load_map(name):
 
 
 class StaticMapPlant(Plant):
-    """y_k = h(theta_k, t_k) + noise_sigma * n_k (u = theta: the control law alpha is identity)."""
+    """
+    y_k = h(theta_k - s(t_k), t_k) + o(t_k) + noise_sigma * n_k (u = theta).
 
-    state_fields = ()
+    s and o are the optimum shift and the output change of ``change``
+    (:class:`~plant_sim_nodes.changes.PlantChange`; default: none).
+    """
 
     def __init__(self, map='paper_scalar', noise_sigma=0.0, seed=0,  # noqa: A002
-                 dimension=None, **params):
+                 dimension=None, change=None, **params):
         model = map if isinstance(map, MapModel) else load_map(map)
         p = {k: (list(v) if isinstance(v, list) else v) for k, v in model.defaults.items()}
         unknown = set(params) - set(p)
@@ -182,7 +228,7 @@ class StaticMapPlant(Plant):
                 f'{sorted(unknown)[0]}: is not a parameter of map {model.name!r}: allowed '
                 f'{sorted(p)}')
         p.update({k: v for k, v in params.items() if v is not None})
-        for key in ('gain', 'k1', 'k2', 'k3', 'a', 'y_star'):
+        for key in ('gain', 'k1', 'k2', 'k3', 'a', 'y_star', 'rotation'):
             if key in p:
                 p[key] = float(np.atleast_1d(p[key])[0])
         self.map = model.name
@@ -194,27 +240,56 @@ class StaticMapPlant(Plant):
                 raise PlantParameterError(f'u_star: map {model.name!r} needs u_star or theta0 '
                                           'for its dimension')
             n = dimension
+        if model is rotated_quadratic:
+            self._eval = dict(p, _hessian=_rotated_hessian(p))      # H computed once
+        else:
+            self._eval = p
         super().__init__(noise_sigma, seed, n)
+        self.change = PlantChange(n, **(change or {}))
+        star, y_star = model.optimum(p)
+        self._theta_star0 = None if star is None else np.asarray(star, dtype=float)
+        self._y_star0 = None if y_star is None else float(y_star)
+        self.optimum_fields = tuple(f'theta_star_{i}' for i in range(n)) + ('y_star',)
+        self.state_fields = self.optimum_fields
 
     def value(self, u, t=0.0):
-        """Noise-free y at input u (time t)."""
-        return self.model.value(np.asarray(u, dtype=float), t, self.params)
+        """Noise-free y at input u and time t: h(u - s(t), t) + o(t)."""
+        u = np.asarray(u, dtype=float)
+        return self.change.shifted_output(
+            self.model.value(self.change.shifted_input(u, t), t, self._eval), t)
+
+    def current_optimum(self, t):
+        """Return (theta*(t), y*(t)) = (theta*_0 + s(t), y*_0 + o(t)); NaN if unknown."""
+        if self._theta_star0 is None:
+            return np.full(self.dimension, np.nan), float('nan')
+        star = self._theta_star0 + self.change.optimum_shift(t) if self.change.moves \
+            else self._theta_star0
+        return star, self.change.shifted_output(self._y_star0, t)
+
+    def optimum_truth(self, t):
+        """Return the ``theta_star_<i>`` and ``y_star`` fields of step time t."""
+        star, y_star = self.current_optimum(t)
+        truth = {f'theta_star_{i}': float(v) for i, v in enumerate(star)}
+        truth['y_star'] = float(y_star)
+        return truth
 
     def _measure_true(self, t, theta):
         if theta.size != self.dimension:
             raise PlantParameterError(
                 f'theta: has {theta.size} entries: must have {self.dimension}')
-        return {'y_true': float(self.value(theta, t))}
+        truth = {'y_true': float(self.value(theta, t))}
+        truth.update(self.optimum_truth(t))
+        return truth
 
     def optimum(self):
-        """Return the maximiser and the maximum of the map."""
+        """Return the maximiser and the maximum of the map at t = 0."""
         return self.model.optimum(self.params)
 
     def info(self):
-        """Plant description with the map parameters."""
+        """Plant description with the map parameters and its changes."""
         d = super().info()
         params = {k: np.asarray(v).tolist() for k, v in self.params.items()}
-        d.update({'map': self.map, 'params': params})
+        d.update({'map': self.map, 'params': params, 'change': self.change.info()})
         return d
 
 
@@ -230,10 +305,13 @@ MAP_PARAMS = [
     ParamSpec('m_star', [], 'paper_vector: peak values m*_i (empty: [5, 9])', 'double_array'),
     ParamSpec('u_star', [], 'paper_vector / quadratic / your map: maximiser (empty: map '
               'default)', 'double_array'),
-    ParamSpec('curvature', [], 'quadratic: curvatures c_i > 0 (empty: 1 each)',
+    ParamSpec('curvature', [], 'quadratic: curvatures c_i > 0 (empty: 1 each); '
+              'rotated_quadratic: the eigenvalues of its Hessian (empty: [1, 10])',
               'double_array', low=0.0, low_open=True),
     ParamSpec('y_star', 0.0, 'quadratic / your map: maximum value (your map, 0: h(u_star))'),
-]
+    ParamSpec('rotation', 0.5, 'rotated_quadratic: angle (rad) of the plane rotations of its '
+              'Hessian'),
+] + CHANGE_PARAMS
 
 
 def map_arguments(p):
@@ -247,10 +325,10 @@ def build_static_map_plant(p):
     """Build ``static_map_plant`` from resolved parameters ``p``."""
     model, args = map_arguments(p)
     return StaticMapPlant(model, p['noise_sigma'], p['seed'], dimension=len(p['theta0']),
-                          **args)
+                          change=change_arguments(p), **args)
 
 
 STATIC_MAP_PLANT = Executable(
     'static_map_plant', 'plant', tuple(PLANT_PARAMS + MAP_PARAMS), build_static_map_plant,
     'a static map y = h(theta) with Gaussian noise (paper_scalar, paper_vector, quadratic, '
-    'or your map)')
+    'rotated_quadratic, or your map); its optimum may move and its output level change')

@@ -13,6 +13,12 @@ The same functions serve ``rlses report`` and the offline simulator (both give a
 * ``iae`` integrates the zero-order-held error over each step interval (left rectangle
   rule): :math:`\sum_k \sum_i |\hat\theta_{k,i} - \theta^*_i| (t_{k+1} - t_k)`; the last
   step has no interval and adds nothing.
+* The optimum may move (SPEC section 11): where the plant records it per step
+  (``plant_state`` fields ``theta_star_<i>`` and ``y_star``; ABS: ``lambda_star`` and
+  ``mu_max``) every metric compares with the optimum of that step, :math:`\theta^*(t_k)`
+  (:func:`optimum_track`); a plant that does not change gives the same numbers as its
+  constant optimum.  The tracking metrics of SPEC section 8b: :func:`resettle_time`,
+  :func:`time_in_band`, :func:`tracking_rmse`, :func:`max_excursion`.
 """
 
 from typing import Any, Dict, Optional, Sequence
@@ -20,44 +26,21 @@ from typing import Any, Dict, Optional, Sequence
 import numpy as np
 from rlses_ros.core.braking import G, ideal_distance
 
+from .abs_metrics import (abs_metrics, distance_ratio, is_abs, slip_settle_time, SLIP_TOL,
+                          stop_distance, stop_time)
+from .bands import inside as _inside, rows as _rows, settle as _settle
+
 __all__ = [
     'G', 'SETTLE_TOL', 'SLIP_TOL', 'Y_LOSS_FRACTION', 'compute_metrics', 'distance_ratio',
-    'final_error', 'iae', 'ideal_distance', 'is_abs', 'settle_time', 'slip_settle_time',
-    'stop_distance', 'stop_time', 'y_loss',
+    'final_error', 'iae', 'ideal_distance', 'is_abs', 'max_excursion', 'optimum_track',
+    'resettle_time', 'settle_time', 'slip_settle_time', 'stop_distance', 'stop_time',
+    'time_in_band', 'tracking_rmse', 'y_loss',
 ]
 
 #: relative band of ``settle_time``
 SETTLE_TOL = 0.02
-#: relative band of ``slip_settle_time``
-SLIP_TOL = 0.05
 #: trailing fraction of the run that ``y_loss`` averages over
 Y_LOSS_FRACTION = 0.25
-
-
-def _rows(t: Sequence[float], x: Any) -> tuple:
-    """Return ``(t, x)`` as float arrays, x 2-D (K, N), without rows holding a NaN."""
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    if x.ndim == 1:
-        x = x[:, None]
-    if x.shape[0] != t.shape[0]:
-        raise ValueError(f'x: has {x.shape[0]} rows: must have one per time ({t.shape[0]})')
-    keep = np.all(np.isfinite(x), axis=1) & np.isfinite(t)
-    return t[keep], x[keep]
-
-
-def _band(target: Any, tol: float) -> np.ndarray:
-    """Return the half width of the tolerance band around each component of the target."""
-    target = np.atleast_1d(np.asarray(target, dtype=float))
-    return np.where(target == 0.0, tol, tol * np.abs(target))
-
-
-def _settle(t: np.ndarray, inside: np.ndarray) -> Optional[float]:
-    """Return the first time from which ``inside`` holds to the end; None if it does not."""
-    if inside.size == 0 or not inside[-1]:
-        return None
-    outside = np.flatnonzero(~inside)
-    return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
 
 
 def settle_time(t: Sequence[float], theta_hat: Any, theta_star: Any,
@@ -82,10 +65,8 @@ def settle_time(t: Sequence[float], theta_hat: Any, theta_star: Any,
         Settle time in s, None if the estimate is outside the band at the last step.
 
     """
-    t, x = _rows(t, theta_hat)
-    inside = np.all(np.abs(x - np.asarray(theta_star, dtype=float)) <= _band(theta_star, tol),
-                    axis=1)
-    return _settle(t, inside)
+    t, x, star = _rows(t, theta_hat, theta_star)
+    return _settle(t, _inside(x, star, tol))
 
 
 def final_error(theta_hat: Any, theta_star: Any) -> Optional[float]:
@@ -96,20 +77,20 @@ def final_error(theta_hat: Any, theta_star: Any) -> Optional[float]:
     ----------
     theta_hat : array (K,) or (K, N)
         Estimate per step.
-    theta_star : float or array (N,)
-        Optimum.
+    theta_star : float, array (N,) or array (K, N)
+        Optimum (constant, or per step).
 
     Returns
     -------
     float or None
-        ``||theta_hat_K - theta_star||``, None without a recorded step.
+        ``||theta_hat_K - theta_star_K||``, None without a recorded step.
 
     """
     x = np.asarray(theta_hat, dtype=float)
-    _, x = _rows(np.zeros(x.shape[0]), x)
+    _, x, star = _rows(np.zeros(x.shape[0]), x, theta_star)
     if x.shape[0] == 0:
         return None
-    return float(np.linalg.norm(x[-1] - np.asarray(theta_star, dtype=float)))
+    return float(np.linalg.norm(x[-1] - (star[-1] if star.ndim == 2 else star)))
 
 
 def y_loss(t: Sequence[float], y_true: Any, y_star: float,
@@ -123,8 +104,8 @@ def y_loss(t: Sequence[float], y_true: Any, y_star: float,
         Step times in s.
     y_true : array (K,)
         Noise-free output per step.
-    y_star : float
-        Optimal output (non-zero).
+    y_star : float or array (K,)
+        Optimal output (non-zero), constant or per step.
     fraction : float
         Trailing fraction of the run's duration averaged over (steps with
         ``t >= t_end - fraction (t_end - t_0)``).
@@ -135,11 +116,13 @@ def y_loss(t: Sequence[float], y_true: Any, y_star: float,
         The mean, None without steps or with ``y_star == 0``.
 
     """
-    t, y = _rows(t, y_true)
-    if t.size == 0 or y_star == 0.0:
+    t, y, star = _rows(t, y_true, y_star)
+    star = star[:, 0] if star.ndim == 2 else star
+    if t.size == 0 or np.any(star == 0.0):
         return None
     window = t >= t[-1] - fraction * (t[-1] - t[0])
-    return float(np.mean((y_star - y[window, 0]) / abs(y_star)))
+    star = star[window] if np.ndim(star) else star
+    return float(np.mean((star - y[window, 0]) / np.abs(star)))
 
 
 def iae(t: Sequence[float], theta_hat: Any, theta_star: Any) -> Optional[float]:
@@ -163,165 +146,164 @@ def iae(t: Sequence[float], theta_hat: Any, theta_star: Any) -> Optional[float]:
         IAE in (units of theta) * s, None without steps.
 
     """
-    t, x = _rows(t, theta_hat)
+    t, x, star = _rows(t, theta_hat, theta_star)
     if t.size == 0:
         return None
-    error = np.sum(np.abs(x - np.asarray(theta_star, dtype=float)), axis=1)
+    error = np.sum(np.abs(x - star), axis=1)
     return float(np.sum(error[:-1] * np.diff(t)))
 
 
-# -- ABS ------------------------------------------------------------------------------------
-def _stop_index(v: np.ndarray, v_stop: Optional[float],
-                done: Optional[np.ndarray]) -> Optional[int]:
-    """Return the first row where ``done`` is set or ``v <= v_stop``; None if none."""
-    stopped = np.zeros(v.shape, dtype=bool)
-    if v_stop is not None:
-        stopped |= v <= v_stop
-    if done is not None:
-        stopped |= np.asarray(done, dtype=float) > 0.5
-    rows = np.flatnonzero(stopped)
-    return int(rows[0]) if rows.size else None
+# -- tracking (SPEC section 8b) -----------------------------------------------------------------
+def _window(t: np.ndarray, start: Optional[float]) -> np.ndarray:
+    return np.ones(t.shape, dtype=bool) if start is None else t >= start
 
 
-def stop_time(t: Sequence[float], v: Any, v_stop: Optional[float] = None,
-              done: Any = None) -> Optional[float]:
+def resettle_time(t: Sequence[float], theta_hat: Any, theta_star: Any,
+                  tol: float = SETTLE_TOL) -> Optional[float]:
     """
-    Return the first time the wheel is stopped (``done`` set, or ``v <= v_stop``).
+    Return the time from the last change of theta*(t) until theta_hat stays in its band.
 
     Parameters
     ----------
     t : array (K,)
         Step times in s.
-    v : array (K,)
-        Vehicle speed in m/s.
-    v_stop : float, optional
-        Stop speed; without it only ``done`` counts.
-    done : array (K,), optional
-        The plant's done flag (1.0 once stopped).
-
-    Returns
-    -------
-    float or None
-        Stop time in s, None if the wheel does not stop in the run.
-
-    """
-    t = np.asarray(t, dtype=float)
-    index = _stop_index(np.asarray(v, dtype=float), v_stop,
-                        None if done is None else np.asarray(done, dtype=float))
-    return None if index is None else float(t[index])
-
-
-def stop_distance(t: Sequence[float], distance: Any,
-                  stop: Optional[float]) -> Optional[float]:
-    """
-    Return the distance travelled from the first step to the stop.
-
-    Parameters
-    ----------
-    t : array (K,)
-        Step times in s.
-    distance : array (K,)
-        Travelled distance in m.
-    stop : float or None
-        Stop time (:func:`stop_time`); None gives None.
-
-    Returns
-    -------
-    float or None
-        ``distance(stop) - distance(t_0)`` in m.
-
-    """
-    if stop is None:
-        return None
-    t, d = _rows(t, distance)
-    before = t <= stop
-    if not np.any(before):
-        return None
-    return float(d[before][-1, 0] - d[0, 0])
-
-
-def distance_ratio(distance: Optional[float], v0: float, v_stop: float, mu_max: float,
-                   g: float = G) -> Optional[float]:
-    """
-    Return stop_distance / ideal_distance (1 = braking at peak friction all the way).
-
-    Parameters
-    ----------
-    distance : float or None
-        Stop distance in m.
-    v0, v_stop, mu_max, g : float
-        See :func:`ideal_distance`.
-
-    Returns
-    -------
-    float or None
-        The ratio, None without a stop distance.
-
-    """
-    if distance is None:
-        return None
-    return float(distance / ideal_distance(v0, v_stop, mu_max, g))
-
-
-def slip_settle_time(t: Sequence[float], slip: Any, lambda_star: float,
-                     stop: Optional[float] = None, tol: float = SLIP_TOL) -> Optional[float]:
-    """
-    Return the first time from which the slip stays within tol of lambda_star until the stop.
-
-    Parameters
-    ----------
-    t : array (K,)
-        Step times in s.
-    slip : array (K,)
-        Wheel slip.
-    lambda_star : float
-        Optimal slip.
-    stop : float, optional
-        Stop time; steps after it are left out (default: up to the last step).
+    theta_hat : array (K,) or (K, N)
+        Estimate per step.
+    theta_star : array (K, N)
+        The optimum of every step.
     tol : float
-        Relative band (0.05 = +-5 %).
+        Relative band per component.
 
     Returns
     -------
     float or None
-        Settle time in s, None if the slip is outside the band at the stop.
+        Seconds from the last step at which theta* changed to the first step from which
+        every component stays within the band to the end; None if theta* never changes or
+        the estimate is outside at the end.  (An optimum that moves to the end, a ramp or a
+        sine, has its last change at the last step: 0 if inside there, else None.)
 
     """
-    t, s = _rows(t, slip)
-    if stop is not None:
-        s, t = s[t <= stop], t[t <= stop]
-    return _settle(t, np.abs(s[:, 0] - lambda_star) <= _band(lambda_star, tol)[0])
+    t, x, star = _rows(t, theta_hat, theta_star)
+    if star.ndim != 2 or t.size < 2:
+        return None
+    changed = np.flatnonzero(np.any(star[1:] != star[:-1], axis=1)) + 1
+    if changed.size == 0:
+        return None
+    last = changed[-1]
+    settled = _settle(t[last:], _inside(x[last:], star[last:], tol))
+    return None if settled is None else settled - float(t[last])
+
+
+def time_in_band(t: Sequence[float], theta_hat: Any, theta_star: Any, tol: float = SETTLE_TOL,
+                 start: Optional[float] = None) -> Optional[float]:
+    """
+    Return the share of steps (from ``start`` s) with theta_hat within tol of theta*(t).
+
+    Parameters
+    ----------
+    t, theta_hat : arrays (K,), (K, N)
+        Step times and estimates.
+    theta_star : array (N,) or (K, N)
+        Optimum, constant or per step.
+    tol : float
+        Relative band per component.
+    start : float, optional
+        First step time counted (default: every step).
+
+    Returns
+    -------
+    float or None
+        Fraction in [0, 1], None without steps.
+
+    """
+    t, x, star = _rows(t, theta_hat, theta_star)
+    inside = _inside(x, star, tol)[_window(t, start)]
+    return float(np.mean(inside)) if inside.size else None
+
+
+def tracking_rmse(t: Sequence[float], theta_hat: Any, theta_star: Any,
+                  start: Optional[float] = None) -> Optional[float]:
+    """
+    Return the RMS over steps (from ``start`` s) of ||theta_hat - theta*(t)||.
+
+    Parameters
+    ----------
+    t, theta_hat : arrays (K,), (K, N)
+        Step times and estimates.
+    theta_star : array (N,) or (K, N)
+        Optimum, constant or per step.
+    start : float, optional
+        First step time counted (default: every step).
+
+    Returns
+    -------
+    float or None
+        In units of theta, None without steps.
+
+    """
+    t, x, star = _rows(t, theta_hat, theta_star)
+    sq = np.sum((x - star) ** 2, axis=1)[_window(t, start)]
+    return float(np.sqrt(np.mean(sq))) if sq.size else None
+
+
+def max_excursion(t: Sequence[float], theta_hat: Any, theta_star: Any,
+                  tol: float = SETTLE_TOL) -> Optional[float]:
+    """
+    Return the largest ||theta_hat - theta*(t)|| after the first settle.
+
+    The first settle is the first step with every component within its band (a run started
+    at the optimum settles at its first step, so a start-up kick counts).
+
+    Parameters
+    ----------
+    t, theta_hat : arrays (K,), (K, N)
+        Step times and estimates.
+    theta_star : array (N,) or (K, N)
+        Optimum, constant or per step.
+    tol : float
+        Relative band per component.
+
+    Returns
+    -------
+    float or None
+        In units of theta, None if theta_hat never enters the band.
+
+    """
+    t, x, star = _rows(t, theta_hat, theta_star)
+    inside = np.flatnonzero(_inside(x, star, tol))
+    if inside.size == 0:
+        return None
+    first = inside[0]
+    star = star[first:] if star.ndim == 2 else star
+    return float(np.max(np.linalg.norm(x[first:] - star, axis=1)))
 
 
 # -- all metrics of a run ---------------------------------------------------------------------
-def is_abs(arrays: Any) -> bool:
-    """Return True for a run of the ABS wheel (plant kind, or slip and v fields)."""
-    kind = str(arrays.plant_info.get('kind', '')).lower()
-    return 'abs' in kind or {'slip', 'v'} <= set(arrays.plant)
+def optimum_track(arrays: Any) -> Optional[np.ndarray]:
+    """
+    Return theta*(t_k) of every step (K, N), or None where the optimum is unknown.
+
+    From the plant's per-step fields (``theta_star_<i>``; ABS: ``lambda_star``), else the
+    constant ``plant_info['theta_star']`` repeated.
+    """
+    plant, n, k = arrays.plant, np.shape(arrays.theta_hat)[1], len(arrays.t)
+    names = [f'theta_star_{i}' for i in range(n)]
+    if names and all(name in plant for name in names):
+        return np.column_stack([np.asarray(plant[name], dtype=float) for name in names])
+    if n == 1 and 'lambda_star' in plant:
+        return np.asarray(plant['lambda_star'], dtype=float)[:, None]
+    star = arrays.plant_info.get('theta_star')
+    if star is None:
+        return None
+    return np.tile(np.asarray(star, dtype=float), (k, 1))
 
 
-def _abs_metrics(arrays: Any, t: np.ndarray) -> Dict[str, Optional[float]]:
-    """Return stop_time, stop_distance, distance_ratio and slip_settle_time of an ABS run."""
-    info, plant = arrays.plant_info, arrays.plant
-    v = plant.get('v', np.full(len(t), np.nan))
-    stop = stop_time(t, v, info.get('v_stop'), plant.get('done'))
-    distance = stop_distance(t, plant['distance'], stop) if 'distance' in plant else None
-    ratio = None
-    if distance is not None and info.get('mu_max') and info.get('v_stop') is not None:
-        v0 = info.get('v0', v[np.isfinite(v)][0] if np.any(np.isfinite(v)) else np.nan)
-        ratio = distance_ratio(distance, v0, info['v_stop'], info['mu_max'], info.get('g', G))
-    lambda_star = info.get('lambda_star')
-    if lambda_star is None and info.get('theta_star'):
-        lambda_star = info['theta_star'][0]
-    slip_settle = None
-    if lambda_star is not None and 'slip' in plant:
-        slip_settle = slip_settle_time(t, plant['slip'], lambda_star, stop)
-    # the paper's "slip ratio estimation" (Fig. ABS_dry_mu_lambda) is the ES estimate theta_hat
-    estimate_settle = None
-    if lambda_star is not None and np.size(arrays.theta_hat):
-        estimate_settle = slip_settle_time(t, arrays.theta_hat, lambda_star, stop)
-    return {'stop_time': stop, 'stop_distance': distance, 'distance_ratio': ratio,
-            'slip_settle_time': slip_settle, 'slip_estimate_settle_time': estimate_settle}
+def _y_star_track(arrays: Any) -> Any:
+    """Return y*(t_k) per step (plant field ``y_star``; ABS ``mu_max``) or the constant."""
+    for name in ('y_star', 'mu_max'):
+        if name in arrays.plant:
+            return np.asarray(arrays.plant[name], dtype=float)
+    return arrays.plant_info.get('y_star')
 
 
 def compute_metrics(arrays: Any) -> Dict[str, Any]:
@@ -339,24 +321,30 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
     -------
     dict
         ``steps``, ``duration``, ``settle_time``, ``final_error``, ``y_loss``, ``iae``
-        (None where the optimum is unknown) and for ABS runs ``stop_time``,
-        ``stop_distance``, ``distance_ratio``, ``slip_settle_time``.
+        and the tracking metrics ``resettle_time``, ``time_in_band``, ``tracking_rmse``,
+        ``max_excursion`` (None where the optimum is unknown), against theta*(t) of every
+        step (:func:`optimum_track`); for ABS runs also ``stop_time``, ``stop_distance``,
+        ``distance_ratio``, ``slip_settle_time``, ``slip_estimate_settle_time``.
 
     """
     t = np.asarray(arrays.t, dtype=float)
     if t.size and getattr(arrays, 'run_info', {}).get('mode') == 'realtime':
         t = t - t[0]      # real time: stamps are clock times; times count from the first step
-    info = arrays.plant_info
-    theta_star, y_star = info.get('theta_star'), info.get('y_star')
-    known = theta_star is not None and np.size(arrays.theta_hat) > 0
+    star = optimum_track(arrays) if np.size(arrays.theta_hat) else None
+    known = star is not None and np.size(arrays.theta_hat) > 0
+    y_star = _y_star_track(arrays)
     metrics: Dict[str, Any] = {
         'steps': int(t.size),
         'duration': float(t[-1] - t[0]) if t.size else 0.0,
-        'settle_time': settle_time(t, arrays.theta_hat, theta_star) if known else None,
-        'final_error': final_error(arrays.theta_hat, theta_star) if known else None,
+        'settle_time': settle_time(t, arrays.theta_hat, star) if known else None,
+        'final_error': final_error(arrays.theta_hat, star) if known else None,
         'y_loss': y_loss(t, arrays.y_true, y_star) if y_star is not None else None,
-        'iae': iae(t, arrays.theta_hat, theta_star) if known else None,
+        'iae': iae(t, arrays.theta_hat, star) if known else None,
+        'resettle_time': resettle_time(t, arrays.theta_hat, star) if known else None,
+        'time_in_band': time_in_band(t, arrays.theta_hat, star) if known else None,
+        'tracking_rmse': tracking_rmse(t, arrays.theta_hat, star) if known else None,
+        'max_excursion': max_excursion(t, arrays.theta_hat, star) if known else None,
     }
     if is_abs(arrays):
-        metrics.update(_abs_metrics(arrays, t))
+        metrics.update(abs_metrics(arrays, t, star))
     return metrics
