@@ -15,8 +15,8 @@ STAMP := $(VENV)/.rlses-installed
 PYTEST_ARGS ?=
 
 PKG := rlses_ros
-EXECUTABLES := es_controller rls_estimator demod_estimator static_map_plant dynamic_plant \
-	abs_wheel_plant mcap_recorder mcap_player rlses
+EXECUTABLES := es_controller rls_estimator demod_estimator newton_demod_estimator \
+	static_map_plant dynamic_plant abs_wheel_plant mcap_recorder mcap_player rlses
 LINT_PATHS = setup.py $(wildcard rlses_ros plant_sim_nodes test benchmarks)
 
 # Same environment for every ROS process started by a target: DDS

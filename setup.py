@@ -40,6 +40,7 @@ setup(
             'es_controller = rlses_ros.nodes.controller:main',
             'rls_estimator = rlses_ros.nodes.estimator:rls_main',
             'demod_estimator = rlses_ros.nodes.estimator:demod_main',
+            'newton_demod_estimator = rlses_ros.nodes.estimator:newton_demod_main',
             'static_map_plant = plant_sim_nodes.node:static_map_main',
             'dynamic_plant = plant_sim_nodes.node:dynamic_main',
             'abs_wheel_plant = plant_sim_nodes.node:abs_wheel_main',
@@ -58,6 +59,7 @@ setup(
             'paper_scalar = plant_sim_nodes.maps:paper_scalar',
             'paper_vector = plant_sim_nodes.maps:paper_vector',
             'quadratic = plant_sim_nodes.maps:quadratic',
+            'rotated_quadratic = plant_sim_nodes.maps:rotated_quadratic',
         ],
         'rlses_ros.nodes': [
             'mcap_recorder = rlses_ros.nodes.tables:RECORDER',

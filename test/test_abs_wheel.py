@@ -250,7 +250,7 @@ def test_optimum_and_info():
     assert info['kind'] == 'ABSWheel'
     assert info['theta_star'] == [0.06] and info['y_star'] == 0.19
     assert info['state_fields'] == ['v', 'omega', 'slip', 'mu', 'distance', 'torque', 'done',
-                                   'mu_max', 'lambda_star']
+                                    'mu_max', 'lambda_star']
     assert (info['mu_max'], info['lambda_star'], info['v0'], info['v_stop'], info['g']) == (
         0.19, 0.06, 20.0, 0.5, G)
     assert info['ideal_distance'] == pytest.approx((400.0 - 0.25) / (2 * 9.81 * 0.19))

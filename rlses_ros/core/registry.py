@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import importlib.metadata
 from typing import Callable, Optional, Tuple
 
-from . import controller, demod, rls_estimator
+from . import controller, demod, newton_demod, rls_estimator
 from .dither import DITHER_PARAMS
 from .errors import RlsesError
 from .params import closest, COMMON, NODE_MACHINERY, ParamSpec, resolve
@@ -84,6 +84,11 @@ CORE = {
     'demod_estimator': Executable(
         'demod_estimator', 'estimator', tuple(DITHER_PARAMS + demod.PARAMS), demod.build,
         'classical high-pass / demodulate / low-pass estimator (eqs. MISO, grad1, grad2)'),
+    'newton_demod_estimator': Executable(
+        'newton_demod_estimator', 'estimator', tuple(DITHER_PARAMS + newton_demod.PARAMS),
+        newton_demod.build,
+        'Newton-based ES (Ghaffari, Krstic & Nesic 2012): gradient and Hessian by '
+        'demodulation, inverse Hessian by a Riccati filter; publishes the step -Gamma G'),
 }
 
 #: estimators of the core

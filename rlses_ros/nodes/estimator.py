@@ -1,5 +1,5 @@
 """
-Gradient estimator node (RLS or demodulation): (y_k, theta_k) -> gradient h_k.
+Gradient estimator nodes (RLS, demodulation, Newton demodulation): (y_k, theta_k) -> h_k.
 
 Subscribes ``y`` (JointState, one value) and ``theta`` (N values), publishes ``gradient``
 (N values) stamped like its inputs.  Lockstep: y and theta are paired by their stamps and
@@ -31,8 +31,8 @@ from .base import ESNode
 from .main import run_node
 from .messages import joint_state, read_vector
 
-__all__ = ['EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode', 'estimate',
-           'rls_main', 'demod_main']
+__all__ = ['EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode',
+           'NewtonDemodEstimatorNode', 'estimate', 'rls_main', 'demod_main', 'newton_demod_main']
 
 _BUFFER = 4096   # stamps kept while waiting for the partner message
 
@@ -53,7 +53,7 @@ def estimate(core, t, y, theta, dither):
 
 
 class EstimatorNode(ESNode):
-    """Common node of ``rls_estimator`` and ``demod_estimator``."""
+    """Common node of ``rls_estimator``, ``demod_estimator`` and ``newton_demod_estimator``."""
 
     default_name = 'estimator'
 
@@ -265,6 +265,19 @@ class DemodEstimatorNode(EstimatorNode):
     kind = 'demod_estimator'
 
 
+class NewtonDemodEstimatorNode(EstimatorNode):
+    """``newton_demod_estimator``: Newton-based ES (Ghaffari, Krstic & Nesic 2012)."""
+
+    kind = 'newton_demod_estimator'
+
+    def diagnostic_values(self):
+        """Step, gradient, and the inverse Hessian estimate with its projection count."""
+        out = super().diagnostic_values()
+        out['inverse_hessian_diag'] = np.array2string(np.diag(self.core.gamma), precision=6)
+        out['riccati_projections'] = self.core.projections
+        return out
+
+
 def rls_main(args=None):
     """Entry point of ``rls_estimator``."""
     raise SystemExit(run_node(RLSEstimatorNode, args))
@@ -273,3 +286,8 @@ def rls_main(args=None):
 def demod_main(args=None):
     """Entry point of ``demod_estimator``."""
     raise SystemExit(run_node(DemodEstimatorNode, args))
+
+
+def newton_demod_main(args=None):
+    """Entry point of ``newton_demod_estimator``."""
+    raise SystemExit(run_node(NewtonDemodEstimatorNode, args))

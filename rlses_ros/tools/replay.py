@@ -3,12 +3,13 @@
 
 ``rlses replay RUN.mcap [--rate R] [--topics T ...] [--remap FROM:=TO ...]
 [--wait-subscribers N]`` runs ``mcap_player`` (like ``ros2 bag play``).  With
-``--estimator rls|demod --params-file SCENARIO.yaml -o OUT.mcap`` it runs, each as its own
+``--estimator rls|demod|newton --params-file SCENARIO.yaml -o OUT.mcap`` it runs, each as its own
 process:
 
 1. ``mcap_recorder`` writing OUT.mcap (topics y, theta, gradient, plant_state, plant_info,
    /clock; the estimator's parameters and the scenario go into the metadata);
-2. the estimator (``rls_estimator`` / ``demod_estimator``, node ``estimator``) with
+2. the estimator (``rls_estimator`` / ``demod_estimator`` / ``newton_demod_estimator``,
+   node ``estimator``) with
    ``--params-file SCENARIO.yaml -p mode:=lockstep -p use_sim_time:=true``;
 3. ``mcap_player`` replaying y, theta, plant_state and plant_info of RUN.mcap once the
    recorder and the estimator subscribe y and theta, paced by the estimator: step k+1 is
@@ -37,7 +38,8 @@ from .procs import find_executable, NodeGroup, ros_env
 __all__ = ['ESTIMATORS', 'player_command', 'replay_main', 'ros_args']
 
 #: --estimator choice -> executable
-ESTIMATORS = {'rls': 'rls_estimator', 'demod': 'demod_estimator'}
+ESTIMATORS = {'rls': 'rls_estimator', 'demod': 'demod_estimator',
+              'newton': 'newton_demod_estimator'}
 #: topics replayed into the estimator
 REPLAYED = ['y', 'theta', 'plant_state', 'plant_info']
 #: s the player gets to exit by itself after the last gradient was recorded
