@@ -60,6 +60,7 @@ setup(
             'paper_vector = plant_sim_nodes.maps:paper_vector',
             'quadratic = plant_sim_nodes.maps:quadratic',
             'rotated_quadratic = plant_sim_nodes.maps:rotated_quadratic',
+            'power = plant_sim_nodes.maps:power',
         ],
         'rlses_ros.nodes': [
             'mcap_recorder = rlses_ros.nodes.tables:RECORDER',

@@ -13,13 +13,15 @@ Usage::
         [--wide-grid]                                 # its edge pushed out (30-60 rad/s)
         [--abs-criterion slip_estimate_settle_time|slip_settle_time]
 
-For every study (scalar, vector, dynamic, abs) four schemes run offline on the same noise
+For every study (scalar, vector, dynamic, abs) five schemes run offline on the same noise
 seeds 1..--seeds: ``paper-rls`` (config/paper/<study>_rls.yaml, the literal paper reading),
 ``rls`` (config/<study>_rls.yaml, the default design), ``paper-classical``
-(config/paper/<study>_classical.yaml) and ``classical`` (config/<study>_classical.yaml,
-tuned by ``--tune-classical``).  The offline simulator equals the node run bit for bit
-(benchmarks/node_study.py checks it).  Metrics are those of :mod:`rlses_ros.analysis.metrics`
-(``rlses report`` computes the same from a record):
+(config/paper/<study>_classical.yaml), ``classical`` (config/<study>_classical.yaml,
+tuned by ``--tune-classical``) and ``newton`` (config/<study>_newton.yaml, the
+Newton-based ES of Ghaffari, Krstic & Nesic 2012, tuned by benchmarks/tune_newton.py).
+The offline simulator equals the node run bit for bit (benchmarks/node_study.py checks
+it).  Metrics are those of :mod:`rlses_ros.analysis.metrics` (``rlses report`` computes the
+same from a record):
 
 - settle_time: first time after which every component of theta_hat stays within +-2 % of
   theta* until the end of the run (never: inf);
@@ -43,7 +45,7 @@ a = sqrt(2 sigma / c) (the dither's y signal c a^2 / 2 equal to sigma).  Settlin
 absolute: every component within +-0.02 of u* (u* may be near 0).
 
 ``--lag-sensitivity`` runs config/dynamic_rls.yaml (plant tau = 0.1 s) with the estimator's
-input_lag 0, 0.05, 0.1 (the default) and 0.2 s.
+input_lags [0], [0.05], [0.1] (the default) and [0.2] s.
 """
 
 import argparse
@@ -65,7 +67,7 @@ from rlses_ros.core.simulator import simulate  # noqa: E402
 from tables import markdown_table, text_table  # noqa: E402,I100
 
 STUDIES = ('scalar', 'vector', 'dynamic', 'abs')
-SCHEMES = ('paper-rls', 'rls', 'paper-classical', 'classical')
+SCHEMES = ('paper-rls', 'rls', 'paper-classical', 'classical', 'newton')
 #: metrics of every study, then those of the ABS study only
 KEYS = ('settle_time', 'final_error', 'y_loss')
 ABS_KEYS = ('distance_ratio', 'slip_estimate_settle_time', 'slip_settle_time', 'stop_time',
@@ -127,7 +129,7 @@ estimator:
 
 def scheme_path(study, scheme):
     """Return the scenario file of ``scheme`` in ``study``."""
-    kind = 'rls' if scheme.endswith('rls') else 'classical'
+    kind = scheme.split('-')[-1]
     sub = 'paper' if scheme.startswith('paper') else ''
     return os.path.join(ROOT, 'config', sub, f'{study}_{kind}.yaml')
 
@@ -232,18 +234,16 @@ def study_table(pool, seeds, studies=STUDIES, schemes=SCHEMES):
     return table
 
 
-def speedups(table):
-    """Return {study: {metric: classical / rls of the medians}} (inf: classical never)."""
+def speedups(table, baseline='classical'):
+    """Return {study: {metric: baseline / rls of the medians}} (inf: baseline never)."""
     out = {}
     for study, rows in table.items():
-        if 'rls' not in rows or 'classical' not in rows:
+        if 'rls' not in rows or baseline not in rows:
             continue
-        out[study] = {}
         keys = ('settle_time', 'slip_estimate_settle_time') if study == 'abs' else (
             'settle_time',)
-        for key in keys:
-            c, r = rows['classical'][key]['median'], rows['rls'][key]['median']
-            out[study][key] = float(c / r) if r > 0 else float('inf')
+        out[study] = {key: (lambda c, r: float(c / r) if r > 0 else float('inf'))(
+            rows[baseline][key]['median'], rows['rls'][key]['median']) for key in keys}
     return out
 
 
@@ -303,11 +303,11 @@ LAGS = (0.0, 0.05, 0.1, 0.2)
 def lag_sensitivity(pool, seeds, lags=LAGS):
     """Run config/dynamic_rls.yaml (plant tau 0.1 s) with input_lag in ``lags``."""
     path = scheme_path('dynamic', 'rls')
-    jobs = [(path, s, (f'estimator.input_lag={lag}',)) for lag in lags for s in seeds]
+    jobs = [(path, s, (f'estimator.input_lags={[lag]}',)) for lag in lags for s in seeds]
     res = run_jobs(pool, jobs)
     out = {}
     for lag in lags:
-        rs = [m for j, m in zip(jobs, res) if j[2] == (f'estimator.input_lag={lag}',)]
+        rs = [m for j, m in zip(jobs, res) if j[2] == (f'estimator.input_lags={[lag]}',)]
         out[f'input_lag={lag:g}'] = summarise(rs)
     return out
 
@@ -408,11 +408,13 @@ def gen_rows(gen):
 
 
 def speedup_lines(table):
-    """Return the speed-up lines (classical / rls of the median)."""
+    """Return the speed-up lines (classical / rls and newton / rls of the median)."""
     lines = []
-    for study, ratios in speedups(table).items():
-        text = ', '.join(f'{k} {_ratio(v)}' for k, v in ratios.items())
-        lines.append(f'{study}: classical / rls median {text}')
+    for baseline in ('classical', 'newton'):
+        for study, ratios in speedups(table, baseline).items():
+            text = ', '.join(f'{k} {_ratio(v).replace("classical", baseline)}'
+                             for k, v in ratios.items())
+            lines.append(f'{study}: {baseline} / rls median {text}')
     return lines
 
 
@@ -441,8 +443,6 @@ def main(argv=None):
                     help='curvature terms of the estimator in the sweep (default full)')
     ap.add_argument('--lag-sensitivity', action='store_true',
                     help='also run the dynamic study with input_lag 0, 0.05, 0.1, 0.2 s')
-    ap.add_argument('--no-generalisation', action='store_true',
-                    help='skip the sweep (the default; kept for old command lines)')
     args = ap.parse_args(argv)
     seeds = list(range(1, args.seeds + 1))
     t0 = time.time()
@@ -455,7 +455,7 @@ def main(argv=None):
         table = study_table(pool, seeds, args.studies, args.schemes)
         t_study, cpu_study = time.time() - t0, CPU_SECONDS[0]
         gen = {}
-        if args.generalisation and not args.no_generalisation:
+        if args.generalisation:
             gen = generalisation(pool, list(range(args.gen_seeds)), args.hessian)
         t_gen, cpu_gen = time.time() - t0 - t_study, CPU_SECONDS[0] - cpu_study
         lags = lag_sensitivity(pool, seeds) if args.lag_sensitivity else {}

@@ -5,19 +5,18 @@
 # curve), v0 30 m/s, v_stop 1 m/s, initial slip reference 0.05, slip-controller rate 50 1/s.
 # Paper's k = -0.01 and beta 0.95 belong to its literal scheme (config/paper/abs_rls.yaml;
 # the negative sign comes from its traction-sign slip convention).
-# The default design (scalar_rls.yaml) with four ABS-specific choices:
+# The default design (scalar_rls.yaml) with the ABS-specific choices (one set for every road):
 # - dither 0.005: the wheel slip must stay within +-5 % of lambda* (+-0.0066), so the dither
 #   on the slip reference must be smaller than that band.
 # - gain 20 1/s: the stop lasts under 4 s, the slip must reach lambda* in about 1 s.
-# - dither 7 rad/s, trust_radius 2 (defaults 30 rad/s, 4): measured (20 seeds) with trust
-#   radius 4 the stop is shorter (distance ratio 1.028) but the slip estimate settles at
-#   2.1 s instead of 1.1 s (30 rad/s: 1.6 s): the wheel's slip loop (50 1/s) lags the dither.
-# - forgetting 0.2 1/s (default 0.05): the whole stop lasts under 4 s, so the long memory
-#   at rest that the default buys for the static maps is never reached; measured (20 seeds)
-#   with 0.05: slip estimate 1.15 s instead of 1.13 s, distance ratio 1.035 vs 1.034, and
-#   theta_hat no longer within +-2 % at the end of the stop (3.58 s with 0.2).
-# Measured (20 seeds): distance_ratio median 1.034; slip estimate within +-5 % of lambda*
-# after 1.13 s (classical: 3.39 s).
+# - dither 7 rad/s, trust_radius 2 (defaults 30 rad/s, 4): the wheel's slip loop (50 1/s)
+#   lags a faster dither; trust radius 4 stops shorter on dry and wet but lets the slip
+#   estimate leave its band again (docs/paper_reproduction.md).
+# - forgetting 0.2 1/s (default 0.05): the whole stop lasts under 4 s.
+# - gradient_prior 25, curvature_prior 6.25e-4 (dither units): the priors the design had in
+#   theta units (P0 = 1e6) at this dither amplitude; level_memory 1 s and short_forgetting
+#   1 1/s: about a dither period (0.9 s), or the level absorbs the dither signal.
+# Measured: docs/paper_reproduction.md.
 /**:
   ros__parameters:
     sample_time: 0.01
@@ -38,12 +37,14 @@ plant:
     duration: 10.0
 estimator:
   ros__parameters:
-    model: quadratic
-    output: newton
+    model: tracking
     forgetting: 0.2
     distance_forgetting: 0.3
-    initial_covariance: 1000000.0
     trust_radius: 2.0
+    gradient_prior: 25.0
+    curvature_prior: 0.000625
+    level_memory: 1.0
+    short_forgetting: 1.0
 controller:
   ros__parameters:
     gain: 20.0

@@ -1,16 +1,19 @@
 # Dynamic plant (section II-B / IV-B): the scalar map of VI-A behind a first-order lag,
 # x' = (u - x)/tau, tau = 0.1 s, y = h(x). The paper gives no dynamic example; this one
 # keeps the VI-A map, theta0 and noise so the two studies compare.
-# The default design of scalar_rls.yaml, with two choices for the lag:
-# - input_lag 0.1 s: the estimator regresses y on theta seen through 1/(tau s + 1), the
-#   designer's estimate of the plant's time constant (as a classical ES design uses the
-#   plant's bandwidth to place its dither and filters). Measured sensitivity (20 seeds): with
-#   input_lag 0.05 the median run never settles within +-2 %, with 0.2 it settles slowly
-#   (median 12 s); both stay near the optimum (y_loss 0.12-0.16 %). docs/paper_reproduction.md.
-# - dither 3 rad/s (phase lag 17 deg through the plant) instead of the default 30 rad/s (72 deg).
-# - trust_radius 2 dither amplitudes (default 4): the larger Newton steps drive the lag into
-#   a limit cycle around the optimum (measured, 20 seeds: never settles, final error 0.008).
-# Measured (20 seeds): settle median 1.06 s, worst 2.65 s.
+# The default design of scalar_rls.yaml, with what the lag forces (one set for every
+# dynamic plant):
+# - input_lags [0.1]: the estimator regresses y on theta seen through 1/(tau s + 1), the
+#   designer's estimate of the plant's time constant. A bank of lag models chosen by their
+#   prediction error (input_lags [0, 0.03, 0.1, 0.3, 1]) was measured and does not pick the
+#   right lag (the one-step prediction hardly depends on it at this dither): see
+#   docs/paper_reproduction.md, "Tracking".
+# - dither 3 rad/s (phase lag 17 deg through tau 0.1 s) instead of 30 rad/s (72 deg), and
+#   with it level_memory 2 s and short_forgetting 0.5 1/s: the level and the short twin must
+#   remember about a dither period (2.1 s), or the level absorbs the dither signal.
+# - trust_radius 2 dither amplitudes (default 4): the larger steps drive the lag into a
+#   limit cycle around the optimum.
+# Measured: docs/paper_reproduction.md.
 /**:
   ros__parameters:
     sample_time: 0.01
@@ -30,13 +33,13 @@ plant:
     duration: 20.0
 estimator:
   ros__parameters:
-    model: quadratic
-    output: newton
+    model: tracking
     forgetting: 0.05
     distance_forgetting: 0.3
-    initial_covariance: 1000000.0
     trust_radius: 2.0
-    input_lag: 0.1
+    input_lags: [0.1]
+    level_memory: 2.0
+    short_forgetting: 0.5
 controller:
   ros__parameters:
     gain: 10.0

@@ -1,4 +1,4 @@
-# Scalar static map (paper VI-A), the rlses_ros default RLS-ES design.
+# Scalar static map (paper VI-A), the rlses_ros default RLS-ES design (model: tracking).
 # Map y = 10 (1.05 (1 - e^{-23 u}) - 0.52 u): maximum at u* = ln(k1 k2/k3)/k2 = 0.16688,
 # y* = 9.4061. The paper's "theta* = 0.3, y* = 8.85" is not on this map (y(0.3) = 8.93).
 # Kept from the paper: theta0 0.01, noise sigma 0.05, the map constants. Sample time 0.01 s
@@ -6,25 +6,19 @@
 # Replaced, because the paper's scalar scheme cannot work as written (docs/paper_reproduction.md):
 # - dither 0.02 sin 30t: the paper's scalar scheme has none, and with h(0) = 0, phi = 0 and
 #   nothing ever moves. 0.02 costs 1/4 |h''| a^2 = 0.13 % of y* (target: y_loss <= 0.5 %).
-#   30 rad/s (the paper's vector example uses 7 and 10): about 5 dither periods per second
-#   of data, so the local model is identified during the approach; a static map allows any
-#   frequency the sampling resolves.
-# - model quadratic: the same RLS (eqs. siso_static_rls1-3, sampled exactly) fits
-#   y = c + g d + h d^2/2 around theta_hat (d = theta - theta_hat), re-centred exactly as
-#   theta_hat moves. The curvature is learned mostly from the path theta_hat travels.
-# - output newton: the estimator publishes the step -g/h (capped at trust_radius = 4 dither
-#   amplitudes, uphill when h is not clearly negative) in place of the gradient, so the
-#   controller law theta_hat' = k * (estimator output) is unchanged and k is a rate (1/s):
-#   the same k = 10 works for any curvature.
-# - forgetting beta 0.05 1/s (the paper's 0.98 forgets the data of the approach too slowly
-#   for a quadratic fit of this exponential map but far too fast to average the noise at
-#   rest) plus distance_forgetting 0.3 per dither amplitude theta_hat moves: memory is short
-#   while moving (the local model stays local) and long at rest (20 s: noise is averaged).
-#   beta 0.2 (until 2026-12-12) gave the same median but a worst case of 17.8 s: a noise
-#   excursion out of the +-2 % band late in the run; 0.05: worst 1.3 s (20 seeds).
-# - P0 = 1e6 I: a vague prior (the paper's p0 = 1e3 belongs to its linear model).
-# Measured (20 seeds, benchmarks/monte_carlo.py): settle (+-2 %) median 0.48 s, worst 1.26 s,
-# y_loss 0.13 %.
+# - model tracking: the same RLS (eqs. siso_static_rls1-3, sampled exactly) fits a local
+#   quadratic y = c + g d + h (d^2/2 - 1/4) around theta_hat in dither units, re-centred
+#   exactly as theta_hat moves, publishes the safeguarded Newton step (capped at
+#   trust_radius = 4 dither amplitudes), so the controller law theta_hat' = k * output is
+#   unchanged and k = 10 1/s is a rate. What makes it track (every default of
+#   rls_estimator, the same on every static map): the level c has its own 0.2 s memory
+#   (output offsets and drifts), a short-memory twin (0.5 s) against which a change test
+#   runs at rest (a moved optimum restarts the fit), the level's prior mean is the first
+#   sample (large y*).
+# - forgetting beta 0.05 1/s plus distance_forgetting 0.3 per dither amplitude theta_hat
+#   moves: memory is short while moving (the local model stays local) and long at rest
+#   (20 s: noise is averaged).
+# Measured: docs/paper_reproduction.md (benchmarks/monte_carlo.py, benchmarks/tracking.py).
 /**:
   ros__parameters:
     sample_time: 0.01
@@ -43,11 +37,9 @@ plant:
     duration: 20.0
 estimator:
   ros__parameters:
-    model: quadratic
-    output: newton
+    model: tracking
     forgetting: 0.05
     distance_forgetting: 0.3
-    initial_covariance: 1000000.0
     trust_radius: 4.0
 controller:
   ros__parameters:

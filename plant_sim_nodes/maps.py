@@ -15,6 +15,8 @@ The entry point is either
   - ``paper_vector`` (VI-B): :math:`y = \sum_i a\,2 m^*_i u^*_i u_i/(u^{*2}_i + u_i^2)`,
     maximum y* = a sum m*_i at u = u*;
   - ``quadratic``: :math:`y = y^* - \tfrac12 \sum_i c_i (u_i - u^*_i)^2`;
+  - ``power``: :math:`y = y^* - \sum_i c_i |u_i - u^*_i|^p` (``exponent`` p; p = 4: a
+    flat top, whose curvature vanishes at the maximum);
   - ``rotated_quadratic``: :math:`y = y^* - \tfrac12 (u - u^*)^T Q\,\mathrm{diag}(c)\,Q^T
     (u - u^*)`, a full Hessian with eigenvalues c_i: Q is the product of the plane rotations
     by ``rotation`` rad in the planes (0, 1), (1, 2), ..., (N-2, N-1).
@@ -39,7 +41,7 @@ from .plant import Plant, PLANT_PARAMS, PlantParameterError
 
 __all__ = ['MAP_GROUP', 'MapModel', 'StaticMapPlant', 'available_maps', 'load_map',
            'MAP_PARAMS', 'STATIC_MAP_PLANT', 'paper_scalar', 'paper_vector', 'quadratic',
-           'rotated_quadratic', 'rotation_matrix', 'build_static_map_plant']
+           'rotated_quadratic', 'power', 'rotation_matrix', 'build_static_map_plant']
 
 #: entry point group of the maps
 MAP_GROUP = 'rlses_ros.maps'
@@ -130,6 +132,19 @@ def _quadratic_optimum(p):
     return np.asarray(p['u_star'], dtype=float).copy(), float(p['y_star'])
 
 
+def _check_power(p):
+    n = _check_quadratic(p)
+    if not float(np.atleast_1d(p['exponent'])[0]) > 1.0:
+        raise PlantParameterError(f"exponent: {p['exponent']!r} is out of range: must be > 1")
+    return n
+
+
+def _power_value(u, t, p):
+    us = np.asarray(p['u_star'], dtype=float)
+    c = np.broadcast_to(np.asarray(p['curvature'], dtype=float), us.shape)
+    return float(p['y_star'] - np.sum(c * np.abs(u - us) ** p['exponent']))
+
+
 def rotation_matrix(n, angle):
     """Return Q = G(0, 1) G(1, 2) ... G(n-2, n-1), plane rotations by ``angle`` rad."""
     q = np.eye(n)
@@ -168,6 +183,8 @@ paper_vector = MapModel('paper_vector', {'a': 1.0, 'm_star': [5.0, 9.0], 'u_star
                         _vector_value, _vector_optimum, _check_vector)
 quadratic = MapModel('quadratic', {'y_star': 0.0, 'curvature': [1.0], 'u_star': [0.0]},
                      _quadratic_value, _quadratic_optimum, _check_quadratic)
+power = MapModel('power', {'y_star': 0.0, 'curvature': [1.0], 'u_star': [0.0], 'exponent': 4.0},
+                 _power_value, _quadratic_optimum, _check_power)
 rotated_quadratic = MapModel(
     'rotated_quadratic', {'y_star': 0.0, 'curvature': [1.0, 10.0], 'u_star': [0.0, 0.0],
                           'rotation': 0.5},
@@ -228,7 +245,7 @@ class StaticMapPlant(Plant):
                 f'{sorted(unknown)[0]}: is not a parameter of map {model.name!r}: allowed '
                 f'{sorted(p)}')
         p.update({k: v for k, v in params.items() if v is not None})
-        for key in ('gain', 'k1', 'k2', 'k3', 'a', 'y_star', 'rotation'):
+        for key in ('gain', 'k1', 'k2', 'k3', 'a', 'y_star', 'rotation', 'exponent'):
             if key in p:
                 p[key] = float(np.atleast_1d(p[key])[0])
         self.map = model.name
@@ -305,10 +322,12 @@ MAP_PARAMS = [
     ParamSpec('m_star', [], 'paper_vector: peak values m*_i (empty: [5, 9])', 'double_array'),
     ParamSpec('u_star', [], 'paper_vector / quadratic / your map: maximiser (empty: map '
               'default)', 'double_array'),
-    ParamSpec('curvature', [], 'quadratic: curvatures c_i > 0 (empty: 1 each); '
+    ParamSpec('curvature', [], 'quadratic, power: coefficients c_i > 0 (empty: 1 each); '
               'rotated_quadratic: the eigenvalues of its Hessian (empty: [1, 10])',
               'double_array', low=0.0, low_open=True),
     ParamSpec('y_star', 0.0, 'quadratic / your map: maximum value (your map, 0: h(u_star))'),
+    ParamSpec('exponent', 4.0, 'power: the exponent p of y = y* - sum c_i |u_i - u*_i|^p',
+              low=1.0, low_open=True),
     ParamSpec('rotation', 0.5, 'rotated_quadratic: angle (rad) of the plane rotations of its '
               'Hessian'),
 ] + CHANGE_PARAMS

@@ -266,7 +266,8 @@ controller:
 """
 
 
-_EST = {'rls_estimator': '{forgetting: 2.0, initial_covariance: 10.0, filter_frequency: 1.0}',
+_EST = {'rls_estimator': '{model: quadratic, forgetting: 2.0, initial_covariance: 10.0, '
+                         'filter_frequency: 1.0}',
         'demod_estimator': '{highpass_frequency: 1.0, lowpass_frequency: 1.0}'}
 
 

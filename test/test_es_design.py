@@ -33,8 +33,10 @@ plant:
     duration: {duration}{tau}
 estimator:
   ros__parameters:
+    model: {model}
     initial_covariance: {p0}
     input_lag: {lag}
+    input_lags: [{lag}]
 """
 
 
@@ -44,12 +46,18 @@ def cfg(name):
 
 
 def quadratic(n=1, u_star=(0.3,), curvature=100.0, theta0=None, amplitude=0.02,
-              duration=3.0, p0=1e6, lag=0.0, plant='static_map_plant', extra=()):
-    """Return a noise-free quadratic-map scenario (defaults of every other parameter)."""
+              duration=3.0, p0=1e6, lag=0.0, plant='static_map_plant', extra=(),
+              model='tracking'):
+    """
+    Return a noise-free quadratic-map scenario (defaults of every other parameter).
+
+    ``model`` 'quadratic' pins properties of the local quadratic model without the tracking
+    additions (its P0 is ``p0``, its lag ``lag``).
+    """
     theta0 = [0.0] * n if theta0 is None else list(theta0)
     text = QUADRATIC.format(theta0=theta0, amplitude=[amplitude] * n, u_star=list(u_star),
                             curvature=[curvature] * n, duration=duration, p0=p0, lag=lag,
-                            plant=plant,
+                            plant=plant, model=model,
                             tau='\n    tau: 0.1' if plant == 'dynamic_plant' else '')
     sc = load_scenario(text, text=True)
     return sc.with_overrides(list(extra)) if extra else sc
@@ -141,7 +149,7 @@ def test_newton_step_is_the_distance_to_the_optimum():
     prior is made vague (P0 1e12): the default P0 1e6 acts on coefficients in theta units
     and biases the curvature by ~0.5 % here (see docs/paper_reproduction.md).
     """
-    r = simulate(quadratic(p0=1e12), seed=1)
+    r = simulate(quadratic(p0=1e12, model='quadratic'), seed=1)
     err = 0.3 - r.theta_hat[:, 0]
     inside = (np.abs(err) > 1e-5) & (np.abs(err) < 2 * 0.02) & (r.t > 0.3)
     assert inside.sum() > 50
@@ -178,7 +186,7 @@ def _replay(scenario, r, **override):
 def test_input_lag_model_is_exact_on_a_dynamic_quadratic_plant():
     """Lag plant x' = (theta - x)/tau, y = h(x) quadratic: input_lag = tau is exact."""
     sc = quadratic(duration=3.0, p0=1e12, lag=0.1, plant='dynamic_plant',
-                   extra=['/**.dither_frequency=[3.0]'])
+                   extra=['/**.dither_frequency=[3.0]'], model='quadratic')
     r = simulate(sc, seed=1)
     est, res = _replay(sc, r)
     assert np.max(res[100:]) < 1e-6                      # the data fit the lagged model

@@ -1,21 +1,24 @@
 """
-``rls_estimator``: its parameter table and the builder of its two models.
+``rls_estimator``: its parameter table and the builder of its three models.
 
-``model: quadratic`` (default) builds the rlses_ros design
+``model: tracking`` (default) builds the rlses_ros design
+(:class:`~rlses_ros.core.rls_tracking.TrackingRLSEstimator`); ``model: quadratic`` its
+predecessor without a level of its own, change detection or lag models
 (:class:`~rlses_ros.core.rls_quadratic.QuadraticRLSEstimator`); ``model: linear`` the
 paper's scheme (:class:`~rlses_ros.core.rls_linear.LinearRLSEstimator`).  Parameters of the
-other model are accepted and ignored, so one scenario can switch with ``model`` alone.
+other models are accepted and ignored, so one scenario can switch with ``model`` alone.
 """
 
 from .errors import ParameterRangeError
 from .params import ParamSpec
 from .rls_linear import LinearRLSEstimator, REGRESSORS
 from .rls_quadratic import HESSIANS, OUTPUTS, QuadraticRLSEstimator
+from .rls_tracking import TrackingRLSEstimator
 
 __all__ = ['PARAMS', 'MODELS', 'build']
 
 #: 'linear': the paper's z = h' phi; 'quadratic': the local quadratic model
-MODELS = ('linear', 'quadratic')
+MODELS = ('linear', 'quadratic', 'tracking')
 
 #: parameters of ``rls_estimator`` besides the common ones
 PARAMS = [
@@ -29,9 +32,10 @@ PARAMS = [
     ParamSpec('initial_gradient', [], 'h_theta(0) (empty: zeros)', 'double_array'),
     ParamSpec('regressor', 'filtered', "'filtered' (eq. z,phi) or 'difference' (eq. z_ydot)",
               'string', choices=REGRESSORS),
-    ParamSpec('model', 'quadratic', "'linear': the paper's z = h' phi; 'quadratic': local "
+    ParamSpec('model', 'tracking', "'linear': the paper's z = h' phi; 'quadratic': local "
               'quadratic model y = c + g delta + delta H delta / 2 around theta_hat = '
-              'theta - S(t)', 'string', choices=MODELS),
+              "theta - S(t); 'tracking' (default): the quadratic model with a level of its "
+              'own, change detection and a bank of lag models', 'string', choices=MODELS),
     ParamSpec('output', 'newton', "'gradient': publish h_theta (the paper); 'newton': "
               "publish the safeguarded Newton step -H^-1 h_theta (model 'quadratic')",
               'string', choices=OUTPUTS),
@@ -45,6 +49,29 @@ PARAMS = [
     ParamSpec('input_lag', 0.0, 'quadratic model: time constant (s) of the input lag of a '
               'dynamic plant; y is regressed on theta seen through 1/(tau s + 1) (0: static '
               'map)', low=0.0),
+    ParamSpec('short_forgetting', 2.0, "model 'tracking': forgetting (1/s) of the "
+              'short-memory twin that the change test compares with', low=0.0, low_open=True),
+    ParamSpec('level_memory', 0.2, "model 'tracking': memory (s) of the output level (a "
+              'random walk; 0: it forgets like the other coefficients)', low=0.0),
+    ParamSpec('gradient_prior', 400.0, "model 'tracking': prior variance of the gradient "
+              'coefficients (dither units, RLS units)', low=0.0, low_open=True),
+    ParamSpec('curvature_prior', 0.16, "model 'tracking': prior variance of the curvature "
+              'coefficients (dither units; small: the curvature is learnt from the path)',
+              low=0.0, low_open=True),
+    ParamSpec('change_threshold', 5.0, "model 'tracking': z-score of the change test "
+              '(0: no change detection)', low=0.0),
+    ParamSpec('step_significance', 0.0, "model 'tracking': a step of unknown curvature is "
+              'taken only while the gradient is this many standard errors from 0 (0: off)',
+              low=0.0),
+    ParamSpec('identify_periods', 0, "model 'tracking': dither periods of data before the "
+              'first step, and after a detected change (0: none)', 'int', low=0, high=100),
+    ParamSpec('input_lags', [0.0], "model 'tracking': time constants (s) of the bank of lag "
+              'models; the one that predicts y best publishes (0: static map)',
+              'double_array', low=0.0),
+    ParamSpec('lag_selection_memory', 2.0, "model 'tracking': memory (s) of the lag "
+              'selection score', low=0.0, low_open=True),
+    ParamSpec('noise_memory', 5.0, "model 'tracking': memory (s) of the noise estimate",
+              low=0.0, low_open=True),
 ]
 
 
@@ -64,6 +91,16 @@ def build(p):
             n, T, forgetting=p['forgetting'], initial_covariance=p['initial_covariance'],
             filter_frequency=p['filter_frequency'], covariance_max=p['covariance_max'] or None,
             initial_gradient=_given(p['initial_gradient']), regressor=p['regressor'])
+    if p['model'] == 'tracking':
+        return TrackingRLSEstimator(
+            n, T, forgetting=p['forgetting'], short_forgetting=p['short_forgetting'],
+            level_memory=p['level_memory'], gradient_prior=p['gradient_prior'],
+            curvature_prior=p['curvature_prior'], hessian=p['hessian'],
+            trust_radius=p['trust_radius'], distance_forgetting=p['distance_forgetting'],
+            change_threshold=p['change_threshold'],
+            step_significance=p['step_significance'],
+            identify_periods=p['identify_periods'], input_lags=p['input_lags'],
+            lag_selection_memory=p['lag_selection_memory'], noise_memory=p['noise_memory'])
     return QuadraticRLSEstimator(
         n, T, forgetting=p['forgetting'], initial_covariance=p['initial_covariance'],
         covariance_max=p['covariance_max'] or None,

@@ -84,9 +84,10 @@ class EstimatorNode(ESNode):
         p = self.p
         dither = Dither(self.n, p['dither_amplitude'] or None, p['dither_frequency'] or None,
                         p['dither_phase'] or None)
-        if getattr(self.core, 'model', '') == 'quadratic' and np.any(dither.amplitude <= 0):
+        model = getattr(self.core, 'model', '')
+        if model in ('quadratic', 'tracking') and np.any(dither.amplitude <= 0):
             raise ParameterRangeError(
-                "dither_amplitude: every entry must be > 0 with model: 'quadratic' "
+                f"dither_amplitude: every entry must be > 0 with model: '{model}' "
                 '(the dither excites the local model and sets its units)')
         return dither
 
@@ -206,8 +207,9 @@ class EstimatorNode(ESNode):
     def note_covariance(self):
         """Keep the peak of tr(P) (RLS), reported in /diagnostics."""
         rls = getattr(self.core, 'rls', None)
-        if rls is not None:
-            trace = float(np.trace(rls.P))
+        cov = rls.P if rls is not None else getattr(self.core, 'covariance', None)
+        if cov is not None:
+            trace = float(np.trace(cov))
             if trace > self.trace_peak:
                 self.trace_peak = trace
 
@@ -243,6 +245,12 @@ class EstimatorNode(ESNode):
     def diagnostic_values(self):
         """Estimate, and for RLS the covariance (now and its peak) and the excitation |phi|."""
         out = {'gradient': np.array2string(self.core.output, precision=6)}
+        if getattr(self.core, 'model', '') == 'tracking':
+            core = self.core
+            out['covariance_trace'] = f'{np.trace(core.covariance):.6g}'
+            out['changes_detected'] = core.restarts
+            out['level_jumps'] = core.level_jumps
+            out['lag_model'] = f'{core.lag:g}'
         rls = getattr(self.core, 'rls', None)
         if rls is not None:
             out['covariance_trace'] = f'{np.trace(rls.P):.6g}'

@@ -1,0 +1,437 @@
+r"""
+The tracking RLS-ES (``model: tracking``): local quadratic models that follow a changing plant.
+
+What it estimates.  As :mod:`rlses_ros.core.rls_quadratic`, a local quadratic model of the
+map around the current estimate, fitted by the paper's RLS (eqs. siso_static_rls1-3 /
+11-31, sampled exactly), here in *dither units* (:math:`\delta_i = (\theta_i -
+\hat\theta_i)/a_i`, coefficients :math:`g_i a_i`, :math:`H_{ij} a_i a_j`: every coefficient
+in units of y, so the behaviour does not depend on the units of theta) and with the
+quadratic regressors centred on their mean over the dither (:math:`\delta_i^2/2 - 1/4`):
+
+.. math:: y \approx \bar c + g^T\delta + \sum_i H_{ii}(\delta_i^2/2 - 1/4)
+          + \sum_{i<j} H_{ij}\delta_i\delta_j ,
+
+so that the constant :math:`\bar c` (the mean output over the dither, the *level*) is
+orthogonal to every other regressor while theta_hat rests: a change of the output level
+cannot leak into g or H.
+
+What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Tracking"):
+
+1. The level has its own memory: a random walk :math:`\bar c_{k+1} = \bar c_k + w_k`, so a
+   sensor offset or a drift of y is absorbed by :math:`\bar c` within ``level_memory``
+   seconds (Kalman gain of the level about T / level_memory) while g and H keep their long
+   memory.
+2. A prior that does not bias against large y*: the level's prior mean is the first sample
+   y_0; the other coefficients start at 0 with the vague prior p0 (``initial_covariance``),
+   the curvature with ``curvature_prior`` (a small variance: the curvature is learnt from
+   the path theta_hat travels, not from the weak curvature signal of the dither, which is
+   what lets theta_hat approach an optimum at full speed).
+3. Change detection with a fresh start: a twin RLS with a short memory (``short_forgetting``)
+   runs on the same data; while theta_hat rests, a Wald test compares the two gradient
+   estimates, :math:`W = \Delta g^T (\hat\sigma^2 w P^{(s)}_{gg})^{-1}\Delta g`; above the
+   :math:`\chi^2_N` quantile of z-score ``change_threshold`` the plant has changed and both
+   twins start afresh at the current point (level prior y_k, P = P0), so the old data stop
+   pulling theta_hat back to the old optimum.
+4. No Newton step before the model is identified: no step until the RLS has more samples
+   than coefficients, and (``start_significance`` z0 > 0) until the gradient is once
+   significant, :math:`|g| > z_0 \hat\sigma \sqrt{w\,u^T P_{gg} u}`, so a start at the optimum
+   is not kicked away by the first noisy gradients.
+5. Dynamic plants: a bank of lag models (``input_lags``: y regressed on theta seen through
+   :math:`1/(\tau_m s + 1)`, exact for a first-order input lag), the one with the smallest
+   exponentially weighted squared prediction error (memory ``lag_selection_memory``)
+   publishes, so the plant's time constant is chosen from the data, not given.
+
+The noise level :math:`\hat\sigma^2` is a difference-based estimate,
+:math:`\hat\sigma^2 = \overline{(e_k - e_{k-1})^2}/2` of the a-priori prediction errors e of
+the long model (memory ``noise_memory``): white measurement noise counts fully, the slowly
+varying misfit of a quadratic on a map that is not quadratic hardly at all.
+
+Per-step equations (model m of the lag bank, twin b = long / short; arrays of shape
+(2, M, ...)):
+
+.. math::
+
+    x^{(m)}_k &= \mathrm{lag}_{\tau_m}[\theta]_k,\;
+        s^{(m)}_k = \mathrm{lag}_{\tau_m}[S]_k
+        && \text{(state before theta_k acts; } \tau_m = 0\text{: } \theta_k, S_k)\\
+    c^{(m)}_k &= x^{(m)}_k - s^{(m)}_k, \quad d = (c_k - c_{k-1})/a,
+        \quad \delta = s_k/a && \text{(centre, its move, the dither; dither units)}\\
+    \hat h &\leftarrow A(d)\hat h, \quad P \leftarrow A(d) P A(d)^T e^{\gamma |d|}
+        && \text{(re-centre exactly; forget by distance)}\\
+    \phi &= [1, \delta, \delta_i^2/2 - 1/4, \delta_i\delta_j]\\
+    \bar P &= P/\lambda_b + q\,e_0 e_0^T, \quad \lambda_b = e^{-\beta_b T},\;
+        q = (T/\tau_c)^2 / w && \text{(forgetting; level random walk)}\\
+    e &= y_k - \phi^T \hat h, \quad K = \bar P\phi/(1/w + \phi^T\bar P\phi)
+        && \text{(eq. siso_static_rls31)}\\
+    \hat h &\leftarrow \hat h + K e, \quad P \leftarrow \bar P - K\phi^T\bar P
+        && \text{(eqs. siso_static_rls11, 21)}
+
+then the noise estimate, the change test and the step of the selected model: the
+safeguarded Newton step of :mod:`~rlses_ros.core.rls_quadratic` in dither units,
+:math:`\Delta = V\,\mathrm{diag}(1/\max(-\lambda_i, |g|/R))\,V^T g` for :math:`H =
+V\,\mathrm{diag}(\lambda)V^T`, published in theta units, :math:`a\circ\Delta` (so the
+controller law :math:`\dot{\hat\theta} = k\cdot` output is unchanged).
+"""
+
+import numpy as np
+
+from .errors import DimensionError, ParameterRangeError
+from .filters import check_positive
+from .rls_quadratic import HESSIANS, quadratic_layout
+
+__all__ = ['TrackingRLSEstimator', 'chi2_quantile', 'LEVEL_PRIOR']
+
+#: prior variance of the level (its prior mean is the first sample): vague
+LEVEL_PRIOR = 1e6
+
+
+def chi2_quantile(dof, z):
+    """Return the chi^2(dof) quantile at the normal z-score z (Wilson-Hilferty)."""
+    q = float(dof)
+    return q * (1.0 - 2.0 / (9.0 * q) + z * np.sqrt(2.0 / (9.0 * q))) ** 3
+
+
+class TrackingRLSEstimator:
+    """
+    Local quadratic RLS models with a level of their own, change detection and lag models.
+
+    Parameters
+    ----------
+    dimension : int
+        N.
+    sample_time : float
+        T in s.
+    forgetting, short_forgetting : float
+        beta of the long model and of its short twin (1/s).
+    level_memory : float
+        Memory (s) of the output level (0: the level forgets like the rest).
+    initial_covariance, curvature_prior : float
+        P0 of the level and gradient, and of the curvature coefficients (dither units).
+    hessian : str
+        'full' or 'diagonal'.
+    trust_radius : float
+        R, cap on the step in dither amplitudes.
+    distance_forgetting : float
+        gamma per dither amplitude theta_hat moves.
+    change_threshold : float
+        z-score of the change test (0: no change detection).
+    start_significance : float
+        z0: no step until the gradient is once this significant (0: off).
+    input_lags : list
+        Time constants (s) of the lag models (0: static map).
+    lag_selection_memory, noise_memory : float
+        Memories (s) of the lag selection score and of the noise estimate.
+
+    Attributes
+    ----------
+    x, P : ndarray (2, M, p), (2, M, p, p)
+        Coefficients and covariances: [long, short] twin x lag model.
+    selected : int
+        The lag model that publishes.
+    restarts : int
+        Changes detected.
+
+    """
+
+    model = 'tracking'
+
+    def __init__(self, dimension, sample_time, *, forgetting=0.05, short_forgetting=2.0,
+                 level_memory=0.2, gradient_prior=400.0, curvature_prior=0.16,
+                 hessian='full', trust_radius=4.0, distance_forgetting=0.3,
+                 change_threshold=5.0, step_significance=0.0, identify_periods=0,
+                 input_lags=(0.0,), lag_selection_memory=2.0, noise_memory=5.0):
+        self.n = n = int(dimension)
+        self.sample_time = T = check_positive('sample_time', sample_time)
+        if hessian not in HESSIANS:
+            raise ParameterRangeError(
+                f"hessian: {hessian!r} is not allowed: must be 'full' or 'diagonal'")
+        self.hessian = hessian
+        self.pairs = quadratic_layout(n, hessian)
+        self.p = p = 1 + n + len(self.pairs)
+        self.diag = np.array([i == j for i, j in self.pairs])
+        self.pi = np.array([i for i, _ in self.pairs], dtype=int)
+        self.pj = np.array([j for _, j in self.pairs], dtype=int)
+        beta = check_positive('forgetting', forgetting)
+        beta_s = check_positive('short_forgetting', short_forgetting)
+        self.lam = np.exp(-np.array([beta, beta_s]) * T)             # lambda_b = e^{-beta_b T}
+        self.w = -np.expm1(-beta * T) / beta                         # sample weight w
+        tau_c = float(level_memory)
+        if not np.isfinite(tau_c) or tau_c < 0:
+            raise ParameterRangeError(
+                f'level_memory: {level_memory!r} is out of range: must be >= 0')
+        self.q_level = (T / tau_c) ** 2 / self.w if tau_c > 0 else 0.0   # q = r (T/tau_c)^2
+        prior = np.full(p, LEVEL_PRIOR)
+        prior[1:1 + n] = check_positive('gradient_prior', gradient_prior)
+        prior[1 + n:] = check_positive('curvature_prior', curvature_prior)
+        self.P0 = np.diag(prior)
+        self.trust_radius = check_positive('trust_radius', trust_radius)
+        self.gamma = float(distance_forgetting)
+        if not np.isfinite(self.gamma) or self.gamma < 0:
+            raise ParameterRangeError(f'distance_forgetting: {distance_forgetting!r} is out '
+                                      'of range: must be >= 0')
+        self.change_threshold = float(change_threshold)
+        self.w_threshold = chi2_quantile(n, self.change_threshold) if self.change_threshold \
+            else np.inf
+        self.z0 = float(step_significance)
+        self.identify_periods = int(identify_periods)
+        lags = np.atleast_1d(np.asarray(input_lags, dtype=float))
+        if lags.size < 1 or np.any(lags < 0) or not np.all(np.isfinite(lags)):
+            raise ParameterRangeError(
+                f'input_lags: {lags.tolist()} is out of range: every entry must be >= 0')
+        self.lags = lags
+        self.m = lags.size
+        self.lagged = lags > 0
+        safe = np.where(self.lagged, lags, 1.0)
+        self.alpha = np.where(self.lagged, -np.expm1(-T / safe), 0.0)  # 1 - e^{-T/tau}
+        self.lam_sel = np.exp(-T / check_positive('lag_selection_memory',
+                                                  lag_selection_memory))
+        self.lam_n = np.exp(-T / check_positive('noise_memory', noise_memory))
+        self.rest_motion = 0.05           # dither amplitudes per step: theta_hat at rest
+        self.jump_hold = 0.5 / T          # samples after a level jump before the next one
+        self._a = np.ones(n)
+        self.reset()
+
+    # -- state --------------------------------------------------------------------------------
+    def reset(self):
+        """Restore the initial state (no data, the lag filters at rest)."""
+        m, n, p = self.m, self.n, self.p
+        self.x = np.zeros((2, m, p))
+        self.P = np.broadcast_to(self.P0, (2, m, p, p)).copy()
+        self.lag_state = np.zeros((2, m, n))         # lagged theta, lagged dither
+        self.centre = np.full((m, n), np.nan)
+        self.count = np.zeros(m)                     # samples since the (re)start
+        self.noise_sums = np.zeros((2, m))           # sum of (e_k - e_{k-1})^2/2, weight
+        self.e_prev = np.full(m, np.nan)
+        self.score = np.zeros(m)
+        self.half_periods = np.zeros((m, n))          # dither sign changes since the start
+        self.last_sign = np.zeros(n)
+        self.step = np.zeros(n)
+        self.selected = 0
+        self.restarts = 0
+        self.level_jumps = 0
+        self.since_jump = np.full(m, np.inf)          # samples since the last level jump
+        self.phi = np.zeros((m, p))
+        self.first = True
+
+    _STATE = ('x', 'P', 'lag_state', 'centre', 'count', 'noise_sums', 'e_prev', 'score',
+              'half_periods', 'last_sign', 'since_jump', 'step', 'phi')
+
+    def state(self):
+        """Return every evolving array (copies), for a parameter change."""
+        out = {k: getattr(self, k).copy() for k in self._STATE}
+        out.update(selected=self.selected, restarts=self.restarts, first=self.first)
+        return out
+
+    def set_state(self, state, covariance=True):
+        """Continue from :meth:`state` of an estimator with the same layout."""
+        if np.shape(state['x']) != self.x.shape:
+            raise DimensionError('the model has another number of coefficients: starting afresh')
+        P = self.P
+        for key in self._STATE:
+            setattr(self, key, np.array(state[key]))
+        self.selected, self.restarts = state['selected'], state['restarts']
+        self.first = state['first']
+        if not covariance:
+            self.P = P
+
+    # -- the model -------------------------------------------------------------------------------
+    def regressor(self, delta):
+        """Return phi (M, p) = [1, delta, delta_i^2/2 - 1/4 | delta_i delta_j], dither units."""
+        quad = delta[:, self.pi] * delta[:, self.pj]
+        quad = np.where(self.diag, 0.5 * quad - 0.25, quad)
+        return np.concatenate([np.ones((delta.shape[0], 1)), delta, quad], axis=1)
+
+    def shift_matrices(self, d):
+        r"""Return A (M, p, p), x' = A x for the centre moving by d (M, N), dither units."""
+        m, n, p = self.m, self.n, self.p
+        A = np.broadcast_to(np.eye(p), (m, p, p)).copy()
+        A[:, 0, 1:1 + n] = d                                         # c' += g'd
+        cols = 1 + n + np.arange(len(self.pairs))
+        di, dj = d[:, self.pi], d[:, self.pj]
+        A[:, 0, cols] = np.where(self.diag, 0.5 * di * dj, di * dj)  # c' += d'Hd/2
+        rows = np.arange(m)[:, None]
+        A[rows, 1 + self.pi, cols] = dj                              # g_i' += H_ij d_j
+        A[rows, 1 + self.pj, cols] = np.where(self.diag, dj, di)     # g_j' += H_ji d_i
+        return A
+
+    def unpack(self, x):
+        """Return (g, H) of coefficients x (..., p), dither units."""
+        n = self.n
+        H = np.zeros(x.shape[:-1] + (n, n))
+        H[..., self.pi, self.pj] = x[..., 1 + n:]
+        H[..., self.pj, self.pi] = x[..., 1 + n:]
+        return x[..., 1:1 + n], H
+
+    def noise(self):
+        """Return sigma^2 estimates (M,): (e_k - e_{k-1})^2 / 2 averaged (inf: too few)."""
+        total, weight = self.noise_sums
+        with np.errstate(divide='ignore', invalid='ignore'):
+            return np.where(weight > 3.0, total / weight, np.inf)
+
+    def newton(self, g, H, se=0.0):
+        """
+        Safeguarded Newton step (dither units): uphill, at most trust_radius long.
+
+        Along each eigenvector v of H the step is (v'g) / max(-lam, |g|/R): the Newton step
+        where the curvature is clearly negative, a step of R in the gradient's direction
+        where it is not.  With ``step_significance`` z0 > 0 the latter is taken only while
+        the gradient is more than z0 standard errors ``se`` from 0.
+        """
+        gn = float(np.linalg.norm(g))
+        if gn == 0.0 or not np.all(np.isfinite(H)):
+            return np.zeros(self.n)
+        lam, V = np.linalg.eigh(H)
+        floor = gn / self.trust_radius
+        mag = np.maximum(-lam, floor)                                # -lam, floored
+        step = (V.T @ g) / mag
+        if self.z0 > 0 and not gn > self.z0 * se:
+            step = np.where(-lam >= floor, step, 0.0)                # not on noise alone
+        return V @ step
+
+    # -- interface ------------------------------------------------------------------------------
+    @property
+    def gradient(self):
+        """Return the gradient estimate g (theta units) of the publishing model."""
+        return self.unpack(self.x[0, self.selected])[0] / self._a
+
+    @property
+    def curvature(self):
+        """Return the Hessian estimate H (theta units) of the publishing model."""
+        return self.unpack(self.x[0, self.selected])[1] / np.outer(self._a, self._a)
+
+    @property
+    def output(self):
+        """Return the last step published (theta units)."""
+        return self.step.copy()
+
+    @property
+    def covariance(self):
+        """Return P of the publishing long model."""
+        return self.P[0, self.selected]
+
+    @property
+    def lag(self):
+        """Return the time constant (s) of the publishing lag model."""
+        return float(self.lags[self.selected])
+
+    def finite(self):
+        """Return True if the coefficients and covariances are finite."""
+        return bool(np.isfinite(self.x).all() and np.isfinite(self.P).all())
+
+    def update(self, t, y, theta, dither):
+        """Process step k: y_k, theta_k and its dither sample; return the output (theta units)."""
+        n, m = self.n, self.m
+        theta = np.asarray(theta, dtype=float).reshape(n)
+        a = np.asarray(dither.amplitude, dtype=float)
+        if np.any(a <= 0):
+            raise ParameterRangeError('dither_amplitude: every entry must be > 0 with model: '
+                                      "'tracking' (the dither excites the local model)")
+        self._a = a
+        sign = np.sign(dither.unit)
+        flips = (sign != 0) & (self.last_sign != 0) & (sign != self.last_sign)
+        self.half_periods += flips                                    # zero crossings
+        self.last_sign = np.where(sign != 0, sign, self.last_sign)
+        s = dither.value
+        theta_hat = theta - s
+        if self.first:
+            self.lag_state[0] = theta_hat                             # lag filters at rest
+        lagged = self.lagged[:, None]
+        xnow = np.where(lagged, self.lag_state[0], theta)             # lag[theta]_k
+        snow = np.where(lagged, self.lag_state[1], s)                 # lag[S]_k
+        self.lag_state[0] += self.alpha[:, None] * (theta - self.lag_state[0])
+        self.lag_state[1] += self.alpha[:, None] * (s - self.lag_state[1])
+        centre = xnow - snow                                          # lag[theta_hat]_k
+        moved = np.zeros(m)
+        if not self.first:
+            d = (centre - self.centre) / a                            # move, dither units
+            moved = np.linalg.norm(d, axis=1)
+            if np.any(moved > 0):
+                A = self.shift_matrices(d)
+                self.x = np.einsum('mij,bmj->bmi', A, self.x)         # h <- A h
+                self.P = A @ self.P @ np.swapaxes(A, -1, -2)          # P <- A P A'
+                if self.gamma > 0:
+                    self.P *= np.exp(self.gamma * moved)[None, :, None, None]
+        self.centre = centre
+        self.phi = phi = self.regressor(snow / a)
+        if self.first:
+            self.x[..., 0] = y                                        # level prior: y_0
+            self.first = False
+        Pb = self.P / self.lam[:, None, None, None]                   # P / lambda
+        Pb[..., 0, 0] += self.q_level                                 # level random walk
+        e = y - np.einsum('bmi,mi->bm', self.x, phi)                  # e = y - phi'h
+        sig_prev = self.noise()
+        s_l = 1.0 / self.w + np.einsum('mi,mij,mj->m', phi, Pb[0], phi)
+        jump = (np.isfinite(sig_prev) & (moved <= self.rest_motion) & (self.count > self.p + 1)
+                & (self.since_jump > self.jump_hold)
+                & (e[0] ** 2 > 25.0 * sig_prev * self.w * s_l))
+        self.since_jump = np.where(jump, 0.0, self.since_jump + 1.0)
+        if np.any(jump):                                              # |e| > 5 sigma: let the
+            Pb[:, jump, 0, 0] += self.P0[0, 0]                        # level jump at once, and
+            Pb[1, jump] = self.P0 / self.lam[1]                       # the short twin refit
+            self.x[1, jump] = self.x[0, jump]                         # from here on
+            self.level_jumps += int(np.sum(jump))
+        Pphi = np.einsum('bmij,mj->bmi', Pb, phi)
+        K = Pphi / (1.0 / self.w + np.einsum('bmi,mi->bm', Pphi, phi))[..., None]
+        self.x = self.x + K * e[..., None]                            # h += K e
+        P = Pb - K[..., :, None] * Pphi[..., None, :]                 # P -= K phi'P
+        self.P = 0.5 * (P + np.swapaxes(P, -1, -2))
+        self.count += 1.0
+        self._noise(e[0])
+        self.score = self.lam_sel * self.score + e[0] * e[0]
+        floor = (1e-6 * (1.0 + abs(y))) ** 2                         # resolution of the fit
+        sig2 = np.maximum(self.noise(), floor)
+        self._detect(y, sig2, moved)
+        self.selected = k = int(np.argmin(self.score))
+        self.step = self._step(k, sig2[k]) * a                        # theta units
+        return self.step.copy()
+
+    def _noise(self, e):
+        """Update the difference-based noise estimate with the long models' errors e (M,)."""
+        ready = (self.count > self.p + 1) & np.isfinite(self.e_prev)
+        d2 = 0.5 * (e - np.where(ready, self.e_prev, 0.0)) ** 2      # (e_k - e_{k-1})^2 / 2
+        prev = self.noise()
+        d2 = np.where(np.isfinite(prev), np.minimum(d2, 25.0 * prev), d2)   # robust
+        total, weight = self.noise_sums
+        self.noise_sums = np.where(ready, [self.lam_n * total + d2, self.lam_n * weight + 1.0],
+                                   self.noise_sums)
+        self.e_prev = e.copy()
+
+    def _detect(self, y, sig2, moved):
+        """Wald test of the twins' gradients while theta_hat rests; restart on a change."""
+        n = self.n
+        for k in range(self.m):
+            if (not np.isfinite(sig2[k]) or moved[k] > self.rest_motion
+                    or self.count[k] <= self.p + 1):
+                continue
+            delta = self.x[1, k, 1:1 + n] - self.x[0, k, 1:1 + n]
+            C = sig2[k] * self.w * self.P[1, k, 1:1 + n, 1:1 + n]
+            try:
+                W = float(delta @ np.linalg.solve(C, delta))
+            except np.linalg.LinAlgError:
+                continue
+            if W > self.w_threshold:
+                self.restarts += 1
+                self.x[:, k] = 0.0                                   # a fresh start here:
+                self.x[:, k, 0] = y                                  # level prior y_k
+                self.P[:, k] = self.P0
+                self.count[k] = 0.0
+                self.half_periods[k] = 0.0
+
+    def _step(self, k, sig2):
+        """Return the step (dither units) of lag model k (nothing before it is identified)."""
+        if np.any(self.half_periods[k] < 2 * self.identify_periods):
+            return np.zeros(self.n)                                   # not a dither period yet
+        g, H = self.unpack(self.x[0, k])
+        se = 0.0
+        if self.z0 > 0:
+            if not np.isfinite(sig2):
+                return np.zeros(self.n)
+            gn = float(np.linalg.norm(g))
+            u = g / gn if gn > 0 else np.zeros(self.n)
+            se = float(np.sqrt(max(sig2 * self.w * (
+                u @ self.P[0, k, 1:1 + self.n, 1:1 + self.n] @ u), 0.0)))
+        return self.newton(g, H, se)
+
+    def __repr__(self):
+        return (f'TrackingRLSEstimator(n={self.n}, lags={self.lags.tolist()}, '
+                f'selected={self.selected}, restarts={self.restarts})')

@@ -1,0 +1,305 @@
+"""Plants that change, the tracking metrics, the tracking RLS-ES and the Newton-based ES."""
+
+import numpy as np
+from plant_sim_nodes.abs_wheel import ABSWheel
+from plant_sim_nodes.dynamic import DynamicPlant
+from plant_sim_nodes.maps import rotation_matrix, StaticMapPlant
+from plant_sim_nodes.plant import PlantParameterError
+import pytest
+from rlses_ros.analysis.metrics import (compute_metrics, max_excursion, optimum_track,
+                                        resettle_time, settle_time, time_in_band,
+                                        tracking_rmse)
+from rlses_ros.core.braking import G, ideal_distance
+from rlses_ros.core.dither import Dither
+from rlses_ros.core.errors import ParameterRangeError
+from rlses_ros.core.newton_demod import demodulation_matrices, NewtonDemodulationEstimator
+from rlses_ros.core.registry import executable
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.core.simulator import simulate
+
+QUAD = {'u_star': [0.3], 'curvature': [100.0], 'y_star': 1.0}
+
+
+def truth(plant, t, theta):
+    """Return the noise-free truth dict of one measurement."""
+    return plant.measure(t, np.atleast_1d(theta))[1]
+
+
+# -- plants that change ----------------------------------------------------------------------
+@pytest.mark.parametrize('kind, expected', [
+    ('step', {0.0: 0.3, 4.99: 0.3, 5.0: 0.4, 9.0: 0.4}),
+    ('ramp', {0.0: 0.3, 5.0: 0.3, 7.0: 0.5, 9.5: 0.75}),
+    ('sine', {4.0: 0.3, 5.0: 0.3, 5.0 + np.pi / 4: 0.4, 5.0 + 3 * np.pi / 4: 0.2}),
+])
+def test_the_optimum_moves_as_specified(kind, expected):
+    """theta*(t) = theta*_0 + s(t), and the map is evaluated at u - s(t): y(theta*(t)) = y*."""
+    change = {'kind': kind, 'shift': [0.1], 'shift_time': 5.0, 'frequency': 2.0}
+    plant = StaticMapPlant('quadratic', change=change, **QUAD)
+    for t, star in expected.items():
+        fields = truth(plant, t, star)
+        assert fields['theta_star_0'] == pytest.approx(star, abs=1e-12)
+        assert fields['y_true'] == pytest.approx(1.0, abs=1e-12)          # at the optimum
+        assert truth(plant, t, star + 0.1)['y_true'] == pytest.approx(1.0 - 0.5, abs=1e-9)
+        assert fields['y_star'] == 1.0
+
+
+def test_the_output_offset_and_drift_appear_in_y_true_and_y_star():
+    change = {'offset': 1.0, 'drift': 0.2, 'offset_time': 2.0}
+    plant = StaticMapPlant('quadratic', change=change, **QUAD)
+    before, after = truth(plant, 1.99, 0.3), truth(plant, 4.0, 0.3)
+    assert before['y_true'] == before['y_star'] == 1.0
+    assert after['y_true'] == pytest.approx(1.0 + 1.0 + 0.2 * 2.0)       # y + o1 + d (t - to)
+    assert after['y_star'] == pytest.approx(after['y_true'])
+    assert after['theta_star_0'] == 0.3                                  # the optimum stays
+
+
+def test_no_change_evaluates_the_map_exactly_as_before():
+    plant = StaticMapPlant('paper_scalar')
+    u = np.array([0.123])
+    raw = plant.model.value(u, 0.0, plant.params)
+    assert plant.value(u, 3.0) == raw                                    # bit for bit
+
+
+def test_changes_are_validated():
+    with pytest.raises(PlantParameterError, match='optimum_shift'):
+        StaticMapPlant('quadratic', change={'kind': 'step', 'shift': []}, **QUAD)
+    with pytest.raises(PlantParameterError, match='optimum_shift_kind'):
+        StaticMapPlant('quadratic', change={'kind': 'jump', 'shift': [0.1]}, **QUAD)
+
+
+def test_dynamic_plant_and_user_maps_carry_the_moving_optimum():
+    change = {'kind': 'step', 'shift': [0.2, -0.1], 'shift_time': 1.0}
+    plant = DynamicPlant('paper_vector', tau=0.1, theta0=[0.2, 0.3], change=change)
+    assert plant.state_fields == ('x_0', 'x_1', 'theta_star_0', 'theta_star_1', 'y_star')
+    late = truth(plant, 1.5, [0.2, 0.3])
+    assert (late['theta_star_0'], late['theta_star_1']) == pytest.approx((0.4, 0.2))
+    # y = h(x - s): the state x = [0.2, 0.3] is 0.2 and 0.1 off the moved optimum
+    expected = plant.model.value(np.array([0.0, 0.4]), 0, plant.params)
+    assert late['y_true'] == pytest.approx(expected)
+
+
+def test_the_road_changes_after_the_distance_and_the_ideal_is_piecewise():
+    wheel = ABSWheel(road='wet', road_after='dry', road_change_distance=20.0, noise_sigma=0.0)
+    fields = truth(wheel, 0.0, [0.1])
+    assert (fields['mu_max'], fields['lambda_star']) == (0.8, 0.131)
+    t = 0.0
+    while wheel.x[2] < 20.0:
+        wheel.measure(t, [0.131])
+        wheel.advance(t, [0.131], 0.01)
+        t += 0.01
+    fields = truth(wheel, t, [0.17])
+    assert (fields['mu_max'], fields['lambda_star']) == (1.17, 0.17)
+    v_c2 = 30.0 ** 2 - 2 * G * 0.8 * 20.0                                # speed^2 at 20 m
+    expected = 20.0 + (v_c2 - 1.0) / (2 * G * 1.17)
+    assert wheel.ideal_distance() == pytest.approx(expected, rel=1e-12)
+    assert ideal_distance(30.0, 1.0, 0.8, G, 20.0, 1.17) == pytest.approx(expected, rel=1e-12)
+    # a change beyond the ideal stop leaves the ideal of the first road
+    assert ideal_distance(30.0, 1.0, 0.8, G, 100.0, 0.19) == ideal_distance(30.0, 1.0, 0.8)
+    with pytest.raises(PlantParameterError, match='road_after'):
+        ABSWheel(road_change_distance=10.0)
+
+
+def test_rotated_quadratic_has_the_given_eigenvalues_and_power_map_a_flat_top():
+    plant = StaticMapPlant('rotated_quadratic', u_star=[0.1, 0.2, 0.3],
+                           curvature=[1.0, 10.0, 1000.0], rotation=0.7, y_star=2.0)
+    hess = plant._eval['_hessian']
+    np.testing.assert_allclose(np.linalg.eigvalsh(hess), [1.0, 10.0, 1000.0], rtol=1e-12)
+    assert abs(hess[0, 1]) > 1.0                                          # a full Hessian
+    q = rotation_matrix(3, 0.7)
+    np.testing.assert_allclose(q @ q.T, np.eye(3), atol=1e-12)
+    d = np.array([0.01, -0.02, 0.005])
+    assert plant.value(plant.optimum()[0] + d) == pytest.approx(2.0 - 0.5 * d @ hess @ d)
+    flat = StaticMapPlant('power', u_star=[1.0], curvature=[1.0], exponent=4.0)
+    assert flat.value([0.9]) == pytest.approx(-1e-4)
+
+
+def test_a_changing_plant_runs_offline_with_its_optimum_in_the_record():
+    """plant_state carries theta_star_<i> and y_star per step; the metrics use theta*(t)."""
+    r = simulate('config/scalar_rls.yaml', seed=1, duration=1.0, overrides=[
+        'plant.optimum_shift_kind=step', 'plant.optimum_shift=[0.05]',
+        'plant.optimum_shift_time=0.5', 'plant.output_offset=2.0',
+        'plant.output_offset_time=0.5'])
+    star = optimum_track(r)
+    assert star[49, 0] == pytest.approx(0.16688, abs=1e-5)
+    assert star[50, 0] == pytest.approx(0.21688, abs=1e-5)
+    assert r.plant['y_star'][50] == pytest.approx(r.plant['y_star'][49] + 2.0)
+
+
+# -- tracking metrics ---------------------------------------------------------------------
+T5 = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+
+
+def test_tracking_metrics_by_hand():
+    star = np.array([[1.0], [1.0], [2.0], [2.0], [2.0], [2.0]])          # a step at t = 2
+    est = np.array([[1.0], [1.01], [1.2], [1.99], [2.1], [2.01]])
+    assert resettle_time(T5, est, star) == 3.0                           # inside from t = 5
+    assert time_in_band(T5, est, star) == pytest.approx(4 / 6)          # rows 0, 1, 3, 5
+    assert time_in_band(T5, est, star, start=3.0) == pytest.approx(2 / 3)
+    err = np.array([0.0, 0.01, 0.8, 0.01, 0.1, 0.01])
+    assert tracking_rmse(T5, est, star) == pytest.approx(np.sqrt(np.mean(err ** 2)))
+    assert max_excursion(T5, est, star) == pytest.approx(0.8)           # after t = 0
+    assert resettle_time(T5, est, np.ones((6, 1))) is None               # no change
+    assert max_excursion(T5, [[5.0]] * 6, star) is None                  # never in the band
+
+
+def test_settle_time_follows_the_moving_optimum():
+    star = np.array([[1.0], [1.0], [2.0], [2.0], [2.0], [2.0]])
+    est = np.array([[1.0], [1.0], [1.0], [2.0], [2.0], [2.0]])
+    assert settle_time(T5, est, star) == 3.0
+    assert settle_time(T5, est, 1.0) is None                             # constant optimum
+
+
+# -- the tracking RLS-ES (model: tracking, the default) -------------------------------------
+def quadratic_run(extra=(), duration=10.0, theta0=0.3, sigma=0.0, seed=1):
+    """Run the default static-map design on y = 1 - 50 (u - 0.3)^2 (noise-free by default)."""
+    return simulate('config/scalar_rls.yaml', seed=seed, duration=duration, overrides=[
+        'plant.map=quadratic', 'plant.u_star=[0.3]', 'plant.curvature=[100.0]',
+        'plant.y_star=1.0', f'plant.noise_sigma={sigma}', f'/**.theta0=[{theta0}]',
+        *extra])
+
+
+def test_resettles_after_an_optimum_step_about_as_fast_as_a_fresh_start():
+    """Noise-free quadratic, theta* 0.3 -> 0.6 at 5 s: the change is detected, no 20 s wait."""
+    step = quadratic_run(['plant.optimum_shift_kind=step', 'plant.optimum_shift=[0.3]',
+                          'plant.optimum_shift_time=5.0'])
+    fresh = quadratic_run(['plant.u_star=[0.6]'], duration=5.0)
+    m = compute_metrics(step)
+    st = settle_time(fresh.t, fresh.theta_hat, 0.6)
+    assert st is not None and st < 0.7
+    assert m['resettle_time'] is not None and m['resettle_time'] <= 1.5 * st
+    assert abs(step.theta_hat[-1, 0] - 0.6) < 1e-3
+
+
+def test_an_output_offset_or_drift_does_not_move_theta_hat():
+    """Once at theta*, a +1 step of y (and a drift) is absorbed by the level."""
+    for extra in (['plant.output_offset=1.0', 'plant.output_offset_time=4.0'],
+                  ['plant.output_drift=0.3', 'plant.output_offset_time=4.0']):
+        r = quadratic_run(extra, duration=8.0, theta0=0.0, sigma=0.02, seed=3)
+        late = r.t >= 4.0
+        assert np.max(np.abs(r.theta_hat[late, 0] - 0.3)) < 0.02 * 0.3, extra
+
+
+def test_the_first_step_waits_for_the_model_when_asked():
+    """identify_periods 1, step_significance 2: a noise-free start at theta* stays there."""
+    r = quadratic_run(['estimator.identify_periods=1', 'estimator.step_significance=2.0',
+                       'estimator.curvature_prior=1000000.0'], duration=3.0)
+    assert np.max(np.abs(r.theta_hat[:, 0] - 0.3)) < 0.01 * 0.02        # 1 % of a
+
+
+def test_default_start_at_the_optimum_kick_is_bounded():
+    """
+    Pin the known limitation of the defaults: a bounded start-up kick.
+
+    The path-learnt curvature lets the first steps go up to R (docs/paper_reproduction.md);
+    the kick of a noise-free start at theta* stays below 3 dither amplitudes.
+    """
+    r = quadratic_run(duration=3.0)
+    assert np.max(np.abs(r.theta_hat[:, 0] - 0.3)) < 3 * 0.02
+    assert abs(r.theta_hat[-1, 0] - 0.3) < 1e-3
+
+
+def test_level_prior_does_not_bias_against_a_large_y_star():
+    small = quadratic_run(duration=3.0, theta0=0.0)
+    large = quadratic_run(['plant.y_star=1000000000.0'], duration=3.0, theta0=0.0)
+    assert settle_time(large.t, large.theta_hat, 0.3) == pytest.approx(
+        settle_time(small.t, small.theta_hat, 0.3), abs=0.05)
+
+
+def test_tracking_state_round_trips():
+    est = executable('rls_estimator').build(
+        executable('rls_estimator').resolve({'theta0': [0.0, 0.0]}))
+    dither = Dither(2, [0.02, 0.02], [30.0, 39.0])
+    rng = np.random.default_rng(0)
+    for k in range(50):
+        t = 0.01 * k
+        est.update(t, float(rng.standard_normal()), dither.value(t), dither.sample(t))
+    copy = executable('rls_estimator').build(
+        executable('rls_estimator').resolve({'theta0': [0.0, 0.0]}))
+    copy.set_state(est.state())
+    t = 0.5
+    a = est.update(t, 0.3, dither.value(t), dither.sample(t))
+    b = copy.update(t, 0.3, dither.value(t), dither.sample(t))
+    np.testing.assert_array_equal(a, b)
+
+
+# -- Newton-based ES ------------------------------------------------------------------------------
+def test_demodulation_averages_to_the_gradient_and_the_hessian():
+    """<M y> = g and <N y> = H for y = g'S + S'HS/2 over whole periods of the dither."""
+    g, H = np.array([0.7, -0.3]), np.array([[-4.0, 1.5], [1.5, -2.0]])
+    dither = Dither(2, [0.1, 0.05], [7.0, 11.0])
+    t = np.linspace(0.0, 2 * np.pi, 4000, endpoint=False)     # a common period of 7 and 11
+    acc_g, acc_h = np.zeros(2), np.zeros((2, 2))
+    for tk in t:
+        sample = dither.sample(tk)
+        s = sample.value
+        y = g @ s + 0.5 * s @ H @ s
+        m, n = demodulation_matrices(sample.unit, sample.amplitude)
+        acc_g += m * y
+        acc_h += n * y
+    np.testing.assert_allclose(acc_g / t.size, g, atol=1e-9)
+    np.testing.assert_allclose(acc_h / t.size, H, atol=1e-9)
+
+
+def test_riccati_is_the_exact_sampled_inverse_of_the_low_passed_hessian():
+    est = NewtonDemodulationEstimator(2, 0.01, riccati_frequency=2.0,
+                                      initial_inverse_hessian=[-0.5, -0.2],
+                                      inverse_hessian_bounds=[1e-9, 1e9])
+    H = np.array([[-3.0, 0.5], [0.5, -1.0]])
+    z = np.linalg.inv(est.gamma)
+    lam = np.exp(-2.0 * 0.01)
+    for _ in range(600):
+        est.gamma = est._riccati(H)
+        z = lam * z + (1 - lam) * H                                     # Z' = -w_r (Z - H)
+        np.testing.assert_allclose(est.gamma, np.linalg.inv(z), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(est.gamma, np.linalg.inv(H), rtol=0.01)
+    assert est.projections == 0
+
+
+def test_riccati_projection_keeps_gamma_negative_definite():
+    est = NewtonDemodulationEstimator(1, 0.01, initial_inverse_hessian=[-0.1],
+                                      inverse_hessian_bounds=[1e-3, 1.0])
+    est.gamma = est._riccati(np.array([[5000.0]]))                       # wrong-sign Hessian
+    assert -1.0 <= est.gamma[0, 0] <= -1e-3 and est.projections == 1
+    with pytest.raises(ParameterRangeError, match='initial_inverse_hessian'):
+        NewtonDemodulationEstimator(1, 0.01, initial_inverse_hessian=[0.1])
+
+
+NEWTON = """
+/**:
+  ros__parameters:
+    theta0: [0.0]
+    dither_amplitude: [0.05]
+    dither_frequency: [20.0]
+rlses_run:
+  ros__parameters:
+    estimator: newton_demod_estimator
+plant:
+  ros__parameters:
+    map: quadratic
+    u_star: [0.3]
+    curvature: [{c}]
+    y_star: 1.0
+    duration: 30.0
+estimator:
+  ros__parameters:
+    highpass_frequency: 2.0
+    lowpass_frequency: 5.0
+    riccati_frequency: 1.0
+    initial_inverse_hessian: [{g0}]
+    inverse_hessian_bounds: [0.00001, 10.0]
+controller:
+  ros__parameters:
+    gain: 0.5
+"""
+
+
+def test_newton_es_converges_at_a_rate_independent_of_the_curvature():
+    """Averaged law theta_hat' = -k (theta_hat - theta*): curvature 10 and 100 alike."""
+    times = []
+    for c in (10.0, 100.0):
+        sc = load_scenario(NEWTON.format(c=c, g0=-1.0 / c), text=True)
+        r = simulate(sc, seed=1)
+        st = settle_time(r.t, r.theta_hat, 0.3, tol=0.05)
+        assert st is not None and abs(r.theta_hat[-1, 0] - 0.3) < 0.01
+        times.append(st)
+    assert max(times) / min(times) < 1.6, times
