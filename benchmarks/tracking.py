@@ -70,7 +70,7 @@ def scenario_path(study, scheme):
 
 
 def _per_component(value, n):
-    values = list(np.atleast_1d(value))
+    values = [float(v) for v in np.atleast_1d(value)]
     return values if len(values) == n else [values[0]] * n
 
 
