@@ -40,10 +40,12 @@ $(STAMP): $(BIN)/python requirements.txt requirements-dev.txt setup.py setup.cfg
 	touch $@
 
 # the paper's comparisons through the node processes (one seed, records and figures), then
-# the issue-5 target table: 20 noise seeds offline (equal to the node runs bit for bit)
+# the paper-study table: 20 noise seeds offline (equal to the node runs bit for bit), then
+# the tracking table (plants that change, lag and flatten; 20 seeds; tuning and held-out set)
 demo: venv
 	$(BIN)/rlses demo
 	$(BIN)/python benchmarks/monte_carlo.py --seeds 20
+	$(BIN)/python benchmarks/tracking.py --seeds 20
 
 # ROS_LOG_DIR: a fresh temporary folder (removed afterwards) unless one is given.
 test: venv

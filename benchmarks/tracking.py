@@ -6,7 +6,7 @@ Usage::
 
     .venv/bin/python benchmarks/tracking.py [--seeds 20] [--set tuning|held_out|all]
         [--cases NAME ...] [--schemes rls classical newton] [--processes 2]
-        [--json out.json] [--markdown out.md]
+        [--rls-set NODE.PARAM=VALUE ...] [--json out.json] [--markdown out.md]
 
 Every case is a plant of one of the four studies (scalar map, vector map, dynamic plant,
 ABS wheel) changed by plant parameters only (SPEC section 11: the optimum steps, ramps or
@@ -190,12 +190,13 @@ def evaluate(c, scheme, r):
 
 
 def _run(job):
-    name, scheme, seed, fresh = job
+    name, scheme, seed, fresh, extra = job
     c = CASE_BY_NAME[name]
     start = time.process_time()
+    extra = list(extra) if scheme == 'rls' else []
     with np.errstate(all='ignore'):
         r = simulate(scenario_path(c['study'], scheme), seed=seed,
-                     overrides=overrides(c, scheme, fresh))
+                     overrides=overrides(c, scheme, fresh) + extra)
     if fresh:
         st = settle_time(r.t, r.theta_hat, optimum_track(r))
         res = {'fresh_settle_time': _num(st)}
@@ -285,15 +286,15 @@ def fmt(key, pair):
     return f'{one(med)} / {one(worst)}'
 
 
-def run(cases, schemes, seeds, processes):
+def run(cases, schemes, seeds, processes, rls_set=()):
     """Run every case x scheme x seed; return {case: {scheme: summary}} and CPU seconds."""
     jobs = []
     for c in cases:
         for scheme in schemes:
             for s in seeds:
-                jobs.append((c['name'], scheme, s, False))
+                jobs.append((c['name'], scheme, s, False, tuple(rls_set)))
                 if c['kind'] == 'step':
-                    jobs.append((c['name'], scheme, s, True))
+                    jobs.append((c['name'], scheme, s, True, tuple(rls_set)))
     with Pool(processes) as pool:
         out = pool.map(_run, jobs, chunksize=1)
     cpu = sum(sec for _, sec in out)
@@ -338,6 +339,8 @@ def main(argv=None):
     ap.add_argument('--cases', nargs='*', default=None, help='case names (default: the set)')
     ap.add_argument('--schemes', nargs='*', default=list(SCHEMES), choices=SCHEMES)
     ap.add_argument('--processes', type=int, default=2)
+    ap.add_argument('--rls-set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                    help='override of the rls scheme only (an ablation of the design)')
     ap.add_argument('--json', default='')
     ap.add_argument('--markdown', default='')
     args = ap.parse_args(argv)
@@ -346,7 +349,7 @@ def main(argv=None):
         cases = [c for c in CASES if c['name'] in args.cases]
     seeds = list(range(1, args.seeds + 1))
     t0 = time.time()
-    table, cpu = run(cases, args.schemes, seeds, args.processes)
+    table, cpu = run(cases, args.schemes, seeds, args.processes, args.rls_set)
     wall = time.time() - t0
     md = []
     for title, group in (('tuning set', [c for c in cases if not c['held_out']]),

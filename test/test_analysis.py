@@ -232,15 +232,16 @@ def test_demo_table_compares_the_schemes_side_by_side():
     from rlses_ros.tools.demo import format_table
     text = format_table([
         ('scalar', [('RLS', {'settle_time': 0.5, 'final_error': 0.001, 'y_loss': 0.00127}),
-                    ('classical', {'settle_time': 2.0, 'final_error': 0.002, 'y_loss': 0.0013})]),
+                    ('classical', {'settle_time': 2.0, 'final_error': 0.002, 'y_loss': 0.0013}),
+                    ('Newton', {'settle_time': 5.0, 'final_error': 0.002, 'y_loss': 0.0013})]),
         ('abs', [('RLS', {'stop_distance': 59.2, 'distance_ratio': 1.034, 'stop_time': 3.77,
                           'slip_estimate_settle_time': 1.0, 'ideal_distance': 57.28}),
                  ('classical', {'stop_distance': 59.1, 'distance_ratio': 1.032,
                                 'stop_time': 3.77, 'slip_estimate_settle_time': None})])])
     lines = text.splitlines()
     assert lines[1].split() == ['scalar', 'RLS', '0.5', 's', '0.001', '0.127', '%']
-    assert 'settle_time: classical / RLS = 4.00x' in text        # 2.0 / 0.5, not 0.25x
-    assert 'slip_est(5%)' in lines[4]
-    assert lines[6].split()[:6] == ['abs', 'classical', '59.1', 'm', '1.032', 'never']
-    assert 'slip_estimate_settle_time: classical never, RLS 1 s' in text
+    assert 'settle_time: classical / RLS = 4.00x, Newton / RLS = 10.00x' in text  # not 0.25x
+    assert 'slip_est(5%)' in lines[5]
+    assert lines[7].split()[:6] == ['abs', 'classical', '59.1', 'm', '1.032', 'never']
+    assert 'slip_estimate_settle_time: classical never' in text
     assert '57.28 m' in text

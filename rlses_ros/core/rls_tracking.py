@@ -18,28 +18,32 @@ cannot leak into g or H.
 What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Tracking"):
 
 1. The level has its own memory: a random walk :math:`\bar c_{k+1} = \bar c_k + w_k`, so a
-   sensor offset or a drift of y is absorbed by :math:`\bar c` within ``level_memory``
-   seconds (Kalman gain of the level about T / level_memory) while g and H keep their long
-   memory.
+   drift of y is followed by :math:`\bar c` within ``level_memory`` seconds (Kalman gain of
+   the level about T / level_memory) while g and H keep their long memory; a prediction
+   error above 5 sigma while theta_hat rests is taken for a step of the level (a *level
+   jump*: the level's variance is reset, the short twin refits from there; at most one
+   jump in 0.5 s), so a sensor offset is absorbed at once.
 2. A prior that does not bias against large y*: the level's prior mean is the first sample
-   y_0; the other coefficients start at 0 with the vague prior p0 (``initial_covariance``),
-   the curvature with ``curvature_prior`` (a small variance: the curvature is learnt from
-   the path theta_hat travels, not from the weak curvature signal of the dither, which is
-   what lets theta_hat approach an optimum at full speed).
+   y_0 (variance :data:`LEVEL_PRIOR`); the gradient starts at 0 with ``gradient_prior``, the
+   curvature with the small ``curvature_prior`` (dither units, so the behaviour does not
+   depend on the units of theta or y): the curvature is learnt from the path theta_hat
+   travels, not from the weak curvature signal of the dither, which is what lets theta_hat
+   approach an optimum at full speed.
 3. Change detection with a fresh start: a twin RLS with a short memory (``short_forgetting``)
    runs on the same data; while theta_hat rests, a Wald test compares the two gradient
    estimates, :math:`W = \Delta g^T (\hat\sigma^2 w P^{(s)}_{gg})^{-1}\Delta g`; above the
    :math:`\chi^2_N` quantile of z-score ``change_threshold`` the plant has changed and both
    twins start afresh at the current point (level prior y_k, P = P0), so the old data stop
    pulling theta_hat back to the old optimum.
-4. No Newton step before the model is identified: no step until the RLS has more samples
-   than coefficients, and (``start_significance`` z0 > 0) until the gradient is once
-   significant, :math:`|g| > z_0 \hat\sigma \sqrt{w\,u^T P_{gg} u}`, so a start at the optimum
-   is not kicked away by the first noisy gradients.
+4. Optional (off by default, they cost the approach speed: measured in the docs):
+   ``identify_periods`` dither periods of data before the first step, and
+   ``step_significance`` z0: a step of unknown curvature only while the gradient is more
+   than z0 standard errors from 0.
 5. Dynamic plants: a bank of lag models (``input_lags``: y regressed on theta seen through
-   :math:`1/(\tau_m s + 1)`, exact for a first-order input lag), the one with the smallest
+   :math:`1/(\tau_m s + 1)`, exact for a first-order input lag); the one with the smallest
    exponentially weighted squared prediction error (memory ``lag_selection_memory``)
-   publishes, so the plant's time constant is chosen from the data, not given.
+   publishes.  One lag, the designer's, is the shipped setting (the prediction error does
+   not single out the plant's lag at a slow dither: measured in the docs).
 
 The noise level :math:`\hat\sigma^2` is a difference-based estimate,
 :math:`\hat\sigma^2 = \overline{(e_k - e_{k-1})^2}/2` of the a-priori prediction errors e of
@@ -105,8 +109,8 @@ class TrackingRLSEstimator:
         beta of the long model and of its short twin (1/s).
     level_memory : float
         Memory (s) of the output level (0: the level forgets like the rest).
-    initial_covariance, curvature_prior : float
-        P0 of the level and gradient, and of the curvature coefficients (dither units).
+    gradient_prior, curvature_prior : float
+        P0 of the gradient and of the curvature coefficients (dither units).
     hessian : str
         'full' or 'diagonal'.
     trust_radius : float
@@ -115,8 +119,10 @@ class TrackingRLSEstimator:
         gamma per dither amplitude theta_hat moves.
     change_threshold : float
         z-score of the change test (0: no change detection).
-    start_significance : float
-        z0: no step until the gradient is once this significant (0: off).
+    step_significance : float
+        z0: a step of unknown curvature only while the gradient is this significant (0: off).
+    identify_periods : int
+        Dither periods of data before the first step and after a detected change.
     input_lags : list
         Time constants (s) of the lag models (0: static map).
     lag_selection_memory, noise_memory : float

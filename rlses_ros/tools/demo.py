@@ -2,9 +2,9 @@
 ``rlses demo`` (the paper's comparisons) and ``rlses simulate`` (one offline run).
 
 The demo runs, for each study of the paper (scalar map, vector map, dynamic plant, ABS
-wheel), the RLS-ES scenario and the classical-ES scenario of ``config/`` through the node
-processes (``rlses run``, lockstep), records one MCAP per run, prints RLS against
-classical side by side and writes one comparison figure per study.
+wheel), the RLS-ES, the classical-ES and the Newton-ES scenario of ``config/`` through the
+node processes (``rlses run``, lockstep), records one MCAP per run, prints them side by
+side and writes one comparison figure per study.
 """
 
 import argparse
@@ -22,11 +22,9 @@ from rlses_ros.core.simulator import simulate
 
 __all__ = ['config_dir', 'demo_main', 'simulate_main', 'STUDIES']
 
-#: (study, RLS scenario, classical scenario)
-STUDIES = (('scalar', 'scalar_rls', 'scalar_classical'),
-           ('vector', 'vector_rls', 'vector_classical'),
-           ('dynamic', 'dynamic_rls', 'dynamic_classical'),
-           ('abs', 'abs_rls', 'abs_classical'))
+#: (study, RLS scenario, classical scenario, Newton-ES scenario)
+STUDIES = tuple((study, f'{study}_rls', f'{study}_classical', f'{study}_newton')
+                for study in ('scalar', 'vector', 'dynamic', 'abs'))
 
 
 def config_dir():
@@ -84,19 +82,24 @@ def format_table(results):
             lines.append(f'{"":8} {speedup}')
     lines.append('slip_est(5%): theta_hat (the slip reference, the paper\'s "slip ratio '
                  'estimation") within +-5 % of lambda* until the stop.  One seed per run; '
-                 'the 20-seed medians: benchmarks/monte_carlo.py (make demo prints them).')
+                 'the 20-seed medians: benchmarks/monte_carlo.py, the tracking cases: '
+                 'benchmarks/tracking.py (make demo prints both).')
     return '\n'.join(lines)
 
 
 def _speedup(rows, key):
-    """'classical / RLS = ...x' of ``key`` for a study's (RLS, classical) rows, or ''."""
+    """'classical / RLS = ...x, Newton / RLS = ...x' of ``key`` for a study's rows, or ''."""
     values = {scheme: metrics.get(key) for scheme, metrics in rows}
-    rls, classical = values.get('RLS'), values.get('classical')
+    rls = values.get('RLS')
     if not rls:
         return ''
-    if classical is None:
-        return f'{key}: classical never, RLS {rls:.3g} s'
-    return f'{key}: classical / RLS = {classical / rls:.2f}x'
+    parts = []
+    for other in ('classical', 'Newton'):
+        if other not in values:
+            continue
+        v = values[other]
+        parts.append(f'{other} never' if v is None else f'{other} / RLS = {v / rls:.2f}x')
+    return f'{key}: ' + ', '.join(parts)
 
 
 def _ideal(info):
@@ -118,11 +121,12 @@ def demo_main(argv=None):
     cfg = args.config or config_dir()
     os.makedirs(args.out, exist_ok=True)
     results, figures, records = [], [], []
-    for study, rls_name, classical_name in STUDIES:
+    for study, rls_name, classical_name, newton_name in STUDIES:
         if study not in args.studies:
             continue
         rows, paths = [], []
-        for scheme, name in (('RLS', rls_name), ('classical', classical_name)):
+        for scheme, name in (('RLS', rls_name), ('classical', classical_name),
+                             ('Newton', newton_name)):
             scenario = load_scenario(os.path.join(cfg, name + '.yaml'))
             print(f'--- {study}: {scheme} ({name}.yaml)', file=sys.stderr, flush=True)
             if args.offline:
