@@ -23,11 +23,13 @@ setup(
         ('share/' + package_name, ['package.xml']),
         _share('config', 'config/*.yaml'),
         _share('config/paper', 'config/paper/*.yaml'),
+        _share('config/foxglove', 'config/foxglove/*.json'),
+        _share('launch', 'launch/*.launch.xml'),
     ],
     # rclpy and the message packages come from ROS (apt on a ROS machine, the ros-jazzy-*
     # wheels in requirements.txt here), so they are deliberately not listed.
     install_requires=['numpy', 'pyyaml', 'mcap', 'mcap-ros2-support'],
-    extras_require={'plot': ['matplotlib']},
+    extras_require={'plot': ['matplotlib'], 'foxglove': ['foxglove-sdk'], 'ray': ['ray>=2.6']},
     python_requires='>=3.10',
     zip_safe=True,
     maintainer='rlses_ros maintainers',
@@ -46,6 +48,8 @@ setup(
             'abs_wheel_plant = plant_sim_nodes.node:abs_wheel_main',
             'mcap_recorder = rlses_ros.nodes.recorder:main',
             'mcap_player = rlses_ros.nodes.player:main',
+            'y_from_topic = rlses_ros.nodes.y_from_topic:main',
+            'theta_to_params = rlses_ros.nodes.theta_to_params:main',
             'rlses = rlses_ros.tools.cli:main',
         ],
         # Plug-ins: the built-in plants and maps are registered exactly as a user's package
@@ -65,6 +69,8 @@ setup(
         'rlses_ros.nodes': [
             'mcap_recorder = rlses_ros.nodes.tables:RECORDER',
             'mcap_player = rlses_ros.nodes.tables:PLAYER',
+            'y_from_topic = rlses_ros.nodes.adapter_tables:Y_FROM_TOPIC',
+            'theta_to_params = rlses_ros.nodes.adapter_tables:THETA_TO_PARAMS',
         ],
     },
 )

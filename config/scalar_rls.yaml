@@ -6,6 +6,9 @@
 # Replaced, because the paper's scalar scheme cannot work as written (docs/paper_reproduction.md):
 # - dither 0.02 sin 30t: the paper's scalar scheme has none, and with h(0) = 0, phi = 0 and
 #   nothing ever moves. 0.02 costs 1/4 |h''| a^2 = 0.13 % of y* (target: y_loss <= 0.5 %).
+#   30 rad/s (the paper's vector example uses 7 and 10): about 5 dither periods per second
+#   of data, so the local model is identified during the approach; a static map allows any
+#   frequency the sampling resolves.
 # - model tracking: the same RLS (eqs. siso_static_rls1-3, sampled exactly) fits a local
 #   quadratic y = c + g d + h (d^2/2 - 1/4) around theta_hat in dither units, re-centred
 #   exactly as theta_hat moves, publishes the safeguarded Newton step (capped at

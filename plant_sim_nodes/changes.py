@@ -26,6 +26,7 @@ exactly as without this module (u - 0 = u and y + 0 = y in floating point).
 
 import numpy as np
 from rlses_ros.core.params import ParamSpec
+from rlses_ros.core.stacking import stack_like
 
 from .plant import PlantParameterError
 
@@ -106,19 +107,32 @@ class PlantChange:
         self.level_changes = self.offset != 0.0 or self.drift != 0.0
 
     def optimum_shift(self, t):
-        """Return s(t), the shift of the maximiser at time t (array N)."""
-        if not self.moves or t < self.shift_time:
+        """Return s(t), the shift of the maximiser at time t (array N, or (B, N) stacked)."""
+        if not self.moves:
+            return np.zeros(self.shift.shape)
+        if np.ndim(self.shift_time):                                 # a batch: per row
+            on = (t >= self.shift_time)[:, None]
+            return np.where(on, self._shift(np.maximum(t - self.shift_time, 0.0)[:, None],
+                                            self.frequency[:, None]), 0.0)
+        if t < self.shift_time:
             return np.zeros(self.n)
-        elapsed = t - self.shift_time
+        return self._shift(t - self.shift_time, self.frequency)
+
+    def _shift(self, elapsed, frequency):
         if self.kind == 'step':
             return self.shift.copy()                                 # s = Delta
         if self.kind == 'ramp':
             return self.shift * elapsed                              # s = Delta (t - t_s)
-        return self.shift * np.sin(self.frequency * elapsed)         # s = Delta sin(w(t-t_s))
+        return self.shift * np.sin(frequency * elapsed)              # s = Delta sin(w(t-t_s))
 
     def output_change(self, t):
-        """Return o(t), the change of the output level at time t."""
-        if not self.level_changes or t < self.offset_time:
+        """Return o(t), the change of the output level at time t (per row when stacked)."""
+        if not self.level_changes:
+            return 0.0
+        if np.ndim(self.offset_time):                                # a batch: per row
+            return np.where(t >= self.offset_time,
+                            self.offset + self.drift * (t - self.offset_time), 0.0)
+        if t < self.offset_time:
             return 0.0
         return self.offset + self.drift * (t - self.offset_time)     # o = o1 + d (t - t_o)
 
@@ -129,6 +143,17 @@ class PlantChange:
     def shifted_output(self, y, t):
         """Return y + o(t)."""
         return y + self.output_change(t) if self.level_changes else y
+
+    def batch_key(self):
+        """Return what runs stacked together must share (the kind, which parts act)."""
+        return (self.kind, self.moves, self.level_changes, self.n)
+
+    @classmethod
+    def stack(cls, changes):
+        """Return B changes as one: every size and time gains a leading axis (B, ...)."""
+        return stack_like(changes, arrays=('shift', 'shift_time', 'frequency', 'offset',
+                                           'drift', 'offset_time'),
+                          shared=('kind', 'moves', 'level_changes', 'n'))
 
     def info(self):
         """Return a JSON-able description of the change."""

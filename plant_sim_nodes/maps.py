@@ -35,9 +35,10 @@ from typing import Callable, Dict
 import numpy as np
 from rlses_ros.core.params import ParamSpec
 from rlses_ros.core.registry import Executable
+from rlses_ros.core.stacking import matvec, plain, stacked, vecdot
 
 from .changes import change_arguments, CHANGE_PARAMS, PlantChange
-from .plant import Plant, PLANT_PARAMS, PlantParameterError
+from .plant import Plant, PLANT_PARAMS, PlantParameterError, stack_plants
 
 __all__ = ['MAP_GROUP', 'MapModel', 'StaticMapPlant', 'available_maps', 'load_map',
            'MAP_PARAMS', 'STATIC_MAP_PLANT', 'paper_scalar', 'paper_vector', 'quadratic',
@@ -68,7 +69,8 @@ class MapModel:
     ``defaults`` are the parameters and their default values (names of plant
     parameters); ``value(u, t, p)`` evaluates the map, ``optimum(p)`` returns
     (u_star array, y_star) and ``check(p)`` raises PlantParameterError for an unusable p
-    and returns the dimension N.
+    and returns the dimension N.  ``batched``: ``value`` also takes a batch, u (B, N) and
+    every parameter with a leading axis (B, ...), and returns (B,) (the built-in maps do).
     """
 
     name: str
@@ -76,6 +78,7 @@ class MapModel:
     value: Callable
     optimum: Callable
     check: Callable
+    batched: bool = False
 
 
 def _check_scalar(p):
@@ -88,7 +91,7 @@ def _check_scalar(p):
 
 
 def _scalar_value(u, t, p):
-    uu = u[0]
+    uu = u[..., 0]
     return p['gain'] * (p['k1'] * (1.0 - np.exp(-p['k2'] * uu)) - p['k3'] * uu)
 
 
@@ -107,7 +110,8 @@ def _check_vector(p):
 def _vector_value(u, t, p):
     us = np.asarray(p['u_star'], dtype=float)
     ms = np.broadcast_to(np.asarray(p['m_star'], dtype=float), us.shape)
-    return float(np.sum(p['a'] * 2.0 * ms * us * u / (us ** 2 + u ** 2)))
+    a = np.asarray(p['a'], dtype=float)[..., None]
+    return plain(np.sum(a * 2.0 * ms * us * u / (us ** 2 + u ** 2), axis=-1))
 
 
 def _vector_optimum(p):
@@ -125,7 +129,7 @@ def _check_quadratic(p):
 def _quadratic_value(u, t, p):
     us = np.asarray(p['u_star'], dtype=float)
     c = np.broadcast_to(np.asarray(p['curvature'], dtype=float), us.shape)
-    return float(p['y_star'] - 0.5 * np.sum(c * (u - us) ** 2))
+    return plain(p['y_star'] - 0.5 * np.sum(c * (u - us) ** 2, axis=-1))
 
 
 def _quadratic_optimum(p):
@@ -142,7 +146,8 @@ def _check_power(p):
 def _power_value(u, t, p):
     us = np.asarray(p['u_star'], dtype=float)
     c = np.broadcast_to(np.asarray(p['curvature'], dtype=float), us.shape)
-    return float(p['y_star'] - np.sum(c * np.abs(u - us) ** p['exponent']))
+    e = np.asarray(p['exponent'], dtype=float)[..., None]
+    return plain(p['y_star'] - np.sum(c * np.abs(u - us) ** e, axis=-1))
 
 
 def rotation_matrix(n, angle):
@@ -174,21 +179,21 @@ def _rotated_value(u, t, p):
     hess = p.get('_hessian')
     if hess is None:
         hess = _rotated_hessian(p)
-    return float(p['y_star'] - 0.5 * d @ hess @ d)                   # y* - d' H d / 2
+    return plain(p['y_star'] - 0.5 * vecdot(d, matvec(hess, d)))    # y* - d' H d / 2
 
 
 paper_scalar = MapModel('paper_scalar', {'gain': 10.0, 'k1': 1.05, 'k2': 23.0, 'k3': 0.52},
-                        _scalar_value, _scalar_optimum, _check_scalar)
+                        _scalar_value, _scalar_optimum, _check_scalar, batched=True)
 paper_vector = MapModel('paper_vector', {'a': 1.0, 'm_star': [5.0, 9.0], 'u_star': [0.2, 0.3]},
-                        _vector_value, _vector_optimum, _check_vector)
+                        _vector_value, _vector_optimum, _check_vector, batched=True)
 quadratic = MapModel('quadratic', {'y_star': 0.0, 'curvature': [1.0], 'u_star': [0.0]},
-                     _quadratic_value, _quadratic_optimum, _check_quadratic)
+                     _quadratic_value, _quadratic_optimum, _check_quadratic, batched=True)
 power = MapModel('power', {'y_star': 0.0, 'curvature': [1.0], 'u_star': [0.0], 'exponent': 4.0},
-                 _power_value, _quadratic_optimum, _check_power)
+                 _power_value, _quadratic_optimum, _check_power, batched=True)
 rotated_quadratic = MapModel(
     'rotated_quadratic', {'y_star': 0.0, 'curvature': [1.0, 10.0], 'u_star': [0.0, 0.0],
                           'rotation': 0.5},
-    _rotated_value, _quadratic_optimum, _check_rotated)
+    _rotated_value, _quadratic_optimum, _check_rotated, batched=True)
 
 
 def _user_map(name, function):
@@ -286,17 +291,40 @@ class StaticMapPlant(Plant):
     def optimum_truth(self, t):
         """Return the ``theta_star_<i>`` and ``y_star`` fields of step time t."""
         star, y_star = self.current_optimum(t)
-        truth = {f'theta_star_{i}': float(v) for i, v in enumerate(star)}
-        truth['y_star'] = float(y_star)
+        truth = {f'theta_star_{i}': plain(star[..., i]) for i in range(self.dimension)}
+        truth['y_star'] = plain(y_star)
         return truth
 
+    def steady_output(self, t, u):
+        """Return h(u, t): the map (behind the lag of a dynamic plant, x = u at rest)."""
+        return float(self.value(u, t))
+
     def _measure_true(self, t, theta):
-        if theta.size != self.dimension:
+        if theta.shape[-1:] != (self.dimension,):
             raise PlantParameterError(
                 f'theta: has {theta.size} entries: must have {self.dimension}')
-        truth = {'y_true': float(self.value(theta, t))}
+        truth = {'y_true': plain(self.value(theta, t))}
         truth.update(self.optimum_truth(t))
         return truth
+
+    def batch_key(self):
+        """Return the layout of this plant (None: its map takes no batch)."""
+        if not self.model.batched or self._theta_star0 is None:
+            return None
+        shapes = tuple((k, np.shape(v)) for k, v in sorted(self.params.items()))
+        return (type(self).__name__, self.model.name, self.dimension, shapes,
+                self.change.batch_key())
+
+    @classmethod
+    def stack(cls, plants):
+        """Return B plants of one layout as one (map parameters, changes, optima (B, ...))."""
+        out = stack_plants(plants)
+        out.params = {k: stacked([p.params[k] for p in plants]) for k in plants[0].params}
+        out._eval = {k: stacked([p._eval[k] for p in plants]) for k in plants[0]._eval}
+        out.change = PlantChange.stack([p.change for p in plants])
+        out._theta_star0 = stacked([p._theta_star0 for p in plants])
+        out._y_star0 = stacked([p._y_star0 for p in plants])
+        return out
 
     def optimum(self):
         """Return the maximiser and the maximum of the map at t = 0."""
@@ -310,7 +338,7 @@ class StaticMapPlant(Plant):
         return d
 
 
-#: the map parameters of ``static_map_plant`` and ``dynamic_plant`` (SPEC section 6)
+#: the map parameters of ``static_map_plant`` and ``dynamic_plant`` (names are a contract)
 MAP_PARAMS = [
     ParamSpec('map', 'paper_scalar', 'static map (entry point group rlses_ros.maps)', 'string',
               choices=available_maps(), read_only=True),

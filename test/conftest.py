@@ -26,6 +26,7 @@ from rclpy.parameter import Parameter
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.timebase import FINAL_FRAME, stamp_ns
 from rlses_ros.nodes.qos import es_qos
+from rlses_ros.nodes.seal import frame_of
 from rlses_ros.tools.dds import discovery_env
 from rlses_ros.tools.monitor import RunMonitor
 from rlses_ros.tools.plan import node_commands
@@ -91,7 +92,14 @@ def write_scenario(path, sections):
 
 
 def node_argv(executable, name, *params_files, remaps=(), params=None):
-    """Return the command of one node: parameter files, ``__node`` name, remaps, ``-p``."""
+    """
+    Return the command of one node: parameter files, ``__node`` name, remaps, ``-p``.
+
+    The node keeps running after the last step (``exit_when_done:=false``, as in ``rlses
+    run``), so a test can look at it then; pass ``params={'exit_when_done': 'true'}`` for
+    the default of a hand-started node.
+    """
+    params = dict({'exit_when_done': 'false'}, **(params or {}))
     argv = find_executable(executable) + ['--ros-args']
     for f in params_files:
         argv += ['--params-file', str(f)]
@@ -143,7 +151,7 @@ class Stream:
         with self.lock:
             self.messages.append((ns, values, msg.header.frame_id))
             self.by_stamp.setdefault(ns, values)
-            if msg.header.frame_id == FINAL_FRAME:
+            if frame_of(msg.header.frame_id) == FINAL_FRAME:
                 self.final = ns
         if self.on_message is not None:
             self.on_message(ns, values, msg)

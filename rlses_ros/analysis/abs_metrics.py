@@ -15,11 +15,13 @@ from rlses_ros.core.braking import G, ideal_distance
 
 from .bands import inside as _inside, rows as _rows, settle as _settle
 
-__all__ = ['SLIP_TOL', 'abs_metrics', 'distance_ratio', 'is_abs', 'slip_settle_time',
-           'stop_distance', 'stop_time']
+__all__ = ['IN_BAND_FROM', 'SLIP_TOL', 'abs_metrics', 'distance_ratio', 'is_abs',
+           'slip_in_band', 'slip_settle_time', 'stop_distance', 'stop_time']
 
-#: relative band of ``slip_settle_time``
+#: relative band of ``slip_settle_time`` and ``slip_in_band``
 SLIP_TOL = 0.05
+#: start (s) of the window of ``slip_in_band`` (the approach to lambda* is left out)
+IN_BAND_FROM = 1.5
 
 
 def _stop_index(v: np.ndarray, v_stop: Optional[float],
@@ -148,6 +150,47 @@ def slip_settle_time(t: Sequence[float], slip: Any, lambda_star: float,
     return _settle(t, _inside(s, star, tol))
 
 
+def slip_in_band(t: Sequence[float], slip: Any, lambda_star: Any,
+                 stop: Optional[float] = None, start: float = IN_BAND_FROM,
+                 tol: float = SLIP_TOL) -> Optional[float]:
+    """
+    Return the share of steps from ``start`` to the stop with the slip within tol of lambda*.
+
+    The wheel slip carries the dither and the slip controller's noise, so it rarely stays in
+    the band without a break, and :func:`slip_settle_time` is then late or never; this share
+    says how well the slip is held.
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    slip : array (K,)
+        Wheel slip.
+    lambda_star : float or array (K,)
+        Optimal slip, constant or per step (the road may change).
+    stop : float, optional
+        Stop time; steps after it are left out (default: up to the last step).
+    start : float
+        First time of the window (s).
+    tol : float
+        Relative band (0.05 = +-5 %).
+
+    Returns
+    -------
+    float or None
+        Share in [0, 1], None without steps in the window.
+
+    """
+    t, s, star = _rows(t, slip, lambda_star)
+    star = star if star.ndim == 2 else np.atleast_1d(star)[None, :]
+    end = t[-1] if stop is None and t.size else stop
+    window = (t >= start) & (t <= end) if t.size else np.zeros(0, dtype=bool)
+    if not np.any(window):
+        return None
+    star = star[window] if star.shape[0] == t.shape[0] else star
+    return float(np.mean(_inside(s[window], star, tol)))
+
+
 def is_abs(arrays: Any) -> bool:
     """Return True for a run of the ABS wheel (plant kind, or slip and v fields)."""
     kind = str(arrays.plant_info.get('kind', '')).lower()
@@ -155,7 +198,7 @@ def is_abs(arrays: Any) -> bool:
 
 
 def abs_metrics(arrays: Any, t: np.ndarray, star: Optional[np.ndarray]) -> Dict[str, Any]:
-    """Return stop_time, stop_distance, distance_ratio and slip_settle_time of an ABS run."""
+    """Return the stop, the distance ratio and the slip settle times and share in band."""
     info, plant = arrays.plant_info, arrays.plant
     v = plant.get('v', np.full(len(t), np.nan))
     stop = stop_time(t, v, info.get('v_stop'), plant.get('done'))
@@ -169,12 +212,14 @@ def abs_metrics(arrays: Any, t: np.ndarray, star: Optional[np.ndarray]) -> Dict[
     lambda_star = None if star is None else star[:, 0]
     if lambda_star is None and info.get('lambda_star') is not None:
         lambda_star = info['lambda_star']
-    slip_settle = None
+    slip_settle = in_band = None
     if lambda_star is not None and 'slip' in plant:
         slip_settle = slip_settle_time(t, plant['slip'], lambda_star, stop)
+        in_band = slip_in_band(t, plant['slip'], lambda_star, stop)
     # the paper's "slip ratio estimation" (Fig. ABS_dry_mu_lambda) is the ES estimate theta_hat
     estimate_settle = None
     if lambda_star is not None and np.size(arrays.theta_hat):
         estimate_settle = slip_settle_time(t, arrays.theta_hat, lambda_star, stop)
     return {'stop_time': stop, 'stop_distance': distance, 'distance_ratio': ratio,
-            'slip_settle_time': slip_settle, 'slip_estimate_settle_time': estimate_settle}
+            'slip_settle_time': slip_settle, 'slip_estimate_settle_time': estimate_settle,
+            'slip_in_band': in_band}

@@ -1,5 +1,5 @@
 r"""
-Run metrics of SPEC section 8, as pure functions of per-step arrays (numpy only).
+Run metrics (README, "Records"), as pure functions of per-step arrays (numpy only).
 
 The same functions serve ``rlses report`` and the offline simulator (both give a
 :class:`~rlses_ros.core.rundata.RunData`).  Conventions:
@@ -19,6 +19,9 @@ The same functions serve ``rlses report`` and the offline simulator (both give a
   (:func:`optimum_track`); a plant that does not change gives the same numbers as its
   constant optimum.  The tracking metrics of SPEC section 8b: :func:`resettle_time`,
   :func:`time_in_band`, :func:`tracking_rmse`, :func:`max_excursion`.
+* Without a known optimum (your own system) :func:`path_metrics` says where theta_hat went
+  and what y did: y is what ES maximises (``y_from_topic``: sign * scale * your field), so
+  a positive ``y_improvement`` is better.
 """
 
 from typing import Any, Dict, Optional, Sequence
@@ -26,21 +29,26 @@ from typing import Any, Dict, Optional, Sequence
 import numpy as np
 from rlses_ros.core.braking import G, ideal_distance
 
-from .abs_metrics import (abs_metrics, distance_ratio, is_abs, slip_settle_time, SLIP_TOL,
-                          stop_distance, stop_time)
+from .abs_metrics import (abs_metrics, distance_ratio, IN_BAND_FROM, is_abs, slip_in_band,
+                          slip_settle_time, SLIP_TOL, stop_distance, stop_time)
 from .bands import inside as _inside, rows as _rows, settle as _settle
 
 __all__ = [
-    'G', 'SETTLE_TOL', 'SLIP_TOL', 'Y_LOSS_FRACTION', 'compute_metrics', 'distance_ratio',
-    'final_error', 'iae', 'ideal_distance', 'is_abs', 'max_excursion', 'optimum_track',
-    'resettle_time', 'settle_time', 'slip_settle_time', 'stop_distance', 'stop_time',
-    'time_in_band', 'tracking_rmse', 'y_loss',
+    'G', 'IN_BAND_FROM', 'PATH_POINTS', 'SETTLE_TOL', 'SLIP_TOL', 'Y_LOSS_FRACTION',
+    'Y_START_FRACTION', 'compute_metrics', 'distance_ratio', 'final_error', 'iae',
+    'ideal_distance', 'is_abs', 'max_excursion', 'optimum_track', 'path_metrics',
+    'resettle_time', 'settle_time', 'slip_in_band', 'slip_settle_time', 'stop_distance',
+    'stop_time', 'time_in_band', 'tracking_rmse', 'y_loss',
 ]
 
 #: relative band of ``settle_time``
 SETTLE_TOL = 0.02
 #: trailing fraction of the run that ``y_loss`` averages over
 Y_LOSS_FRACTION = 0.25
+#: leading fraction of the run that ``y_initial`` averages over (no known optimum)
+Y_START_FRACTION = 0.1
+#: segments of the ``path`` of a run without a known optimum
+PATH_POINTS = 10
 
 
 def settle_time(t: Sequence[float], theta_hat: Any, theta_star: Any,
@@ -151,6 +159,70 @@ def iae(t: Sequence[float], theta_hat: Any, theta_star: Any) -> Optional[float]:
         return None
     error = np.sum(np.abs(x - star), axis=1)
     return float(np.sum(error[:-1] * np.diff(t)))
+
+
+def _finite(value: float) -> Optional[float]:
+    return float(value) if np.isfinite(value) else None
+
+
+def path_metrics(t: Sequence[float], theta_hat: Any, y: Any, points: int = PATH_POINTS,
+                 start: float = Y_START_FRACTION,
+                 end: float = Y_LOSS_FRACTION) -> Dict[str, Any]:
+    """
+    Return what a run without a known optimum did: the path of theta_hat and y.
+
+    Parameters
+    ----------
+    t : array (K,)
+        Step times in s.
+    theta_hat : array (K, N)
+        Estimate per step.
+    y : array (K,)
+        Measured output per step (what ES maximises).
+    points : int
+        Segments of equal duration of the ``path``.
+    start, end : float
+        Leading / trailing fractions of the run's duration averaged for ``y_initial`` /
+        ``y_final`` (``end`` as for :func:`y_loss`).
+
+    Returns
+    -------
+    dict
+        ``theta_hat_initial``, ``theta_hat_final`` (first and last recorded step),
+        ``y_initial``, ``y_final`` (means over the first ``start`` and the last ``end`` of
+        the run), ``y_improvement`` = y_final - y_initial, ``y_improvement_relative`` (over
+        abs(y_initial)), and ``path``: per segment its start time and the means of
+        theta_hat and y (None where a segment has no step).
+
+    """
+    t_th, x = _rows(t, theta_hat)
+    t_y, yy = _rows(t, y)
+    out: Dict[str, Any] = {'theta_hat_initial': None, 'theta_hat_final': None,
+                           'y_initial': None, 'y_final': None, 'y_improvement': None,
+                           'y_improvement_relative': None, 'path': []}
+    if t_th.size:
+        out['theta_hat_initial'] = x[0].tolist()
+        out['theta_hat_final'] = x[-1].tolist()
+    if t_y.size:
+        span = t_y[-1] - t_y[0]
+        first = float(np.mean(yy[t_y <= t_y[0] + start * span, 0]))
+        last = float(np.mean(yy[t_y >= t_y[-1] - end * span, 0]))
+        out.update(y_initial=first, y_final=last, y_improvement=last - first,
+                   y_improvement_relative=(last - first) / abs(first) if first else None)
+    times = np.concatenate([t_th, t_y])
+    if times.size:
+        edges = np.linspace(times.min(), times.max(), points + 1)
+        for i in range(points):
+            upper = (t_th <= edges[i + 1]) if i == points - 1 else (t_th < edges[i + 1])
+            in_th = (t_th >= edges[i]) & upper
+            upper = (t_y <= edges[i + 1]) if i == points - 1 else (t_y < edges[i + 1])
+            in_y = (t_y >= edges[i]) & upper
+            out['path'].append({
+                't': float(edges[i] - edges[0]),
+                'theta_hat': [_finite(v) for v in x[in_th].mean(axis=0)] if in_th.any()
+                else None,
+                'y': _finite(yy[in_y, 0].mean()) if in_y.any() else None})
+    return out
 
 
 # -- tracking (SPEC section 8b) -----------------------------------------------------------------
@@ -324,7 +396,8 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
         and the tracking metrics ``resettle_time``, ``time_in_band``, ``tracking_rmse``,
         ``max_excursion`` (None where the optimum is unknown), against theta*(t) of every
         step (:func:`optimum_track`); for ABS runs also ``stop_time``, ``stop_distance``,
-        ``distance_ratio``, ``slip_settle_time``, ``slip_estimate_settle_time``.
+        ``distance_ratio``, ``slip_settle_time``, ``slip_estimate_settle_time`` and
+        ``slip_in_band``, and where the optimum is unknown the keys of :func:`path_metrics`.
 
     """
     t = np.asarray(arrays.t, dtype=float)
@@ -347,4 +420,7 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
     }
     if is_abs(arrays):
         metrics.update(abs_metrics(arrays, t, star))
+    elif star is None and np.size(arrays.theta_hat):
+        y = getattr(arrays, 'y', None)
+        metrics.update(path_metrics(t, arrays.theta_hat, arrays.y_true if y is None else y))
     return metrics

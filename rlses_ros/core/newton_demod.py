@@ -112,6 +112,9 @@ class NewtonDemodulationEstimator:
     inverse_hessian_bounds : list
         [gamma_min, gamma_max], 0 < gamma_min < gamma_max.
 
+    It has no stacked form (no ``stack``): the batch simulator runs it row by row
+    (:mod:`rlses_ros.core.batch`; ``row_by_row`` names it).
+
     Attributes
     ----------
     gamma : ndarray (N, N)

@@ -81,6 +81,7 @@ import numpy as np
 
 from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive
+from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls_quadratic import HESSIANS, quadratic_layout
 
 __all__ = ['TrackingRLSEstimator', 'chi2_quantile', 'LEVEL_PRIOR']
@@ -128,6 +129,9 @@ class TrackingRLSEstimator:
     lag_selection_memory, noise_memory : float
         Memories (s) of the lag selection score and of the noise estimate.
 
+    It has no stacked form (no ``stack``): the batch simulator runs it row by row
+    (:mod:`rlses_ros.core.batch`; ``row_by_row`` names it).
+
     Attributes
     ----------
     x, P : ndarray (2, M, p), (2, M, p, p)
@@ -151,6 +155,11 @@ class TrackingRLSEstimator:
         if hessian not in HESSIANS:
             raise ParameterRangeError(
                 f"hessian: {hessian!r} is not allowed: must be 'full' or 'diagonal'")
+        if hessian == 'full' and n > MAX_FULL_QUADRATIC_DIMENSION:
+            raise ParameterRangeError(
+                f"hessian: 'full' is not allowed with N = {n}: must be 'diagonal' for N > "
+                f'{MAX_FULL_QUADRATIC_DIMENSION} (a full Hessian has '
+                f'{1 + n + n * (n + 1) // 2} coefficients; each update costs their square)')
         self.hessian = hessian
         self.pairs = quadratic_layout(n, hessian)
         self.p = p = 1 + n + len(self.pairs)

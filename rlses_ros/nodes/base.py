@@ -16,6 +16,12 @@ Every node is a thin adapter: message -> array -> core call -> message.  What th
   current step in lockstep, with its clock in real time), with a throttled log line per
   fault.
 
+- samples of a run carry the run's tag (:mod:`rlses_ros.nodes.seal`): :meth:`ESNode.sealed`
+  tags what the node publishes, :meth:`ESNode.accept` drops a foreign sample
+  (``dropped/<topic>/foreign``); loop nodes have a stall detector
+  (:mod:`rlses_ros.nodes.stall`) whose ERROR this base reports;
+- subscriptions take :func:`~rlses_ros.nodes.qos.reader_qos` (lockstep: keep all).
+
 The start gate (:mod:`rlses_ros.nodes.gate`) and the process main
 (:mod:`rlses_ros.nodes.main`) are objects of their own.
 """
@@ -27,14 +33,17 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rlses_ros.core.errors import ParameterRangeError, RlsesError
-from rlses_ros.core.params import check_known, validate
+from rlses_ros.core.params import check_known, COMMON, NODE_MACHINERY, validate
 from rlses_ros.core.registry import executable
+from rlses_ros.core.timebase import stamp_ns
 
 from .gate import StartGate
-from .main import node_overrides
+from .main import namespaced_sections, node_overrides
 from .messages import plain, stamp_of
-from .qos import es_qos
+from .qos import es_qos, reader_qos
+from .seal import RunSeal
 
 __all__ = ['ESNode', 'descriptor', 'declare_validated']
 
@@ -59,13 +68,17 @@ def declare_validated(node, specs, argv=None):
     Declare ``specs`` on ``node``; return {name: validated value}.
 
     Raises ParameterRangeError for a value out of range and UnknownParameterError for a
-    name that ``argv`` gives this node but no spec declares.
+    name that ``argv`` gives this node but no spec declares.  A node in a namespace also
+    takes the sections of its parameter files that name it by its bare name
+    (:func:`~rlses_ros.nodes.main.namespaced_sections`), as in the root namespace.
     """
     if argv is not None:
         check_known(node_overrides(argv, node.get_fully_qualified_name()),
                     [s.name for s in specs], node.get_name())
     values = {}
     overrides = node._parameter_overrides          # (rclpy keeps no public accessor)
+    for name, value in namespaced_sections(argv, node.get_fully_qualified_name()).items():
+        overrides[name] = Parameter(name, value=value)
     for spec in specs:
         if spec.name in overrides:              # our message, before rclpy's range check
             validate(spec, plain(overrides[spec.name].value), node.get_name())
@@ -92,6 +105,9 @@ class ESNode(Node):
         self._ticks = 0               # real-time timer ticks (for the achieved rate)
         self._first_tick = None
         self.qos = es_qos(self.mode)
+        self.reader_qos = reader_qos(self.mode)
+        self.seal = RunSeal()             # the run's key, if the node belongs to a run
+        self.watchdog = None              # a StallWatchdog (loop nodes)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.diag_timer = self.create_timer(self.p['diagnostics_period'],
@@ -99,6 +115,28 @@ class ESNode(Node):
         self.add_on_set_parameters_callback(self.validate_parameters_callback)
         self.add_post_set_parameters_callback(self.apply_parameters_callback)
         self.gate = StartGate(self, self.p['start_gate'])
+        self.completed = False        # lockstep: the last step of the run is through
+
+    # -- start and end --------------------------------------------------------------------
+    def start_line(self):
+        """
+        Return the line a node logs on start: role, mode, timeline, dimension, key parameters.
+
+        The key parameters are those of the executable's own table (not the shared timeline
+        and process parameters) whose value differs from the default.
+        """
+        p = self.p
+        timeline = (f"T={p['sample_time']:g} s" if self.mode == 'lockstep'
+                    else f"rate={p['rate']:g} Hz")
+        shared = {s.name for s in COMMON + NODE_MACHINERY}
+        key = [f'{s.name}={p[s.name]}' for s in self.executable.specs
+               if s.name not in shared and p.get(s.name) != s.default]
+        return (f'{self.get_name()} ({self.kind}, {self.executable.role}): {self.mode}, '
+                f"{timeline}, theta0={p['theta0']}" + (', ' + ', '.join(key) if key else ''))
+
+    def run_complete(self):
+        """Return True once a lockstep run is through and the node should exit by itself."""
+        return self.completed and self.mode == 'lockstep' and self.p['exit_when_done']
 
     # -- parameters -----------------------------------------------------------------------
     def core_params(self, p=None):
@@ -182,6 +220,32 @@ class ESNode(Node):
             self.get_logger().warning(
                 f'dropped a message on {topic}: {reason} ({self.counters[key]} so far)')
 
+    def accept(self, topic, stamp, frame_id, position, velocity=(), effort=()):
+        """
+        Return the frame of a received sample, or None for a foreign one (counted, dropped).
+
+        Foreign: the node has the run's key and the sample's tag is not the run's
+        (:mod:`rlses_ros.nodes.seal`).
+        """
+        frame, genuine = self.seal.check(topic, stamp, frame_id, position, velocity, effort)
+        if not genuine:
+            self.drop(topic, 'foreign')
+            return None
+        return frame
+
+    def accept_message(self, topic, msg):
+        """:meth:`accept` of a received JointState message."""
+        return self.accept(topic, stamp_ns(msg.header.stamp), msg.header.frame_id,
+                           msg.position, msg.velocity, msg.effort)
+
+    def sealed(self, topic, msg):
+        """Return a JointState to publish with the run's tag in its frame_id."""
+        return self.seal.seal(topic, msg)
+
+    def waiting_for(self):
+        """Return what the node waits for when its loop stalls (loop nodes override)."""
+        return 'its inputs'
+
     def count_tick(self):
         """Count a real-time timer tick (for ``achieved_rate_hz`` in /diagnostics)."""
         self._ticks += 1
@@ -214,6 +278,11 @@ class ESNode(Node):
         faults = sum(v for k, v in self.counters.items() if k.startswith(('dropped/', 'stale')))
         status.level = DiagnosticStatus.WARN if faults else DiagnosticStatus.OK
         status.message = f'{faults} faults' if faults else 'ok'
+        if self.watchdog is not None:
+            values.update({k: str(v) for k, v in self.watchdog.values().items()})
+            if self.watchdog.stalled is not None:
+                status.level = DiagnosticStatus.ERROR
+                status.message = f'stalled: {self.watchdog.stalled}'
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray()
         ns = self.diagnostics_stamp_ns()

@@ -20,7 +20,10 @@ from rlses_ros.core.errors import RecordError
 
 from .writer import RUN_METADATA_NAME
 
-__all__ = ['RunRecord', 'read_run']
+__all__ = ['RunRecord', 'read_run', 'MCAP_MAGIC']
+
+#: the first bytes of every MCAP file (version 0)
+MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
 class _StrictStream:
@@ -64,6 +67,8 @@ class RunRecord:
         Topic -> int64 array of publish times (ns).
     qos : dict
         Topic -> ``offered_qos_profiles`` text.
+    type_hashes : dict
+        Topic -> ``topic_type_hash`` (RIHS01) of its channel ('' when not recorded).
     metadata : dict
         Metadata record name -> dict of strings (the last record of each name).
     profile, library : str
@@ -81,6 +86,7 @@ class RunRecord:
     log_times: Dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     publish_times: Dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
     qos: Dict[str, str] = dataclasses.field(default_factory=dict)
+    type_hashes: Dict[str, str] = dataclasses.field(default_factory=dict)
     metadata: Dict[str, Dict[str, str]] = dataclasses.field(default_factory=dict)
     profile: str = ''
     library: str = ''
@@ -150,7 +156,16 @@ def read_run(path: str, *, decode: bool = True,
     decoders = _Decoders() if decode else None
     footer = False
     problem = ''
-    with open(record.path, 'rb') as raw:
+    try:
+        raw = open(record.path, 'rb')
+    except OSError as err:
+        raise RecordError(f'{record.path}: cannot be read: {err.strerror}') from None
+    with raw:
+        magic = raw.read(len(MCAP_MAGIC))
+        if magic != MCAP_MAGIC:
+            raise RecordError(f'{record.path}: ' + (
+                'is empty' if not magic else 'not an MCAP file'))
+        raw.seek(0)
         reader = StreamReader(_StrictStream(raw), validate_crcs=True)
         try:
             for item in reader.records:
@@ -169,6 +184,7 @@ def read_run(path: str, *, decode: bool = True,
                         schema = schemas.get(channel.schema_id)
                         record.types[topic] = schema.name if schema else ''
                         record.qos[topic] = channel.metadata.get('offered_qos_profiles', '')
+                        record.type_hashes[topic] = channel.metadata.get('topic_type_hash', '')
                         columns[topic] = ([], [], [])
                     data = item.data
                     if decoders is not None:

@@ -1,10 +1,13 @@
 """
 Writing a run: an MCAP file in rosbag2's ``ros2`` profile, crash safe.
 
-One ``ros2msg`` schema per message type, one channel per topic with the
-``offered_qos_profiles`` metadata, CDR messages, and a metadata record ``rlses_run`` that
-holds the scenario text, every node's parameters, the seed, the package version, the mode
-and the plant description.
+What rosbag2 (Jazzy, MCAP storage) writes: one ``ros2msg`` schema per message type, one
+channel per topic with the metadata ``offered_qos_profiles`` and ``topic_type_hash`` (the
+RIHS01 hash of the type), CDR messages, a metadata record ``rosbag2`` with ``ROS_DISTRO``,
+and a summary with the statistics record (message counts per channel, first and last log
+time) that rosbag2's reader takes its topic list from.  Besides, a metadata record
+``rlses_run`` holds the scenario text, every node's parameters, the seed, the package
+version, the mode and the plant description.
 
 Crash safety: the writer groups messages in small uncompressed chunks
 (:data:`DEFAULT_CHUNK_SIZE`) and *flushes* at least every :data:`DEFAULT_FLUSH_INTERVAL`
@@ -14,19 +17,21 @@ was written).  Chunks (rather than an unchunked file) keep the per-chunk message
 which rosbags needs to read messages whose log times are not in arrival order.
 """
 
+import contextlib
 import importlib
 import json
+import os
 import time
-from typing import Any, BinaryIO, Dict, List, Optional
+from typing import Any, BinaryIO, Dict, Iterator, List, Optional
 
 from mcap.writer import CompressionType, Writer
 from rlses_ros.core.errors import RecordError
 
 from .cdr import cdr_stamp_ns, serialize
-from .msgdefs import message_definition, split_type_name
+from .msgdefs import message_definition, split_type_name, type_hash
 
 __all__ = ['DEFAULT_CHUNK_SIZE', 'DEFAULT_FLUSH_INTERVAL', 'RUN_METADATA_NAME', 'LIBRARY',
-           'RunWriter', 'package_version']
+           'ROSBAG2_METADATA_NAME', 'RunWriter', 'package_version', 'ros_distro']
 
 #: bytes after which a chunk is closed even if the flush interval has not passed
 DEFAULT_CHUNK_SIZE = 64 * 1024
@@ -36,6 +41,13 @@ DEFAULT_FLUSH_INTERVAL = 0.25
 RUN_METADATA_NAME = 'rlses_run'
 #: library string written into the MCAP header
 LIBRARY = 'rlses_ros'
+#: name of rosbag2's metadata record (key ``ROS_DISTRO``)
+ROSBAG2_METADATA_NAME = 'rosbag2'
+
+
+def ros_distro() -> str:
+    """Return ``ROS_DISTRO`` of the environment, else ``'jazzy'`` (the distribution targeted)."""
+    return os.environ.get('ROS_DISTRO') or 'jazzy'
 
 
 def package_version() -> str:
@@ -81,20 +93,46 @@ class RunWriter:
                 f'flush_interval: {flush_interval!r} is out of range: must be > 0')
         self.path = str(path)
         self.flush_interval = float(flush_interval)
-        self._stream: BinaryIO = open(self.path, 'wb')
+        self._finished = False
+        try:
+            self._stream: BinaryIO = open(self.path, 'wb')
+        except OSError as err:
+            raise RecordError(f'{self.path}: cannot be written: {err.strerror}') from None
         self._writer = Writer(self._stream, chunk_size=chunk_size,
-                              compression=CompressionType.NONE)
-        self._writer.start(profile='ros2',
-                           library=library or f'{LIBRARY} {package_version()}')
-        self._stream.flush()   # a valid (empty) MCAP from the start
+                              compression=CompressionType.NONE, use_statistics=True)
+        with self._disk():
+            self._writer.start(profile='ros2',
+                               library=library or f'{LIBRARY} {package_version()}')
+            # rosbag2 writes this record when it closes the bag; here it comes first, so that
+            # a file cut short has it too
+            self._writer.add_metadata(ROSBAG2_METADATA_NAME, {'ROS_DISTRO': ros_distro()})
+            self._stream.flush()   # a valid (empty) MCAP from the start
         self._schemas: Dict[str, int] = {}
         self._channels: Dict[str, int] = {}
         self._sequence: Dict[str, int] = {}
         self._last_flush = time.monotonic()
         self._pending = False
-        self._finished = False
         self.metadata: Dict[str, str] = {}
         self.metadata_written: Optional[Dict[str, str]] = None
+
+    @contextlib.contextmanager
+    def _disk(self) -> Iterator[None]:
+        """
+        Turn a failed write (a full disk, a vanished folder) into RecordError.
+
+        The file then stays as it is (readable up to the last flush) and the writer is
+        finished: nothing more is written, :meth:`finish` only closes the file.
+        """
+        try:
+            yield
+        except OSError as err:
+            self._finished = True
+            try:
+                self._stream.close()
+            except OSError:
+                pass
+            raise RecordError(f'{self.path}: cannot be written: {err.strerror}; the file '
+                              'holds what was written before') from None
 
     def __enter__(self) -> 'RunWriter':
         """Return the writer."""
@@ -118,7 +156,8 @@ class RunWriter:
         if self._finished:
             raise RecordError(f'{self.path}: writer is finished')
 
-    def add_channel(self, topic: str, type_name: str, qos_yaml: str = '') -> int:
+    def add_channel(self, topic: str, type_name: str, qos_yaml: str = '',
+                    topic_type_hash: Optional[str] = None) -> int:
         """
         Register a topic (and its type's schema); return the channel id.
 
@@ -129,7 +168,11 @@ class RunWriter:
         type_name : str
             ``pkg/msg/Type``.
         qos_yaml : str
-            ``offered_qos_profiles`` metadata (see :func:`rlses_ros.qos.qos_to_yaml`).
+            ``offered_qos_profiles`` metadata (see :func:`rlses_ros.nodes.qos.qos_to_yaml`).
+        topic_type_hash : str, optional
+            ``topic_type_hash`` metadata: the RIHS01 hash the publishers announce (the
+            recorder passes what rclpy reports); default: the hash of the installed type
+            description (:func:`~rlses_ros.records.msgdefs.type_hash`).
 
         Returns
         -------
@@ -142,13 +185,15 @@ class RunWriter:
             return self._channels[topic]
         package, namespace, name = split_type_name(type_name)
         full_type = f'{package}/{namespace}/{name}'
-        if full_type not in self._schemas:
-            self._schemas[full_type] = self._writer.register_schema(
-                name=full_type, encoding='ros2msg',
-                data=message_definition(full_type).encode('utf-8'))
-        self._channels[topic] = self._writer.register_channel(
-            topic=topic, message_encoding='cdr', schema_id=self._schemas[full_type],
-            metadata={'offered_qos_profiles': qos_yaml})
+        definition = message_definition(full_type).encode('utf-8')
+        with self._disk():
+            if full_type not in self._schemas:
+                self._schemas[full_type] = self._writer.register_schema(
+                    name=full_type, encoding='ros2msg', data=definition)
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding='cdr', schema_id=self._schemas[full_type],
+                metadata={'offered_qos_profiles': qos_yaml,
+                          'topic_type_hash': topic_type_hash or type_hash(full_type)})
         self._sequence[topic] = 0
         return self._channels[topic]
 
@@ -177,10 +222,11 @@ class RunWriter:
         except KeyError:
             raise RecordError(f'topic {topic!r} has no channel: call add_channel') from None
         self._sequence[topic] += 1
-        self._writer.add_message(
-            channel_id=channel_id, log_time=int(log_time), data=bytes(data),
-            publish_time=int(log_time if publish_time is None else publish_time),
-            sequence=self._sequence[topic])
+        with self._disk():
+            self._writer.add_message(
+                channel_id=channel_id, log_time=int(log_time), data=bytes(data),
+                publish_time=int(log_time if publish_time is None else publish_time),
+                sequence=self._sequence[topic])
         self._pending = True
         if time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
@@ -237,7 +283,8 @@ class RunWriter:
         content.setdefault('version', package_version())
         if content == self.metadata_written:
             return False
-        self._writer.add_metadata(RUN_METADATA_NAME, content)
+        with self._disk():
+            self._writer.add_metadata(RUN_METADATA_NAME, content)
         self.metadata_written = content
         self._pending = True
         return True
@@ -247,7 +294,8 @@ class RunWriter:
         if self._finished:
             return
         if self._pending:
-            self._writer.flush()
+            with self._disk():
+                self._writer.flush()
             self._pending = False
         self._last_flush = time.monotonic()
 
@@ -259,10 +307,9 @@ class RunWriter:
         """
         if self._finished:
             return
-        try:
+        with self._disk():
             if self.metadata_written is None:
                 self.write_metadata()
             self._writer.finish()
-        finally:
             self._finished = True
             self._stream.close()

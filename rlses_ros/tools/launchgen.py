@@ -1,0 +1,222 @@
+"""
+ROS 2 launch files of the shipped scenarios: ``launch/<study>_<scheme>.launch.xml``.
+
+``ros2 launch rlses_ros scalar_rls.launch.xml`` starts what ``rlses run
+config/scalar_rls.yaml`` starts, as ``rlses run`` plans it (:func:`~rlses_ros.tools.plan.
+node_commands`): the same executables under the same node names, each with the installed
+scenario file (``$(find-pkg-share rlses_ros)/config/...``) and, inline, the parameters that
+``rlses run`` writes into its second parameter file (mode, seed, duration, the start gates
+computed from the readers of the run, every parameter the scenario gives the node, as
+resolved).  Arguments:
+
+- ``record`` (default true): start ``mcap_recorder`` (the start gates count it as a reader
+  only when it runs);
+- ``output`` (default ``<scenario>.mcap`` in the current folder): the record;
+- ``seed``, ``duration``: the plant's noise seed and the run's length (defaults: the
+  scenario's).
+
+A scenario against your own system (``rlses_run: plant: none``) starts the adapters
+``y_from_topic`` and ``theta_to_params`` in the plant's place, in real time; its
+``duration`` is ``y_from_topic.duration`` and it has no ``seed``.
+
+Differences to ``rlses run``, because no orchestrator watches the launched nodes: every node
+keeps the default ``exit_when_done: true`` (it exits 0 once the lockstep run is through, the
+recorder once every final step is written), so ``ros2 launch`` ends by itself; and there is
+no in-process monitor among the readers.  Empty lists are left to the scenario file (it
+gives the same value; launch cannot type an empty list).
+The files are generated (``rlses launch-files``); ``test/test_launch.py`` checks that they are
+current and match the run plan and the colcon install tree.
+"""
+
+import argparse
+import os
+import sys
+import tempfile
+from xml.dom import minidom
+import xml.etree.ElementTree as ET
+
+from rlses_ros.core.errors import RlsesError
+from rlses_ros.core.scenario import load_scenario
+import yaml
+
+from .plan import node_commands
+
+__all__ = ['launch_name', 'launch_xml', 'launch_files', 'launch_files_main', 'PACKAGE',
+           'RUN_NODES']
+
+PACKAGE = 'rlses_ros'
+#: nodes in the order ``rlses run`` starts them (recorder first: it must see step 0)
+RUN_NODES = ('recorder', 'plant', 'y_from_topic', 'theta_to_params', 'estimator',
+             'controller')
+#: parameters set through launch arguments instead of a fixed value
+_ARGUMENTS = {('plant', 'seed'): 'seed', ('plant', 'duration'): 'duration',
+              ('recorder', 'seed'): 'seed', ('recorder', 'output'): 'output'}
+#: the same against your own system (no seed; the run's length is y_from_topic's)
+_OWN_ARGUMENTS = {('y_from_topic', 'duration'): 'duration', ('recorder', 'output'): 'output'}
+#: parameters whose value depends on whether the recorder runs
+_RECORD_DEPENDENT = ('start_gate', 'wait_for_subscribers')
+
+
+def launch_name(scenario_rel):
+    """Return the launch file name of a scenario path relative to config/ (paper/x -> paper_x)."""
+    stem = os.path.splitext(scenario_rel)[0]
+    return stem.replace('/', '_').replace(os.sep, '_') + '.launch.xml'
+
+
+def _value(value):
+    """Return a parameter value as launch_ros reads it back (YAML, flow style)."""
+    text = yaml.safe_dump(value, default_flow_style=True, width=10_000).strip()
+    return text[:-4].strip() if text.endswith('\n...') else text.replace('\n...', '')
+
+
+def _plan(scenario, record):
+    """Return {node: (executable, {param: value})} of the run plan (``rlses run``)."""
+    with tempfile.TemporaryDirectory(prefix='rlses_launchgen_') as work:
+        cmds, kinds, _ = node_commands(scenario, 'lockstep', record='OUTPUT.mcap' if record
+                                       else None, workdir=work)
+        plan = {}
+        for node in cmds:
+            with open(os.path.join(work, f'{node}.params.yaml'), encoding='utf-8') as f:
+                plan[node] = (kinds[node], yaml.safe_load(f)[node]['ros__parameters'])
+    return plan
+
+
+def _gate_text(gates):
+    """Return a start_gate list as one comma-separated value ('TOPIC:0' for none)."""
+    return ','.join(gates) if gates else 'theta_hat:0'
+
+
+def launch_xml(scenario_rel, config_dir):
+    """
+    Return the launch file text of one shipped scenario.
+
+    Parameters
+    ----------
+    scenario_rel : str
+        Scenario path relative to ``config/`` (e.g. ``scalar_rls.yaml``,
+        ``paper/abs_rls.yaml``).
+    config_dir : str
+        The source ``config/`` folder.
+
+    Returns
+    -------
+    str
+        The XML text (ROS 2 launch XML frontend).
+
+    """
+    scenario = load_scenario(os.path.join(config_dir, scenario_rel))
+    with_rec, without = _plan(scenario, True), _plan(scenario, False)
+    share = f'$(find-pkg-share {PACKAGE})/config/{scenario_rel}'
+    root = ET.Element('launch')
+    root.append(ET.Comment(
+        f' {scenario_rel}: what `rlses run config/{scenario_rel}` starts (generated by '
+        '`rlses launch-files`; do not edit) '))
+    args = [('record', 'true', 'start mcap_recorder (true/false)'),
+            ('output', os.path.splitext(os.path.basename(scenario_rel))[0] + '.mcap',
+             'MCAP file the recorder writes')]
+    arguments = _ARGUMENTS
+    if scenario.own_system:
+        root.append(ET.Comment(' against your own running system (rlses_run: plant: none, '
+                               'real time): start it first '))
+        arguments = _OWN_ARGUMENTS
+        args.append(('duration', _value(with_rec['y_from_topic'][1]['duration']),
+                     's of the run from the first y (0: until stopped)'))
+    else:
+        plant = with_rec['plant'][1]
+        args += [('seed', _value(plant['seed']), "the plant's noise seed"),
+                 ('duration', _value(plant['duration']), 'simulated seconds (0: until '
+                  'stopped)')]
+    for name, default, description in args:
+        ET.SubElement(root, 'arg', name=name, default=default, description=description)
+    for node in (n for n in RUN_NODES if n in without):
+        for param in _RECORD_DEPENDENT:
+            if param not in with_rec[node][1]:
+                continue
+            on, off = with_rec[node][1][param], without[node][1][param]
+            if param == 'start_gate':
+                on, off = _gate_text(on), _gate_text(off)
+            ET.SubElement(root, 'let', name=f'{node}_{param}', value=str(on),
+                          **{'if': '$(var record)'})
+            ET.SubElement(root, 'let', name=f'{node}_{param}', value=str(off),
+                          unless='$(var record)')
+    for node in RUN_NODES:
+        if node not in with_rec:
+            continue
+        executable, params = with_rec[node]
+        parent = root
+        if node == 'recorder':
+            parent = ET.SubElement(root, 'group', **{'if': '$(var record)'})
+        element = ET.SubElement(parent, 'node', pkg=PACKAGE, exec=executable, name=node,
+                                output='screen')
+        ET.SubElement(element, 'param', **{'from': share})
+        for param, value in params.items():
+            if param == 'exit_when_done':
+                continue                      # launched nodes end by themselves (default)
+            attrs = {'name': param}
+            if (node, param) in arguments:
+                attrs['value'] = f'$(var {arguments[node, param]})'
+            elif param in _RECORD_DEPENDENT:
+                attrs['value'] = f'$(var {node}_{param})'
+                if param == 'start_gate':
+                    attrs['value-sep'] = ','
+            elif param == 'scenario_file':
+                attrs['value'] = share
+            elif value == []:
+                continue                      # the scenario file gives the same (see above)
+            elif isinstance(value, list) and all(isinstance(v, str) for v in value):
+                attrs['value'] = ','.join(value)
+                attrs['value-sep'] = ','
+            else:
+                attrs['value'] = _value(value)
+            ET.SubElement(element, 'param', **attrs)
+    text = minidom.parseString(ET.tostring(root, encoding='unicode')).toprettyxml(indent='  ')
+    return text.replace('<?xml version="1.0" ?>', '<?xml version="1.0"?>', 1)
+
+
+def launch_files(config_dir):
+    """Return {launch file name: text} for every scenario in config/ and config/paper/."""
+    out = {}
+    for sub in ('', 'paper'):
+        folder = os.path.join(config_dir, sub)
+        if not os.path.isdir(folder):
+            continue
+        for name in sorted(os.listdir(folder)):
+            if name.endswith('.yaml'):
+                rel = f'{sub}/{name}' if sub else name
+                out[launch_name(rel)] = launch_xml(rel, config_dir)
+    return out
+
+
+def launch_files_main(argv=None):
+    """``rlses launch-files [--config DIR] [--out DIR] [--check]``."""
+    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    ap = argparse.ArgumentParser(
+        prog='rlses launch-files',
+        description='Write (or check) launch/<study>_<scheme>.launch.xml for every scenario of '
+                    'config/ and config/paper/ (paper_<study>_<scheme>.launch.xml).')
+    ap.add_argument('--config', default=os.path.join(here, 'config'),
+                    help='scenario folder (default: the source tree config/)')
+    ap.add_argument('--out', default=os.path.join(here, 'launch'),
+                    help='folder of the launch files (default: the source tree launch/)')
+    ap.add_argument('--check', action='store_true',
+                    help='write nothing; exit 1 if a file is missing or stale')
+    args = ap.parse_args(argv)
+    try:
+        files = launch_files(args.config)
+    except (RlsesError, OSError) as err:
+        print(f'rlses launch-files: {err}', file=sys.stderr)
+        return 2
+    stale = []
+    for name, text in files.items():
+        path = os.path.join(args.out, name)
+        current = open(path, encoding='utf-8').read() if os.path.isfile(path) else None
+        if current != text:
+            stale.append(path)
+            if not args.check:
+                os.makedirs(args.out, exist_ok=True)
+                with open(path, 'w', encoding='utf-8') as f:
+                    f.write(text)
+    verb = 'stale' if args.check else 'written'
+    print(f'{len(files)} launch files, {len(stale)} {verb}' +
+          ''.join(f'\n  {p}' for p in stale))
+    return 1 if args.check and stale else 0
