@@ -39,15 +39,17 @@
   </node>
   <node pkg="rlses_ros" exec="rls_estimator" name="estimator" output="screen">
     <param from="$(find-pkg-share rlses_ros)/config/abs_rls.yaml"/>
+    <param name="curvature_prior" value="0.000625"/>
     <param name="distance_forgetting" value="0.3"/>
     <param name="dither_amplitude" value="[0.005]"/>
     <param name="dither_frequency" value="[7.0]"/>
     <param name="forgetting" value="0.2"/>
-    <param name="initial_covariance" value="1000000.0"/>
+    <param name="gradient_prior" value="25.0"/>
+    <param name="level_memory" value="1.0"/>
     <param name="mode" value="lockstep"/>
-    <param name="model" value="quadratic"/>
-    <param name="output" value="newton"/>
+    <param name="model" value="tracking"/>
     <param name="sample_time" value="0.01"/>
+    <param name="short_forgetting" value="1.0"/>
     <param name="start_gate" value="$(var estimator_start_gate)" value-sep=","/>
     <param name="theta0" value="[0.05]"/>
     <param name="trust_radius" value="2.0"/>

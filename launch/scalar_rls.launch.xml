@@ -41,10 +41,8 @@
     <param name="dither_amplitude" value="[0.02]"/>
     <param name="dither_frequency" value="[30.0]"/>
     <param name="forgetting" value="0.05"/>
-    <param name="initial_covariance" value="1000000.0"/>
     <param name="mode" value="lockstep"/>
-    <param name="model" value="quadratic"/>
-    <param name="output" value="newton"/>
+    <param name="model" value="tracking"/>
     <param name="sample_time" value="0.01"/>
     <param name="start_gate" value="$(var estimator_start_gate)" value-sep=","/>
     <param name="theta0" value="[0.01]"/>
