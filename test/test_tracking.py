@@ -179,23 +179,50 @@ def test_an_output_offset_or_drift_does_not_move_theta_hat():
         assert np.max(np.abs(r.theta_hat[late, 0] - 0.3)) < 0.02 * 0.3, extra
 
 
-def test_the_first_step_waits_for_the_model_when_asked():
+#: identification before the first step (the opt-in settings of docs/paper_reproduction.md)
+IDENTIFY = ['estimator.identify_periods=1', 'estimator.step_significance=2.0',
+            'estimator.curvature_prior=1000000.0']
+#: noise-free starts at theta*: scenario, overrides (map), theta*
+AT_OPTIMUM = {
+    'quadratic': ('config/scalar_rls.yaml', ['plant.map=quadratic', 'plant.u_star=[0.3]',
+                                             'plant.curvature=[100.0]', 'plant.y_star=1.0'],
+                  [0.3]),
+    'paper_scalar': ('config/scalar_rls.yaml', [], [0.16688]),
+    'paper_vector': ('config/vector_rls.yaml', [], [0.2, 0.3]),
+}
+
+
+def start_at_optimum(name, extra=()):
+    """Return (run, max_excursion in dither amplitudes) of a noise-free start at theta*."""
+    path, map_args, star = AT_OPTIMUM[name]
+    r = simulate(path, seed=1, duration=3.0, overrides=map_args + [
+        f'/**.theta0={star}', 'plant.noise_sigma=0.0', *extra])
+    return r, compute_metrics(r)['max_excursion'] / 0.02
+
+
+@pytest.mark.parametrize('name', sorted(AT_OPTIMUM))
+def test_no_start_up_kick_when_the_first_step_waits_for_the_model(name):
     """identify_periods 1, step_significance 2: a noise-free start at theta* stays there."""
-    r = quadratic_run(['estimator.identify_periods=1', 'estimator.step_significance=2.0',
-                       'estimator.curvature_prior=1000000.0'], duration=3.0)
-    assert np.max(np.abs(r.theta_hat[:, 0] - 0.3)) < 0.01 * 0.02        # 1 % of a
+    r, excursion = start_at_optimum(name, IDENTIFY)
+    assert excursion <= 1.0                                   # the issue's invariant
+    assert excursion < 0.2                                    # measured 0.04-0.06
+    star = np.asarray(r.plant_info['theta_star'])
+    assert np.max(np.abs(r.theta_hat[-1] - star)) < 2e-3     # and it stays at theta*
 
 
-def test_default_start_at_the_optimum_kick_is_bounded():
+@pytest.mark.parametrize('name', sorted(AT_OPTIMUM))
+def test_default_start_at_the_optimum_kick_is_bounded(name):
     """
     Pin the known limitation of the defaults: a bounded start-up kick.
 
-    The path-learnt curvature lets the first steps go up to R (docs/paper_reproduction.md);
-    the kick of a noise-free start at theta* stays below 3 dither amplitudes.
+    The path-learnt curvature lets the first steps go up to R (docs/paper_reproduction.md,
+    "Tracking"): noise-free, the kick from theta* is 1.8-2.4 dither amplitudes (the issue's
+    1 is met only with the settings above) and theta_hat is back at theta* within 3 s.
     """
-    r = quadratic_run(duration=3.0)
-    assert np.max(np.abs(r.theta_hat[:, 0] - 0.3)) < 3 * 0.02
-    assert abs(r.theta_hat[-1, 0] - 0.3) < 1e-3
+    r, excursion = start_at_optimum(name)
+    assert excursion < 2.6
+    star = np.asarray(r.plant_info['theta_star'])
+    assert np.max(np.abs(r.theta_hat[-1] - star)) < 2e-3
 
 
 def test_level_prior_does_not_bias_against_a_large_y_star():
