@@ -166,6 +166,25 @@ def test_a_full_quadratic_model_of_too_many_dimensions_is_one_line(tmp_path, cap
     path = write_scenario(tmp_path / 'big.yaml', sections)
     one_line_error(capsys, ['simulate', path], "hessian: 'full' is not allowed with N = 31",
                    'estimator.')
+    sections['estimator'] = {'model': 'tracking'}                  # the default model too
+    path = write_scenario(tmp_path / 'big_tracking.yaml', sections)
+    one_line_error(capsys, ['simulate', path], "hessian: 'full' is not allowed with N = 31",
+                   'estimator.')
+
+
+@pytest.mark.parametrize('setting, words', [
+    ('estimator.riccati_frequency=0.0', ['riccati_frequency: 0.0', 'must be > 0']),
+    ('estimator.highpass_frequency=-1.0', ['highpass_frequency: -1.0', 'must be > 0']),
+    ('estimator.initial_inverse_hessian=[0.2]', ['initial_inverse_hessian: [0.2]', '< 0']),
+    ('estimator.inverse_hessian_bounds=[1.0,0.1]', ['inverse_hessian_bounds: [1.0, 0.1]',
+                                                    '0 < gamma_min < gamma_max']),
+    ('estimator.no_such_parameter=1.0', ['no_such_parameter']),
+])
+def test_a_bad_newton_es_parameter_is_one_line_naming_it_and_its_range(setting, words, capsys,
+                                                                       monkeypatch):
+    monkeypatch.chdir(REPO)
+    one_line_error(capsys, ['simulate', 'config/scalar_newton.yaml', '--set', setting],
+                   'estimator.', *words)
 
 
 @pytest.mark.parametrize('value, words', [('300', ['--domain-id: 300', '[0, 232]']),
