@@ -246,7 +246,8 @@ def target(c, s):
     kind = c['kind']
     get = (lambda k: s.get(k, (np.nan, np.nan))[0])
     if kind == 'step':
-        return _verdict(get('resettle_time') <= 1.5 * get('fresh_settle_time'))
+        resettle = get('resettle_time')                  # never <= 1.5 x never is not met
+        return _verdict(np.isfinite(resettle) and resettle <= 1.5 * get('fresh_settle_time'))
     if kind in ('offset', 'drift'):
         return _verdict(get('time_in_band') >= 0.95)
     if kind == 'lag':
