@@ -49,7 +49,7 @@ projection acts.
 import numpy as np
 
 from .dither import expand
-from .errors import ParameterRangeError
+from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive, HighPass, LowPass
 from .params import ParamSpec
 
@@ -128,6 +128,8 @@ class NewtonDemodulationEstimator:
                  lowpass_frequency=0.0, hessian_lowpass_frequency=0.0, riccati_frequency=0.5,
                  initial_inverse_hessian=(-0.01,), inverse_hessian_bounds=(1e-6, 1.0)):
         self.n = int(dimension)
+        if self.n < 1:
+            raise DimensionError('theta0: is empty: must have at least 1 entry')
         self.sample_time = check_positive('sample_time', sample_time)
         self.highpass = HighPass(highpass_frequency, sample_time, (), name='highpass_frequency')
         self.g_filter = None if not lowpass_frequency else LowPass(

@@ -151,6 +151,8 @@ class TrackingRLSEstimator:
                  change_threshold=5.0, step_significance=0.0, identify_periods=0,
                  input_lags=(0.0,), lag_selection_memory=2.0, noise_memory=5.0):
         self.n = n = int(dimension)
+        if self.n < 1:
+            raise DimensionError('theta0: is empty: must have at least 1 entry')
         self.sample_time = T = check_positive('sample_time', sample_time)
         if hessian not in HESSIANS:
             raise ParameterRangeError(
