@@ -27,7 +27,9 @@ SECTIONS = {
     'rlses_run': {'plant': 'dynamic_plant', 'estimator': 'rls_estimator'},
     'plant': {'map': 'quadratic', 'u_star': [0.3], 'curvature': [100.0], 'y_star': 1.0,
               'tau': 0.1, 'noise_sigma': 0.02, 'seed': 2, 'duration': STEPS * T},
-    'estimator': {'input_lag': 0.1, 'forgetting': 0.05, 'trust_radius': 2.0},
+    # the quadratic model: input_lag is its parameter (model 'tracking' has input_lags)
+    'estimator': {'model': 'quadratic', 'output': 'newton', 'input_lag': 0.1,
+                  'forgetting': 0.05, 'trust_radius': 2.0},
     'controller': {'gain': 10.0, 'wait_for_subscribers': 2},
 }
 
