@@ -69,6 +69,13 @@ snow     (0.1946, 94.129, 0.0646)    0.19     0.060
 =======  ==========================  =======  =======
 
 The wet values (0.80 at 0.131) are the ones fixed for the paper's wet-road scenario.
+
+Road change (SPEC section 11): after ``road_change_distance`` metres travelled (0: never) the
+road becomes ``road_after`` (a preset) or has ``mu_max_after`` / ``lambda_star_after`` (each
+0: the value of ``road_after``, or of the first road when no ``road_after`` is given).  The
+friction map switches within the RK4 integration at the first substep that starts past the
+change.  ``plant_state`` carries ``mu_max`` and ``lambda_star`` of the current road, and
+``plant_info`` the piecewise ideal stop (:func:`rlses_ros.core.braking.ideal_distance`).
 """
 
 import math
@@ -80,32 +87,14 @@ from rlses_ros.core.registry import Executable
 from rlses_ros.core.stacking import plain
 
 from .plant import Plant, PLANT_PARAMS, PlantParameterError, stack_plants
-from .wheel_model import (_clip_reference, _mu_scalar, _rk4_substep, _torque, _wheel,
-                          abs_update, braking_torque, BURCKHARDT, friction, ROAD_PRESETS, slip,
-                          V_MIN)
+from .wheel_model import (_clip_reference, _finite, _mu_scalar, _positive, _rk4_substep,
+                          _torque, _wheel, abs_update, braking_torque, BURCKHARDT, friction,
+                          ROAD_PRESETS, slip, V_MIN)
 
 __all__ = [
     'ABSWheel', 'ABS_WHEEL_PLANT', 'ABS_PARAMS', 'BURCKHARDT', 'G', 'ROAD_PRESETS',
     'abs_update', 'braking_torque', 'build_abs_wheel', 'friction', 'ideal_distance', 'slip',
 ]
-
-
-def _positive(name, value):
-    value = _finite(name, value)
-    if value <= 0.0:
-        raise PlantParameterError(f'{name}: {value!r} is out of range: must be > 0')
-    return value
-
-
-def _finite(name, value):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise PlantParameterError(
-            f'{name}: {value!r} is out of range: must be a finite number') from None
-    if not math.isfinite(value):
-        raise PlantParameterError(f'{name}: {value!r} is out of range: must be finite')
-    return value
 
 
 class ABSWheel(Plant):
@@ -143,14 +132,23 @@ class ABSWheel(Plant):
         stays below 1 and the integration cannot diverge.
     theta0 : list of float
         Initial slip reference (length 1), reported in :meth:`info` only.
+    road_change_distance : float
+        Distance (m) after which the road changes (0: never).
+    road_after : str or None
+        Preset of the road after the change.
+    mu_max_after, lambda_star_after : float or None
+        Peak of the road after the change (None: ``road_after``'s, or the first road's).
 
     """
 
-    state_fields = ('v', 'omega', 'slip', 'mu', 'distance', 'torque', 'done')
+    state_fields = ('v', 'omega', 'slip', 'mu', 'distance', 'torque', 'done', 'mu_max',
+                    'lambda_star')
 
     def __init__(self, mass=400.0, radius=0.3, inertia=1.7, bearing_friction=0.01,
                  road='wet', mu_max=None, lambda_star=None, v0=30.0, v_stop=1.0,
-                 noise_sigma=0.1, seed=0, slip_gain=50.0, substeps=20, theta0=(0.05,)):
+                 noise_sigma=0.1, seed=0, slip_gain=50.0, substeps=20, theta0=(0.05,),
+                 road_change_distance=0.0, road_after=None, mu_max_after=None,
+                 lambda_star_after=None):
         super().__init__(noise_sigma=noise_sigma, seed=seed, dimension=1)
         if road not in ROAD_PRESETS:
             raise PlantParameterError(
@@ -190,7 +188,43 @@ class ABSWheel(Plant):
             raise PlantParameterError(
                 f'theta0: {theta0!r} is out of range: must be a list of 1 finite number')
         self.theta0 = theta0
+        self._road_change(road_change_distance, road_after, mu_max_after, lambda_star_after)
         self.reset()
+
+    def _road_change(self, distance, road_after, mu_max_after, lambda_star_after):
+        """Validate and keep the road after the change (distance 0: no change)."""
+        self.change_distance = _finite('road_change_distance', distance)
+        if self.change_distance < 0.0:
+            raise PlantParameterError(
+                f'road_change_distance: {distance!r} is out of range: must be >= 0')
+        self.road_after = road_after or None
+        if self.road_after is not None and self.road_after not in ROAD_PRESETS:
+            raise PlantParameterError(f'road_after: {road_after!r} is out of range: must be '
+                                      f'one of {sorted(ROAD_PRESETS)}')
+        given = self.road_after is not None or mu_max_after or lambda_star_after
+        if self.change_distance > 0.0 and not given:
+            raise PlantParameterError(
+                'road_after: a road change (road_change_distance > 0) needs road_after or '
+                'mu_max_after / lambda_star_after')
+        base = (ROAD_PRESETS[self.road_after] if self.road_after
+                else (self.mu_max, self.lambda_star))
+        self.mu_max_after = _positive('mu_max_after', mu_max_after or base[0])
+        self.lambda_star_after = _positive('lambda_star_after', lambda_star_after or base[1])
+        if self.lambda_star_after >= 1.0:
+            raise PlantParameterError(f'lambda_star_after: {self.lambda_star_after!r} is out '
+                                      'of range: must be > 0 and < 1')
+        if not self.change_distance:
+            self.mu_max_after, self.lambda_star_after = self.mu_max, self.lambda_star
+
+    def road_at(self, distance):
+        """Return (mu_max, lambda_star) of the road at ``distance`` metres travelled."""
+        if np.ndim(distance):                            # a batch of wheels: per row
+            after = (self.change_distance > 0.0) & (distance >= self.change_distance)
+            return (np.where(after, self.mu_max_after, self.mu_max),
+                    np.where(after, self.lambda_star_after, self.lambda_star))
+        if self.change_distance and distance >= self.change_distance:
+            return self.mu_max_after, self.lambda_star_after
+        return self.mu_max, self.lambda_star
 
     # -- parameters ------------------------------------------------------------------------
     @property
@@ -230,11 +264,13 @@ class ABSWheel(Plant):
     def _measure_true(self, t, theta):
         v, omega, distance = (plain(self.x[..., i]) for i in range(3))
         lam = slip(v, omega, self.radius)
-        mu = _mu_scalar(lam, self.mu_max, self.lambda_star)
+        mu_max, lambda_star = self.road_at(distance)
+        mu = _mu_scalar(lam, mu_max, lambda_star)
         done = np.where(self._done, 1.0, 0.0) if np.ndim(self._done) else float(self._done)
         return {
             'y_true': mu, 'v': v, 'omega': omega, 'slip': lam, 'mu': mu,
             'distance': distance, 'torque': 0.0 * done, 'done': done,
+            'mu_max': mu_max, 'lambda_star': lambda_star,
         }
 
     def steady_output(self, t, u):
@@ -281,27 +317,41 @@ class ABSWheel(Plant):
         ref = _clip_reference(theta[0])
         v, omega, s = (float(value) for value in self.x)
         h, n = self._step_size(v, dt)
-        h, wheel = (0.5 * h, h, h / 6.0), self._wheel()
+        h, wheels = (0.5 * h, h, h / 6.0), self._wheels()
         for _ in range(n):
+            wheel = wheels[1] if self.change_distance and s >= self.change_distance \
+                else wheels[0]                   # the road under the wheel at the substep start
             v, omega, s = _rk4_substep(v, omega, s, h, self.mu_meas, ref, wheel, self.slip_gain)
             if v <= self.v_stop:
                 self._done = True
                 break
         self.x = np.array([v, omega, s])
 
-    def _wheel(self):
-        return _wheel(self.mass, self.radius, self.inertia, self.bearing_friction, self.mu_max,
-                      self.lambda_star)
+    def _wheels(self):
+        """Return the wheel's constant products on the first road and after the change."""
+        return tuple(_wheel(self.mass, self.radius, self.inertia, self.bearing_friction, mu,
+                            lam) for mu, lam in ((self.mu_max, self.lambda_star),
+                                                 (self.mu_max_after, self.lambda_star_after)))
+
+    def _wheel_batch(self, wheels, s):
+        """Return the products of B wheels for the roads under them at distances ``s``."""
+        after = (self.change_distance > 0.0) & (s >= self.change_distance)
+        if not after.any():
+            return wheels[0]
+        before, later = wheels
+        return before._replace(mu_peak=np.where(after, later.mu_peak, before.mu_peak),
+                               lambda_sq=np.where(after, later.lambda_sq, before.lambda_sq))
 
     def _advance_batch(self, ref, dt):
         """:meth:`advance` of B wheels: each its own number of substeps, frozen once stopped."""
         v, omega, s = (self.x[:, i].copy() for i in range(3))
         h, n = self._step_size(v, dt)
-        h, wheel = (0.5 * h, h, h / 6.0), self._wheel()
+        h, wheels = (0.5 * h, h, h / 6.0), self._wheels()
         n = np.where(self._done, 0, n)
         done = self._done.copy()
         for j in range(int(n.max(initial=0))):
             on = j < n                                   # rows with substeps left
+            wheel = self._wheel_batch(wheels, s)         # the roads at the substep start
             step = _rk4_substep(v, omega, s, h, self.mu_meas, ref, wheel, self.slip_gain)
             if on.all():
                 v, omega, s = step
@@ -317,13 +367,16 @@ class ABSWheel(Plant):
     def _step_size(self, v, dt):
         """Return (h, n): n >= substeps RK4 steps of size h = dt/n with h * rate <= 1."""
         # fastest slip rate: c + (R N/(v I) + g/v) max|mu'| + B/I, max|mu'| = 2 mu_max/lambda*
-        if np.ndim(v):
-            ve = np.maximum(np.maximum(v - G * self.mu_max * dt, 0.5 * self.v_stop), V_MIN)
-        else:
-            ve = max(v - G * self.mu_max * dt, 0.5 * self.v_stop, V_MIN)
-        rate = (self.slip_gain + self.bearing_friction / self.inertia
-                + (self.radius * self.mass * G / (ve * self.inertia) + G / ve)
-                * 2.0 * self.mu_max / self.lambda_star)
+        rate = 0.0
+        for mu_max, lam_star in ((self.mu_max, self.lambda_star),
+                                 (self.mu_max_after, self.lambda_star_after)):
+            if np.ndim(v):
+                ve = np.maximum(np.maximum(v - G * mu_max * dt, 0.5 * self.v_stop), V_MIN)
+            else:
+                ve = max(v - G * mu_max * dt, 0.5 * self.v_stop, V_MIN)
+            rate = np.maximum(rate, self.slip_gain + self.bearing_friction / self.inertia
+                              + (self.radius * self.mass * G / (ve * self.inertia) + G / ve)
+                              * 2.0 * mu_max / lam_star)
         if np.ndim(v):
             steps = np.ceil(np.nan_to_num(dt * rate, nan=0.0, posinf=1e9))
             n = np.maximum(self.substeps, np.minimum(steps, 100000)).astype(np.int64)
@@ -340,7 +393,8 @@ class ABSWheel(Plant):
         """Return B wheels as one (state (B, 3), parameters (B,))."""
         out = stack_plants(wheels, arrays=(
             'mass', 'radius', 'inertia', 'bearing_friction', 'mu_max', 'lambda_star', 'v0',
-            'v_stop', 'slip_gain', 'substeps', 'x', 'mu_meas'))
+            'v_stop', 'slip_gain', 'substeps', 'x', 'mu_meas', 'change_distance',
+            'mu_max_after', 'lambda_star_after'))
         out.substeps = out.substeps.astype(np.int64)
         out._done = np.array([w._done for w in wheels], dtype=bool)
         return out
@@ -359,8 +413,9 @@ class ABSWheel(Plant):
 
     # -- reference values ------------------------------------------------------------------
     def ideal_distance(self):
-        """Stop distance at constant μ_max: (v0² − v_stop²)/(2 g μ_max)."""
-        return ideal_distance(self.v0, self.v_stop, self.mu_max)
+        """Stop distance at peak friction: (v0² − v_stop²)/(2 g μ_max), piecewise on a change."""
+        return ideal_distance(self.v0, self.v_stop, self.mu_max, G, self.change_distance,
+                              self.mu_max_after if self.change_distance else None)
 
     def optimum(self):
         """Return ``(array([lambda_star]), mu_max)``, the peak of eq. (krsticmu)."""
@@ -373,7 +428,9 @@ class ABSWheel(Plant):
             'road': self.road, 'mu_max': self.mu_max, 'lambda_star': self.lambda_star,
             'v0': self.v0, 'v_stop': self.v_stop, 'g': G,
             'ideal_distance': self.ideal_distance(), 'slip_gain': self.slip_gain,
-            'theta0': list(self.theta0),
+            'theta0': list(self.theta0), 'road_change_distance': self.change_distance,
+            'road_after': self.road_after, 'mu_max_after': self.mu_max_after,
+            'lambda_star_after': self.lambda_star_after,
         })
         return info
 
@@ -401,6 +458,15 @@ ABS_PARAMS = [s for s in PLANT_PARAMS if s.name != 'noise_sigma'] + [
               low_open=True),
     ParamSpec('substeps', 20, 'RK4 substeps per sample', 'int', low=1, high=10000,
               read_only=True),
+    ParamSpec('road_change_distance', 0.0, 'distance travelled (m) after which the road '
+              'changes (0: never)', low=0.0),
+    ParamSpec('road_after', '', "road preset after the change ('': the first road's values, "
+              'changed by mu_max_after / lambda_star_after)', 'string',
+              choices=('',) + tuple(sorted(ROAD_PRESETS))),
+    ParamSpec('mu_max_after', 0.0, "peak friction after the change (0: road_after's)",
+              low=0.0, high=2.0),
+    ParamSpec('lambda_star_after', 0.0, 'slip at peak friction after the change (0: '
+              "road_after's)", low=0.0, high=1.0),
 ]
 
 
@@ -411,7 +477,9 @@ def build_abs_wheel(p):
                     mu_max=p['mu_max'] or None, lambda_star=p['lambda_star'] or None,
                     v0=p['v0'], v_stop=p['v_stop'], noise_sigma=p['noise_sigma'],
                     seed=p['seed'], slip_gain=p['slip_gain'], substeps=p['substeps'],
-                    theta0=p['theta0'])
+                    theta0=p['theta0'], road_change_distance=p['road_change_distance'],
+                    road_after=p['road_after'] or None, mu_max_after=p['mu_max_after'] or None,
+                    lambda_star_after=p['lambda_star_after'] or None)
 
 
 ABS_WHEEL_PLANT = Executable(

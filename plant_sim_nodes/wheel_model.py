@@ -16,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 from rlses_ros.core.braking import G
+from rlses_ros.core.errors import PlantParameterError
 
 __all__ = ['BURCKHARDT', 'ROAD_PRESETS', 'V_MIN', 'abs_update', 'braking_torque', 'friction',
            'slip']
@@ -236,3 +237,21 @@ def _rk4_substep(v, omega, s, h, mu_hat, ref, w, c):
     omega = omega + sixth * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
     v = v + sixth * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
     return v, _maximum(omega, 0.0), s                # a friction brake cannot reverse the wheel
+
+
+def _positive(name, value):
+    value = _finite(name, value)
+    if value <= 0.0:
+        raise PlantParameterError(f'{name}: {value!r} is out of range: must be > 0')
+    return value
+
+
+def _finite(name, value):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise PlantParameterError(
+            f'{name}: {value!r} is out of range: must be a finite number') from None
+    if not math.isfinite(value):
+        raise PlantParameterError(f'{name}: {value!r} is out of range: must be finite')
+    return value

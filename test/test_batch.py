@@ -3,8 +3,11 @@ The batch simulator against the single-run simulator it must equal.
 
 Every shipped scenario (default design and the paper's scheme, every study), several seeds
 and per-run parameters in one batch: each run's arrays equal those of ``simulate`` of that
-run to 1e-12 (in practice bit for bit).  Also: runs of different kinds in one call, a run
-that fails among good ones, a core that cannot be stacked (row by row in the same loop),
+run to 1e-12 (in practice bit for bit).  Which scenarios run a component row by row (the
+estimators without a stacked form: ``model: tracking``, ``newton_demod_estimator``) is
+pinned scenario by scenario, so no core loses its stacked form unnoticed.  Also: runs of
+different kinds in one call, a run that fails among good ones, a core that cannot be
+stacked (row by row in the same loop), plants that change (per-row shifts, offsets, roads)
 and the stacked cores' own contract (stacking a single core changes nothing).
 """
 
@@ -14,7 +17,7 @@ import os
 import numpy as np
 from plant_sim_nodes.maps import StaticMapPlant
 import pytest
-from rlses_ros.core.batch import simulate_batch
+from rlses_ros.core.batch import row_by_row, simulate_batch
 from rlses_ros.core.controller import ESController
 from rlses_ros.core.rls import RecursiveLeastSquares
 from rlses_ros.core.scenario import load_scenario
@@ -29,6 +32,11 @@ SCENARIOS = sorted(p for p in glob.glob(os.path.join(ROOT, 'config', '*.yaml'))
 FIELDS = ('t', 'y', 'y_true', 'theta', 'theta_hat', 'gradient', 'stamps')
 #: the issue's bound; the cores are written so that a batch row is the single run exactly
 TOL = 1e-12
+#: the components each shipped scenario runs row by row in a batch (no stacked form): the
+#: tracking RLS (the default model of rls_estimator) and the Newton-based ES; every other
+#: shipped scenario stacks every core
+ROW_BY_ROW = {os.path.join('config', f'{study}_{kind}.yaml'): ('estimator',)
+              for study in ('scalar', 'vector', 'dynamic', 'abs') for kind in ('rls', 'newton')}
 
 
 def single_run(scenario, seed, duration):
@@ -67,8 +75,9 @@ def variants(path):
 
 @pytest.mark.parametrize('path', SCENARIOS, ids=[os.path.relpath(p, ROOT) for p in SCENARIOS])
 def test_a_batch_equals_the_single_runs_of_every_shipped_scenario(path):
+    assert row_by_row(path) == ROW_BY_ROW.get(os.path.relpath(path, ROOT), ())
     items = variants(path)
-    batch = simulate_batch(items, strict=True)      # every core stacked, no fallback
+    batch = simulate_batch(items, strict=True)      # every stackable core stacked, no fallback
     for item, run in zip(items, batch):
         assert_same_run(run, single_run(*item))
     # the runs differ (else the comparison could not see rows mixed up)
@@ -166,7 +175,9 @@ def test_stacked_controller_and_rls_rows_follow_their_own_parameters():
 
 
 def test_estimators_of_several_layouts_and_a_diverging_run_share_one_loop():
-    base = load_scenario(os.path.join(ROOT, 'config', 'vector_rls.yaml'))
+    base = load_scenario(os.path.join(ROOT, 'config', 'vector_rls.yaml')).with_overrides(
+        [('estimator', 'model', 'quadratic'), ('estimator', 'output', 'newton')])
+    assert row_by_row(base) == ()
     variants = [[], [('estimator', 'hessian', 'diagonal')],
                 [('estimator', 'distance_forgetting', 0.0)],
                 [('estimator', 'trust_radius', 1.0), ('controller', 'gain', [3.0, 20.0])],
@@ -179,3 +190,46 @@ def test_estimators_of_several_layouts_and_a_diverging_run_share_one_loop():
         assert_same_run(run, single_run(*item))
     assert np.max(np.abs(batch[5].theta_hat[-1])) > 1e3       # ran away (P overflows)
     assert np.max(np.abs(batch[0].theta_hat[-1] - [0.2, 0.3])) < 0.02
+
+
+def test_plants_that_change_batch_row_by_row_parameters_bit_for_bit():
+    """Optimum shifts, output offsets and drifts, road changes: per-row values, stacked."""
+    scalar = load_scenario(os.path.join(ROOT, 'config', 'scalar_classical.yaml'))
+    changes = [[],
+               [('plant', 'optimum_shift_kind', 'step'), ('plant', 'optimum_shift', [0.1]),
+                ('plant', 'optimum_shift_time', 0.5)],
+               [('plant', 'optimum_shift_kind', 'step'), ('plant', 'optimum_shift', [-0.2]),
+                ('plant', 'optimum_shift_time', 1.0)],
+               [('plant', 'optimum_shift_kind', 'sine'), ('plant', 'optimum_shift', [0.05]),
+                ('plant', 'optimum_shift_frequency', 3.0)],
+               [('plant', 'optimum_shift_kind', 'sine'), ('plant', 'optimum_shift', [0.02]),
+                ('plant', 'optimum_shift_frequency', 7.0), ('plant', 'optimum_shift_time', 0.3)],
+               [('plant', 'output_offset', 1.0), ('plant', 'output_offset_time', 0.7)],
+               [('plant', 'output_drift', 0.2)],
+               [('plant', 'output_offset', -3.0), ('plant', 'output_drift', 0.5),
+                ('plant', 'output_offset_time', 0.2)]]
+    dynamic = load_scenario(os.path.join(ROOT, 'config', 'dynamic_classical.yaml'))
+    ramp = [('plant', 'optimum_shift_kind', 'ramp'), ('plant', 'optimum_shift', [0.1]),
+            ('plant', 'optimum_shift_time', 0.4)]
+    wheel = load_scenario(os.path.join(ROOT, 'config', 'abs_classical.yaml'))
+    roads = [[], [('plant', 'road_change_distance', 20.0), ('plant', 'road_after', 'dry')],
+             [('plant', 'road_change_distance', 35.0), ('plant', 'road_after', 'snow')],
+             [('plant', 'road_change_distance', 10.0), ('plant', 'mu_max_after', 1.0),
+              ('plant', 'lambda_star_after', 0.2)]]
+    items = [(scalar.with_overrides(ov), seed, 2.0) for seed, ov in enumerate(changes, 1)]
+    items += [(dynamic.with_overrides(ov), seed, 2.0) for seed, ov in ((1, ramp), (2, ramp))]
+    items += [(wheel.with_overrides(ov), seed, 5.0) for seed, ov in enumerate(roads, 1)]
+    batch = simulate_batch(items, strict=True)
+    for item, run in zip(items, batch):
+        assert_same_run(run, single_run(*item))
+    # the rows did change as their own parameters say (theta*(t), y*(t), the road)
+    star = [np.asarray(run.plant['theta_star_0']) for run in batch[:8]]
+    assert np.ptp(star[0]) == 0.0 and star[1][-1] - star[1][0] == pytest.approx(0.1)
+    assert star[2][-1] - star[2][0] == pytest.approx(-0.2)
+    assert np.ptp(star[3]) > 0.09 and np.ptp(star[4]) < 0.05
+    y_star = [np.asarray(run.plant['y_star']) for run in batch[:8]]
+    assert y_star[5][-1] - y_star[5][0] == pytest.approx(1.0)
+    assert y_star[6][-1] - y_star[6][0] == pytest.approx(0.2 * batch[6].t[-1])
+    lam = [np.asarray(run.plant['lambda_star']) for run in batch[10:]]
+    assert np.ptp(lam[0]) == 0.0 and lam[1][-1] > lam[1][0] and lam[2][-1] < lam[2][0]
+    assert lam[3][-1] == 0.2

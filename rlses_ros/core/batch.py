@@ -8,7 +8,9 @@ sample time and dimension share one loop over the steps; inside it every compone
 estimator, controller) of runs of one layout (equal ``batch_key()``) is one core object
 stacked along a leading axis (:mod:`rlses_ros.core.stacking`), so each step costs a few
 numpy calls for the whole batch instead of a few per run.  A core without ``stack`` (a
-plug-in plant, a map that takes no batch) runs row by row inside the same loop.  The loop
+plug-in plant, a map that takes no batch, the estimators ``model: tracking`` and
+``newton_demod_estimator``) runs row by row inside the same loop; :func:`row_by_row` says
+which components of a scenario do.  The loop
 is the simulator's, step for step:
 
 1. theta_k = theta_hat_k + S(t_k) (controller), y_k and the truth of step k (plant);
@@ -30,7 +32,7 @@ from .simulator import build_run, simulate
 from .stacking import batch_key
 from .timebase import ns_to_time, step_ns
 
-__all__ = ['simulate_batch', 'BATCH_MAX']
+__all__ = ['simulate_batch', 'row_by_row', 'BATCH_MAX']
 
 #: runs per loop at most (larger batches are split; per-step work grows with the batch)
 BATCH_MAX = 256
@@ -181,6 +183,18 @@ def _assemble(runs, plants, t_rec, y, theta, theta_hat, grad, truth, last):
             names=[f'theta_{m}' for m in range(run.n)],
             stamps=np.arange(int(last[i]), dtype=np.int64) * run.dt_ns))
     return out
+
+
+def row_by_row(scenario, seed=1, duration=1.0):
+    """
+    Return the components of a scenario's runs that a batch runs row by row (sorted names).
+
+    'plant', 'estimator' or 'controller' where the core built for the scenario has no
+    stacked form (no ``stack``, or ``batch_key()`` None); () when every core stacks.
+    """
+    run = _Run(scenario, seed, duration)
+    cores = {'plant': run.plant, 'estimator': run.estimator, 'controller': run.controller}
+    return tuple(sorted(name for name, core in cores.items() if batch_key(core) is None))
 
 
 def simulate_batch(items, batch_max=BATCH_MAX, strict=False):

@@ -1,5 +1,5 @@
 """
-Gradient estimator node (RLS or demodulation): (y_k, theta_k) -> gradient h_k.
+Gradient estimator nodes (RLS, demodulation, Newton demodulation): (y_k, theta_k) -> h_k.
 
 Subscribes ``y`` (JointState, one value) and ``theta`` (N values), publishes ``gradient``
 (N values) stamped like its inputs: ``position`` is the estimator's output, what the
@@ -43,8 +43,8 @@ from .messages import joint_state, read_vector
 from .qos import LOCKSTEP_DEPTH
 from .stall import StallWatchdog
 
-__all__ = ['LEAD', 'EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode', 'estimate',
-           'rls_main', 'demod_main']
+__all__ = ['LEAD', 'EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode',
+           'NewtonDemodEstimatorNode', 'estimate', 'rls_main', 'demod_main', 'newton_demod_main']
 
 #: steps a buffered input may be ahead of the loop: the deepest history a writer keeps
 LEAD = LOCKSTEP_DEPTH
@@ -66,7 +66,7 @@ def estimate(core, t, y, theta, dither):
 
 
 class EstimatorNode(ESNode):
-    """Common node of ``rls_estimator`` and ``demod_estimator``."""
+    """Common node of ``rls_estimator``, ``demod_estimator`` and ``newton_demod_estimator``."""
 
     default_name = 'estimator'
 
@@ -99,9 +99,10 @@ class EstimatorNode(ESNode):
         p = self.p
         dither = Dither(self.n, p['dither_amplitude'] or None, p['dither_frequency'] or None,
                         p['dither_phase'] or None)
-        if getattr(self.core, 'model', '') == 'quadratic' and np.any(dither.amplitude <= 0):
+        model = getattr(self.core, 'model', '')
+        if model in ('quadratic', 'tracking') and np.any(dither.amplitude <= 0):
             raise ParameterRangeError(
-                "dither_amplitude: every entry must be > 0 with model: 'quadratic' "
+                f"dither_amplitude: every entry must be > 0 with model: '{model}' "
                 '(the dither excites the local model and sets its units)')
         return dither
 
@@ -262,8 +263,9 @@ class EstimatorNode(ESNode):
     def note_covariance(self):
         """Keep the peak of tr(P) (RLS), reported in /diagnostics."""
         rls = getattr(self.core, 'rls', None)
-        if rls is not None:
-            trace = float(np.trace(rls.P))
+        cov = rls.P if rls is not None else getattr(self.core, 'covariance', None)
+        if cov is not None:
+            trace = float(np.trace(cov))
             if trace > self.trace_peak:
                 self.trace_peak = trace
 
@@ -301,6 +303,12 @@ class EstimatorNode(ESNode):
     def diagnostic_values(self):
         """Estimate, and for RLS the covariance (now and its peak) and the excitation |phi|."""
         out = {'gradient': np.array2string(self.core.output, precision=6)}
+        if getattr(self.core, 'model', '') == 'tracking':
+            core = self.core
+            out['covariance_trace'] = f'{np.trace(core.covariance):.6g}'
+            out['changes_detected'] = core.restarts
+            out['level_jumps'] = core.level_jumps
+            out['lag_model'] = f'{core.lag:g}'
         rls = getattr(self.core, 'rls', None)
         if rls is not None:
             out['covariance_trace'] = f'{np.trace(rls.P):.6g}'
@@ -323,6 +331,19 @@ class DemodEstimatorNode(EstimatorNode):
     kind = 'demod_estimator'
 
 
+class NewtonDemodEstimatorNode(EstimatorNode):
+    """``newton_demod_estimator``: Newton-based ES (Ghaffari, Krstic & Nesic 2012)."""
+
+    kind = 'newton_demod_estimator'
+
+    def diagnostic_values(self):
+        """Step, gradient, and the inverse Hessian estimate with its projection count."""
+        out = super().diagnostic_values()
+        out['inverse_hessian_diag'] = np.array2string(np.diag(self.core.gamma), precision=6)
+        out['riccati_projections'] = self.core.projections
+        return out
+
+
 def rls_main(args=None):
     """Entry point of ``rls_estimator``."""
     raise SystemExit(run_node(RLSEstimatorNode, args))
@@ -331,3 +352,8 @@ def rls_main(args=None):
 def demod_main(args=None):
     """Entry point of ``demod_estimator``."""
     raise SystemExit(run_node(DemodEstimatorNode, args))
+
+
+def newton_demod_main(args=None):
+    """Entry point of ``newton_demod_estimator``."""
+    raise SystemExit(run_node(NewtonDemodEstimatorNode, args))
