@@ -17,7 +17,10 @@ the run so far with the same noise stream and continues exactly where the old pl
 (the repeated y are dropped by the estimator as old).
 
 Real-time: a timer at ``rate`` steps the model with the newest theta, from the first theta
-received on (the run's ``duration`` counts from then).
+received on (the run's ``duration`` counts from then): at each tick the model first
+advances over the time since the previous tick (from the stamps, with the theta it held),
+then y is measured with the newest theta and stamped with the clock.  The plant's steps are
+the run's time line: records count from its first step.
 """
 
 import json
@@ -27,7 +30,8 @@ from rlses_ros.core.errors import DimensionError
 from rlses_ros.core.timebase import FINAL_FRAME, ns_to_time, step_ns
 from rlses_ros.nodes.base import ESNode
 from rlses_ros.nodes.main import run_node
-from rlses_ros.nodes.messages import joint_state, read_vector
+from rlses_ros.nodes.messages import (decode_joint_state, encode_clock, JointStatePublisher,
+                                      MalformedMessage, read_vector)
 from rlses_ros.nodes.qos import latched_qos
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -50,11 +54,12 @@ class PlantNode(ESNode):
                                  f'entries: must have {self.n} (the dimension of the map)')
         self.fields = ('y_true',) + tuple(self.model.state_fields)
         self.clock_pub = self.create_publisher(Clock, '/clock', 10)
-        self.y_pub = self.create_publisher(JointState, 'y', self.qos)
-        self.state_pub = self.create_publisher(JointState, 'plant_state', self.qos)
+        self.y_pub = JointStatePublisher(self, 'y', ('y',), self.qos)
+        self.state_pub = JointStatePublisher(self, 'plant_state', self.fields, self.qos)
         self.info_pub = self.create_publisher(String, 'plant_info', latched_qos())
         self.sub = self.create_subscription(JointState, 'theta',
-                                            self.gate.wrap(self.theta_callback), self.qos)
+                                            self.gate.wrap(self.theta_callback), self.qos,
+                                            raw=True)
         self.gate.bind()          # the first theta waits until y, plant_state... are matched
         self.publish_info()
         self.theta = np.array(self.p['theta0'], dtype=float)   # applied when input is bad
@@ -69,6 +74,7 @@ class PlantNode(ESNode):
         else:
             self.dt = 1.0 / self.p['rate']
             self.t0 = None
+            self.applied = self.theta           # real time: theta held since the last step
             self.timer = self.create_timer(self.dt, self.timer_callback)
 
     def core_params(self, p=None):
@@ -90,29 +96,33 @@ class PlantNode(ESNode):
             self.p['rate']
         self.info_pub.publish(String(data=json.dumps(info)))
 
-    def emit(self, ns, theta, final):
+    def emit(self, ns, theta, final, t=None):
         """
-        Measure at step time ``ns`` and publish y, plant_state and /clock.
+        Measure at stamp ``ns`` (time ``t``: default the stamp's) and publish the step.
+
+        Publishes y, plant_state and /clock.
 
         y first: it is the one the loop waits for (the estimator can work on it while this
         node publishes the others).
         """
-        y, truth = self.model.measure(ns_to_time(ns), theta)
+        y, truth = self.model.measure(ns_to_time(ns) if t is None else t, theta)
         final = final or self.model.done
         frame = FINAL_FRAME if final else ''
-        self.y_pub.publish(joint_state(ns, ['y'], [y], frame))
-        self.state_pub.publish(joint_state(ns, self.fields, [truth[f] for f in self.fields],
-                                           frame))
-        clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = int(ns // 10 ** 9), int(ns % 10 ** 9)
-        self.clock_pub.publish(clock)
+        self.y_pub.publish(ns, (y,), frame)
+        self.state_pub.publish(ns, [truth[f] for f in self.fields], frame)
+        self.clock_pub.publish(encode_clock(ns))
         self.counters['steps'] += 1
         self.emitted_ns = ns
         return final
 
-    def theta_callback(self, msg):
+    def theta_callback(self, data):
         """Lockstep: step the model with theta_k; real-time: keep the newest theta."""
         self.counters['received/theta'] += 1
+        try:
+            msg = decode_joint_state(data)
+        except MalformedMessage:
+            self.drop('theta', 'malformed')
+            return
         values, reason = read_vector(msg, self.n)
         if reason:
             self.drop('theta', reason)
@@ -121,7 +131,7 @@ class PlantNode(ESNode):
                 self.theta = values
                 self.started = True
             return
-        ns = self.stamp_of(msg)
+        ns = msg.stamp
         if self.step is None:
             if reason:
                 return                            # a bad theta cannot set the step
@@ -151,13 +161,16 @@ class PlantNode(ESNode):
         ns = self.get_clock().now().nanoseconds
         if self.t0 is None:
             self.t0 = ns
-        elapsed = (ns - self.t0) / 1e9
+        else:                                   # from the previous step to this one
+            self.model.advance(ns_to_time(self.emitted_ns - self.t0), self.applied,
+                               ns_to_time(ns - self.emitted_ns))
+        elapsed = ns_to_time(ns - self.t0)
         final = bool(self.p['duration']) and elapsed >= self.p['duration']
-        if self.emit(ns, self.theta, final):
+        self.applied = self.theta
+        if self.emit(ns, self.theta, final, elapsed):
             self.finished = True
+            self.get_logger().info(f"run complete after {self.counters['steps']} steps")
             self.diagnostics_callback()
-            return
-        self.model.advance(elapsed, self.theta, self.dt)
 
     def diagnostics_stamp_ns(self):
         """Lockstep: the time of the last step published (the node's clock before it)."""

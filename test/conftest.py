@@ -82,6 +82,25 @@ def quadratic_scenario(estimator='rls_estimator', u_star=0.5, noise_sigma=0.0, s
     return sections
 
 
+def dither_message(step, dither, dt=T):
+    """
+    Return the ``dither`` JointState of ``step`` as the controller publishes it.
+
+    ``dither``: a :class:`rlses_ros.core.dither.Dither`; position = u, velocity = t,
+    effort = a at t = step * dt.
+    """
+    t = step * dt
+    sample = dither.sample(t)
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(step * int(round(dt * 1e9)),
+                                                            1_000_000_000)
+    msg.name = [f'theta_{i}' for i in range(dither.n)]
+    msg.position = sample.unit.tolist()
+    msg.velocity = [t] * dither.n
+    msg.effort = sample.amplitude.tolist()
+    return msg
+
+
 def write_scenario(path, sections):
     """Write scenario sections as a ROS 2 parameter file; return the path as str."""
     path = Path(path)

@@ -14,8 +14,8 @@ import subprocess
 import threading
 import time
 
-from conftest import (alive, descendants, node_argv, quadratic_scenario, start_loop,
-                      STEP_NS, T, TIMEOUT, write_scenario)
+from conftest import (alive, descendants, dither_message, node_argv, quadratic_scenario,
+                      start_loop, STEP_NS, T, TIMEOUT, write_scenario)
 import numpy as np
 import pytest
 from rlses_ros.core.registry import build, resolve_params
@@ -68,10 +68,14 @@ def test_estimator_drops_bad_inputs_and_holds_the_estimate(nodes, probe, tmp_pat
     y_used[47] = 7.0                              # arrives early, so it is the one used
     bad_y = {10: [NAN], 11: [INF], 12: [1.0, 2.0]}
     bad_theta = {20: [NAN], 21: [0.1, 0.2], 22: [-INF]}
-    pubs = {'y': probe.publisher('y'), 'theta': probe.publisher('theta')}
+    pubs = {'y': probe.publisher('y'), 'theta': probe.publisher('theta'),
+            'dither': probe.publisher('dither')}
+    dither = build('es_controller', node_params(sections, 'controller',
+                                                'es_controller')).dither
 
     def send(k):
         pubs['theta'].publish(msg(k, bad_theta.get(k, [theta[k]])))
+        pubs['dither'].publish(dither_message(k, dither))
         if k == 40:
             pubs['theta'].publish(msg(3, [0.0]))                    # old stamp
         frame = FINAL_FRAME if k == last else ''
@@ -94,8 +98,6 @@ def test_estimator_drops_bad_inputs_and_holds_the_estimate(nodes, probe, tmp_pat
     probe.wait_for(lambda: gradient.final is not None, 'the final gradient')
     held = set(bad_y) | set(bad_theta)
     core = build('rls_estimator', node_params(sections, 'estimator', 'rls_estimator'))
-    dither = build('es_controller', node_params(sections, 'controller',
-                                                'es_controller')).dither
     expected = [core.output if k in held else
                 core.update(k * T, y_used[k], theta[k], dither.sample(k * T)) for k in steps]
     assert gradient.steps() == list(steps)
@@ -474,10 +476,15 @@ def test_nothing_evaluates_code_from_parameters_or_messages(nodes, probe, spawn_
     (res,) = probe.set_parameters('estimator', sample_time=0.02)     # read-only
     assert not res.successful and 'sample_time' in res.reason
     assert probe.get_parameters('estimator', 'regressor', 'sample_time') == ['filtered', T]
-    pubs = {t: probe.publisher(t) for t in ('y', 'theta')}
+    pubs = {t: probe.publisher(t) for t in ('y', 'theta', 'dither')}
+    dither = build('es_controller', node_params(quadratic_scenario(), 'controller',
+                                                'es_controller')).dither
 
     def send(k):
         pubs['theta'].publish(joint_state(k * STEP_NS, [code], [0.1], code))
+        sample = dither_message(k, dither)
+        sample.name, sample.header.frame_id = [code], code
+        pubs['dither'].publish(sample)
         pubs['y'].publish(joint_state(k * STEP_NS, [code], [0.0], code))
 
     gradient = probe.listen('gradient', on_message=lambda ns, v, m: ns < 2 * STEP_NS and send(

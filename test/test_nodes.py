@@ -228,9 +228,9 @@ def test_rlses_run_gates_every_publisher_on_its_readers(tmp_path):
     gates = start_gates(DEFAULT_TOPICS, recorder_clock=True, watch=DEFAULT_WATCH + LIVE)
     assert gates == {'plant': ['y:3', 'plant_state:2', '/clock:2'],     # clock: time source
                      'estimator': ['gradient:3'],                        # + recording
-                     'controller': ['theta_hat:2']}
+                     'controller': ['theta_hat:2', 'dither:2']}   # + the estimator
     assert start_gates(['y', '/clock'], recorder_clock=False) == {
-        'plant': ['y:2', '/clock:1'], 'estimator': ['gradient:1'], 'controller': []}
+        'plant': ['y:2', '/clock:1'], 'estimator': ['gradient:1'], 'controller': ['dither:1']}
     assert merge_gates('plant', ['y:5', '/clock:1'], ['y:2', 'plant_state:1']) == [
         'y:5', '/clock:1', 'plant_state:1']
     with pytest.raises(Exception, match=r"plant\.start_gate: 'y' is not allowed"):
@@ -244,7 +244,7 @@ def test_rlses_run_gates_every_publisher_on_its_readers(tmp_path):
         extra = argv[len(argv) - argv[::-1].index('--params-file')]     # the run's own file
         given[node] = yaml.safe_load(open(extra, encoding='utf-8'))[node]['ros__parameters']
     assert given['controller']['wait_for_subscribers'] == 4   # plant, estimator, recorder, us
-    assert given['controller']['start_gate'] == ['theta_hat:2']
+    assert given['controller']['start_gate'] == ['theta_hat:2', 'dither:2']
     assert given['plant']['start_gate'] == ['y:7', 'plant_state:2', '/clock:2']  # 7: kept
     assert given['estimator']['start_gate'] == ['gradient:2']
     assert 'start_gate' not in given['recorder']

@@ -2,10 +2,12 @@
 Property tests: arbitrary input never makes a node publish a non-finite or unbounded value.
 
 Hypothesis generates sequences of messages (NaN, inf, huge and tiny floats, any length,
-stamps in any order, repeated, off the step grid, 'final' anywhere) and feeds them to the
-callbacks of real node objects (``rlses_ros.nodes``, created in this process, not spun; their
-publishers are replaced by lists), so every message goes through the nodes' own validation
-(:func:`rlses_ros.nodes.messages.read_vector`, stamp checks) into the cores.  A second property
+stamps in any order, repeated, off the step grid, 'final' anywhere, bytes cut short) and
+feeds them, serialised as DDS delivers them, to the callbacks of real node objects
+(``rlses_ros.nodes``, created in this process, not spun; their publishers are replaced by
+lists), so every message goes through the nodes' own validation
+(:func:`rlses_ros.nodes.messages.decode_joint_state`, ``read_vector``, stamp checks) into the
+cores.  A second property
 drives the cores directly with the helpers the nodes use (:func:`estimate`, :func:`integrate`).
 Derandomized, a bounded number of examples: the same cases on every run.
 """
@@ -18,10 +20,11 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rlses_ros.core.dither import Dither
 from rlses_ros.core.registry import build, resolve_params
 from rlses_ros.nodes.controller import ControllerNode, integrate
 from rlses_ros.nodes.estimator import DemodEstimatorNode, estimate, RLSEstimatorNode
-from rlses_ros.nodes.messages import joint_state, read_vector
+from rlses_ros.nodes.messages import encode_joint_state, joint_state, read_vector, Sample
 
 #: the generated input overflows numpy on purpose; the nodes count it, numpy warns
 pytestmark = pytest.mark.filterwarnings('ignore::RuntimeWarning')
@@ -46,21 +49,38 @@ vectors = st.one_of(st.lists(floats, min_size=0, max_size=3),
 stamps = st.one_of(st.integers(0, 12).map(lambda k: k * STEP_NS),
                    st.integers(0, 13 * STEP_NS))
 frames = st.sampled_from(['', '', '', 'final', "__import__('os').system('false')"])
-#: a step-ordered stream of (theta_k, y_k) pairs with arbitrary messages inserted anywhere
+#: where a message is cut short (None: it is whole)
+cuts = st.one_of(st.just(None), st.just(None), st.integers(0, 80))
+#: a step-ordered stream of (theta_k, y_k) pairs (each theta with its dither sample) with
+#: arbitrary messages inserted anywhere
 events = st.tuples(
     st.lists(st.tuples(vectors, vectors), max_size=30),
-    st.lists(st.tuples(st.integers(0, 60), st.sampled_from(['y', 'theta']), stamps, vectors,
-                       frames), max_size=15))
+    st.lists(st.tuples(st.integers(0, 90), st.sampled_from(['y', 'theta', 'dither']), stamps,
+                       vectors, frames, cuts), max_size=15))
+DITHER = Dither(1, [0.05], [30.0])
 
 
 def interleave(pairs, extras):
-    """Return the message list of :data:`events`: (topic, stamp ns, values, frame_id)."""
+    """Return the message list of :data:`events`: (topic, serialised JointState)."""
     seq = []
     for k, (y_values, theta_values) in enumerate(pairs):
-        seq += [('theta', k * STEP_NS, theta_values, ''), ('y', k * STEP_NS, y_values, '')]
-    for position, *event in sorted(extras, key=lambda e: e[0], reverse=True):
-        seq.insert(position, tuple(event))
+        t = k * T
+        seq += [('theta', encode_joint_state(k * STEP_NS, ('theta_0',), theta_values)),
+                ('dither', encode_joint_state(k * STEP_NS, ('theta_0',), DITHER.sample(t).unit,
+                                              velocity=(t,), effort=DITHER.amplitude)),
+                ('y', encode_joint_state(k * STEP_NS, ('y',), y_values))]
+    for position, topic, ns, values, frame, cut in sorted(extras, key=lambda e: e[0],
+                                                          reverse=True):
+        data = encode_joint_state(ns, (topic,), values, values, values, frame)
+        seq.insert(position, (topic, data[:cut] if cut is not None else data))
     return seq
+
+
+def capture(box):
+    """Return a stand-in for ``JointStatePublisher.publish`` that appends Samples to box."""
+    def publish(ns, position, frame_id='', velocity=(), effort=()):
+        box.append(Sample(ns, frame_id, tuple(position), tuple(velocity), tuple(effort)))
+    return publish
 
 
 BOUNDS = (-0.5, 0.8)
@@ -79,22 +99,22 @@ def context():
 
 def make_node(node_class, context, **params):
     """Create a node with parameter overrides; its publishers append to lists instead."""
-    common = {'theta0': [0.1], 'sample_time': T, 'dither_amplitude': [0.05],
-              'dither_frequency': [30.0]}
+    common = {'theta0': [0.1], 'sample_time': T}
+    if node_class is ControllerNode:
+        common.update(dither_amplitude=[0.05], dither_frequency=[30.0])
     common.update(params)
     node = node_class(context=context, enable_rosout=False, parameter_overrides=[
         Parameter(k, value=v) for k, v in common.items()])
     sent = {}
-    for attr in ('pub', 'theta_pub', 'theta_hat_pub'):
+    for attr in ('pub', 'theta_pub', 'theta_hat_pub', 'dither_pub'):
         if hasattr(node, attr):
-            box = sent.setdefault(attr, [])
-            getattr(node, attr).publish = box.append
+            getattr(node, attr).publish = capture(sent.setdefault(attr, []))
     return node, sent
 
 
 def stamp_of(msg):
-    """Integer ns of a JointState."""
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    """Integer ns of a published Sample."""
+    return msg.stamp
 
 
 @pytest.mark.parametrize('node_class, params', [
@@ -112,12 +132,12 @@ def test_estimator_node_publishes_only_finite_gradients_in_step_order(node_class
     # a valid step 0 first (theta_0, y_0), the arbitrary messages after it: the node must
     # publish step 0 at once, whatever follows
     pairs = [([0.1], [0.2])] + pairs
-    extras = [(position + 2, *event) for position, *event in extras]
+    extras = [(position + 3, *event) for position, *event in extras]
+    callbacks = {'y': node.y_callback, 'theta': node.theta_callback,
+                 'dither': node.dither_callback}
     try:
-        for topic, ns, values, frame in interleave(pairs, extras):
-            msg = joint_state(ns, [topic], [], frame)
-            msg.position = [float(v) for v in values]
-            (node.y_callback if topic == 'y' else node.theta_callback)(msg)
+        for topic, data in interleave(pairs, extras):
+            callbacks[topic](data)
         published = sent['pub']
         assert published and stamp_of(published[0]) == 0
         assert all(len(m.position) == 1 and np.all(np.isfinite(m.position))
@@ -146,9 +166,8 @@ def test_controller_node_keeps_theta_hat_finite_bounded_and_rate_limited(bounded
         for ns, values, frame in seq:
             if ns is None:                                  # the step the node expects
                 ns = node.step * STEP_NS
-            msg = joint_state(ns, ['theta_0'], [], frame)
-            msg.position = [float(v) for v in values]
-            node.gradient_callback(msg)
+            node.gradient_callback(encode_joint_state(ns, ('theta_0',), values,
+                                                      frame_id=frame))
         th = [m.position[0] for m in sent['theta_hat_pub']]
         theta = [m.position[0] for m in sent['theta_pub']]
         assert np.all(np.isfinite(th)) and np.all(np.isfinite(theta))
@@ -158,6 +177,7 @@ def test_controller_node_keeps_theta_hat_finite_bounded_and_rate_limited(bounded
             assert np.all(np.abs(np.diff([0.1] + th)) <= RATE_LIMIT * T * (1 + 1e-9))
         stamps_sent = [stamp_of(m) for m in sent['theta_hat_pub']]
         assert stamps_sent == [(k + 1) * STEP_NS for k in range(len(stamps_sent))]
+        assert [stamp_of(m) for m in sent['dither_pub']] == stamps_sent
     finally:
         node.destroy_node()
 

@@ -331,8 +331,13 @@ def test_replay_through_an_estimator_records_its_gradient(ros):
     with RunWriter(str(path)) as writer:
         writer.write_message('/plant_info', String(data=PLANT_INFO), log_time=0)
         for k in range(STEPS):
-            theta = 0.01 + 0.02 * math.sin(7.0 * k * STEP_NS / 1e9)
+            t = k * STEP_NS / 1e9
+            theta = 0.01 + 0.02 * math.sin(7.0 * t)
             y = 9.0 - 50.0 * (theta - 0.17) ** 2
+            dither = JointState(name=['theta_0'], position=[math.sin(7.0 * t)], velocity=[t],
+                                effort=[0.02])                 # the controller's sample
+            dither.header.stamp = stamp(k * STEP_NS)
+            writer.write_message('/dither', dither)
             for topic, names, value in (('/theta', ['theta_0'], theta), ('/y', ['y'], y)):
                 msg = JointState(name=names, position=[value])
                 msg.header.stamp = stamp(k * STEP_NS)
@@ -347,8 +352,20 @@ def test_replay_through_an_estimator_records_its_gradient(ros):
     stamps = [k * STEP_NS for k in range(STEPS)]
     assert sorted(run.log_times[gradient].tolist()) == stamps
     assert all(math.isfinite(m.position[0]) for m in run.messages[gradient])
-    assert run.count('y') == run.count('theta') == STEPS
+    assert run.count('y') == run.count('theta') == run.count('dither') == STEPS
     assert 'forgetting' in run.run_info['parameters']['estimator']
+
+
+def test_replay_through_an_estimator_needs_the_dither(ros, capsys):
+    path = ros.tmp / 'no_dither.mcap'
+    with RunWriter(str(path)) as writer:
+        msg = JointState(name=['y'], position=[1.0])
+        writer.write_message('/y', msg)
+    status = replay_main([str(path), '--estimator', 'rls', '--params-file',
+                          str(REPO / 'config' / 'scalar_rls.yaml'), '-o',
+                          str(ros.tmp / 'out.mcap'), '--log-dir', str(ros.log_dir)])
+    assert status == 1
+    assert 'has no dither topic' in capsys.readouterr().err
 
 
 # -- process helpers ------------------------------------------------------------------------

@@ -21,8 +21,8 @@ import importlib.metadata
 from typing import Callable, Optional, Tuple
 
 from . import controller, demod, rls_estimator
-from .dither import DITHER_PARAMS
 from .errors import RlsesError
+from .pairing import PAIRING_PARAMS
 from .params import closest, COMMON, NODE_MACHINERY, ParamSpec, resolve
 
 __all__ = ['Executable', 'CORE', 'PLANT_GROUP', 'NODE_GROUP', 'executable', 'executables',
@@ -77,12 +77,12 @@ CORE = {
         'es_controller', 'controller', tuple(controller.PARAMS), controller.build,
         "theta_hat' = k h_theta, theta = theta_hat + S(t) (eqs. miso_controllaw, miso)"),
     'rls_estimator': Executable(
-        'rls_estimator', 'estimator', tuple(DITHER_PARAMS + rls_estimator.PARAMS),
+        'rls_estimator', 'estimator', tuple(rls_estimator.PARAMS + PAIRING_PARAMS),
         rls_estimator.build,
         "the paper's RLS gradient estimator (model 'linear') or the local quadratic RLS "
         "with Newton output (model 'quadratic')"),
     'demod_estimator': Executable(
-        'demod_estimator', 'estimator', tuple(DITHER_PARAMS + demod.PARAMS), demod.build,
+        'demod_estimator', 'estimator', tuple(demod.PARAMS + PAIRING_PARAMS), demod.build,
         'classical high-pass / demodulate / low-pass estimator (eqs. MISO, grad1, grad2)'),
 }
 

@@ -4,13 +4,19 @@ Offline simulator: a whole scenario (plant + estimator + controller) without ROS
 It runs the lockstep sequence of the ROS nodes exactly (see docs/design.md): at step k the
 controller applies theta_k = theta_hat_k + S(t_k); the plant measures y_k and then advances
 to t_{k+1}; the estimator turns (y_k, theta_k and the dither sample theta_k carries) into
-its output h_k; the controller integrates theta_hat_{k+1} = theta_hat_k + T k h_k.  The core
+its output h_k (with ``input_delay`` = m steps: y_k and the sample of step k - m, the estimate
+held for k < m, :mod:`rlses_ros.core.pairing`); the controller integrates
+theta_hat_{k+1} = theta_hat_k + T k h_k.  The core
 objects are built by the registry from the same parameter tables as the nodes, so a ROS run
 and an offline run of one scenario and seed agree to rounding (in practice: bit for bit).
 """
 
+import collections
+
 import numpy as np
 
+from .errors import ParameterRangeError
+from .pairing import delay_steps
 from .registry import build, executable
 from .rundata import RunData
 from .scenario import check_names, load_scenario, Scenario
@@ -43,7 +49,32 @@ def build_run(scenario, seed=None, duration=None):
             if duration is not None:
                 over['duration'] = float(duration)
         params[node] = exe.resolve(over, node)
+    _check_dither(kinds, params)
     return kinds, params
+
+
+def _check_dither(kinds, params):
+    """
+    Raise if the estimator cannot use the controller's dither (say amplitude 0 for RLS).
+
+    The dither is the controller's alone; an estimator learns it from the samples, so the
+    scenario is checked here, before anything runs: one update of a fresh estimator with
+    the controller's first sample.
+    """
+    controller = build('es_controller', params['controller'])
+    theta, dither = controller.output(0.0)
+    try:
+        build(kinds['estimator'], params['estimator']).update(0.0, 0.0, theta, dither)
+    except ParameterRangeError as exc:
+        raise ParameterRangeError(f'controller.{exc}') from None
+
+
+def _delay_steps(params):
+    """Return the estimator's input_delay in steps (lockstep); raise naming it."""
+    try:
+        return delay_steps(params['estimator']['input_delay'], params['plant']['sample_time'])
+    except ParameterRangeError as exc:
+        raise ParameterRangeError(f'estimator.{exc}') from None
 
 
 def simulate(scenario, seed=None, duration=None, overrides=()):
@@ -69,10 +100,13 @@ def simulate(scenario, seed=None, duration=None, overrides=()):
     theta_hat = np.full((steps, n), np.nan)
     grad = np.full((steps, n), np.nan)
     last = steps
+    delay = _delay_steps(params)
+    applied = collections.deque(maxlen=delay + 1)       # (t, theta, dither) of recent steps
     for k in range(steps):
         t = ns_to_time(k * dt_ns)
         th, dither = controller.output(t)               # theta_k = theta_hat_k + S(t_k)
         theta[k], theta_hat[k] = th, controller.theta_hat
+        applied.append((t, th, dither))
         y, truth = plant.measure(t, th)                 # y_k, plant truth at step k
         rec['t'][k], rec['y'][k] = t, y
         for key in fields:
@@ -80,7 +114,10 @@ def simulate(scenario, seed=None, duration=None, overrides=()):
         final = k == steps - 1 or plant.done
         if not final:
             plant.advance(t, th, dt)                    # state t_k -> t_{k+1}
-        grad[k] = estimator.update(t, y, th, dither)    # h_k from (y_k, theta_k, S_k)
+        if k >= delay:                                  # h_k from (y_k, theta_k-m, S_k-m)
+            grad[k] = estimator.update(applied[0][0], y, applied[0][1], applied[0][2])
+        else:
+            grad[k] = estimator.output                  # no sample yet: held
         if final:
             last = k + 1
             break

@@ -21,6 +21,8 @@ The start gate (:mod:`rlses_ros.nodes.gate`) and the process main
 """
 
 import collections
+import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -36,7 +38,26 @@ from .main import node_overrides
 from .messages import plain, stamp_of
 from .qos import es_qos
 
-__all__ = ['ESNode', 'descriptor', 'declare_validated']
+__all__ = ['ESNode', 'RunningStats', 'descriptor', 'declare_validated']
+
+
+class RunningStats:
+    """Count, mean, standard deviation and maximum of a stream (Welford's update)."""
+
+    def __init__(self):
+        self.count, self.mean, self._m2, self.max = 0, 0.0, 0.0, 0.0
+
+    def add(self, value):
+        """Add one value."""
+        self.count += 1
+        delta = value - self.mean
+        self.mean += delta / self.count
+        self._m2 += delta * (value - self.mean)
+        self.max = max(self.max, value)
+
+    def std(self):
+        """Return the (population) standard deviation, 0 before two values."""
+        return math.sqrt(self._m2 / self.count) if self.count > 1 else 0.0
 
 
 def descriptor(spec):
@@ -89,8 +110,9 @@ class ESNode(Node):
         self.mode = self.p['mode']
         self.counters = collections.Counter()
         self._last_log = {}
-        self._ticks = 0               # real-time timer ticks (for the achieved rate)
-        self._first_tick = None
+        self._ticks = 0               # real-time steps (for the achieved rate)
+        self._first_tick = self._last_tick = self._cpu0 = None
+        self._intervals = RunningStats()  # s between real-time steps (their jitter)
         self.qos = es_qos(self.mode)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -183,10 +205,21 @@ class ESNode(Node):
                 f'dropped a message on {topic}: {reason} ({self.counters[key]} so far)')
 
     def count_tick(self):
-        """Count a real-time timer tick (for ``achieved_rate_hz`` in /diagnostics)."""
+        """
+        Count a real-time step (a timer tick, or the estimator's update on a y).
+
+        For /diagnostics: ``achieved_rate_hz``, the jitter of the steps
+        (``step_interval_std_ms``, ``step_interval_max_ms``) and ``cpu_percent`` (CPU
+        time of the process, every thread, in % of one core since the first step).
+        """
+        now = self.steady.now().nanoseconds
         self._ticks += 1
         if self._first_tick is None:
-            self._first_tick = self.steady.now().nanoseconds
+            self._first_tick = now
+            self._cpu0 = time.process_time()
+        else:
+            self._intervals.add((now - self._last_tick) / 1e9)
+        self._last_tick = now
 
     def achieved_rate(self):
         """Mean timer rate in Hz since the first real-time tick (None before two ticks)."""
@@ -211,6 +244,10 @@ class ESNode(Node):
         rate = self.achieved_rate()
         if rate is not None:
             values['achieved_rate_hz'] = f'{rate:.1f}'
+            values['step_interval_std_ms'] = f'{self._intervals.std() * 1e3:.3f}'
+            values['step_interval_max_ms'] = f'{self._intervals.max * 1e3:.3f}'
+            span = (self.steady.now().nanoseconds - self._first_tick) / 1e9
+            values['cpu_percent'] = f'{100 * (time.process_time() - self._cpu0) / span:.1f}'
         faults = sum(v for k, v in self.counters.items() if k.startswith(('dropped/', 'stale')))
         status.level = DiagnosticStatus.WARN if faults else DiagnosticStatus.OK
         status.message = f'{faults} faults' if faults else 'ok'

@@ -1,38 +1,54 @@
 """
-Gradient estimator node (RLS or demodulation): (y_k, theta_k) -> gradient h_k.
+Gradient estimator node (RLS or demodulation): (y_k, theta_k, dither_k) -> gradient h_k.
 
-Subscribes ``y`` (JointState, one value) and ``theta`` (N values), publishes ``gradient``
-(N values) stamped like its inputs.  Lockstep: y and theta are paired by their stamps and
-processed in step order, exactly once per step; a non-finite or wrong-length input, or a
-repeated / out-of-order stamp, is counted and dropped and the estimate is held (published
-unchanged) for that step, so the loop never stalls and nothing bad reaches the estimate.
-Finite but absurd inputs (say y = 1e308) that would overflow the estimator's state reset it
-(counted as ``estimator_resets``) instead of poisoning every later estimate.
+Subscribes ``y`` (JointState, one value), ``theta`` and ``dither`` (N values each, from the
+controller, with equal stamps), publishes ``gradient`` (N values) stamped like y.  The
+estimator has no dither of its own: the perturbation S = a u and its dither time come with
+every controller sample (``dither``: ``position`` = u, ``effort`` = a, ``velocity`` = t), and
+y is paired with the sample that was applied when y was measured
+(:mod:`rlses_ros.core.pairing`, parameter ``input_delay``).
 
-Restart: a lockstep estimator started mid-run receives the transient-local history of y and
-theta (up to :data:`~rlses_ros.qos.LOCKSTEP_DEPTH` steps) and replays it in step order, so
-its state catches up to the current step (exactly, when the history reaches back to step 0).
-Steps are processed strictly in order, from the first valid theta on, so a pair that is
-complete before its turn (two bad messages stamped with a later step, say) waits for it.
-A replayed step whose successor theta_{k+1} is already buffered has been answered by the
-estimator that ran before: its gradient is not published again (``catch_up_steps``);
-otherwise (it depends on which history arrives first) the controller drops the repeat.
+Lockstep: y_k and the controller sample of step k - m (m = input_delay / T; normally 0) are
+paired by their stamps and processed in step order, exactly once per step; a non-finite or
+wrong-length input, or a repeated / out-of-order stamp, is counted and dropped and the
+estimate is held (published unchanged) for that step, so the loop never stalls and nothing
+bad reaches the estimate.  Finite but absurd inputs (say y = 1e308) that would overflow the
+estimator's state reset it (counted as ``estimator_resets``) instead of poisoning every
+later estimate.
 
-Real-time: a timer at ``rate`` updates with the newest y and theta when both are fresh.
+Restart: a lockstep estimator started mid-run receives the transient-local history of y,
+theta and dither (up to :data:`~rlses_ros.qos.LOCKSTEP_DEPTH` steps) and replays it in step
+order, so its state catches up to the current step (exactly, when the history reaches back
+to step 0).  Steps are processed strictly in order, from the first valid theta on, so a
+pair that is complete before its turn (two bad messages stamped with a later step, say)
+waits for it.  A replayed step whose successor theta_{k+1} is already buffered has been
+answered by the estimator that ran before: its gradient is not published again
+(``catch_up_steps``); otherwise (it depends on which history arrives first) the controller
+drops the repeat.
+
+Real-time: event-driven on y, one update per plant sample.  Each y is paired with the newest
+controller sample stamped at or before y's stamp minus ``input_delay`` (the sample the plant
+held when it measured y); a y without one (before the first sample) is counted as
+``unpaired_y``, a y whose sample is older than ``stale_timeout`` as ``stale_input_steps``,
+and neither changes the estimate.  The gradient carries y's stamp and frame (the plant's
+'final' reaches the controller).
 """
 
+import collections
+
 import numpy as np
-from rlses_ros.core.dither import Dither
+from rlses_ros.core.dither import DitherSample
 from rlses_ros.core.errors import DimensionError, ParameterRangeError
-from rlses_ros.core.timebase import FINAL_FRAME, ns_to_time, step_ns
+from rlses_ros.core.pairing import delay_ns
+from rlses_ros.core.timebase import FINAL_FRAME, step_ns
 from sensor_msgs.msg import JointState
 
-from .base import ESNode
+from .base import ESNode, RunningStats
 from .main import run_node
-from .messages import joint_state, read_vector
+from .messages import decode_joint_state, JointStatePublisher, MalformedMessage, read_vector
 
 __all__ = ['EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode', 'estimate',
-           'rls_main', 'demod_main']
+           'read_dither', 'HeldSamples', 'rls_main', 'demod_main']
 
 _BUFFER = 4096   # stamps kept while waiting for the partner message
 
@@ -42,14 +58,77 @@ def estimate(core, t, y, theta, dither):
     Update ``core`` with one validated step; return (output, None) or (held, reason).
 
     If the update leaves a non-finite output or state (overflow from finite but absurd
-    inputs), the estimator is reset and its output before the update is returned.
+    inputs), the estimator is reset and its output before the update is returned.  A dither
+    the estimator cannot use (an amplitude 0 where it divides by it) leaves the estimator
+    as it was (reason ``zero_amplitude``).
     """
     held = core.output
-    out = core.update(t, y, theta, dither)
+    if np.any(dither.amplitude <= 0):
+        saved = core.state()
+        try:
+            out = core.update(t, y, theta, dither)
+        except ParameterRangeError:
+            core.set_state(saved)
+            return held, 'zero_amplitude'
+    else:
+        out = core.update(t, y, theta, dither)
     if np.isfinite(out).all() and core.finite():
         return out, None
     core.reset()
     return held, 'overflow'
+
+
+def read_dither(msg, n):
+    """
+    Return ((t, DitherSample), None) of a valid ``dither`` message, or (None, reason).
+
+    ``position`` = u (N values), ``effort`` = a (N values >= 0), ``velocity`` = the dither
+    time t (N equal values), all finite.
+    """
+    unit, reason = read_vector(msg, n)
+    if reason:
+        return None, reason
+    if len(msg.effort) != n or len(msg.velocity) != n:
+        return None, 'wrong_length'
+    amplitude = np.array(msg.effort, dtype=float)
+    t = msg.velocity[0]
+    if not (np.isfinite(amplitude).all() and np.isfinite(t)):
+        return None, 'non_finite'
+    if np.any(amplitude < 0):
+        return None, 'negative_amplitude'
+    return (float(t), DitherSample(unit, amplitude)), None
+
+
+class HeldSamples:
+    """
+    Real time: the controller's recent samples (theta and dither of one stamp), in order.
+
+    :meth:`find` returns the newest complete sample stamped at or before a time, the one a
+    plant that holds its newest input applied then.
+    """
+
+    def __init__(self, keep=1024):
+        self.samples = collections.OrderedDict()     # stamp -> [theta, (t, dither)]
+        self.keep = keep
+
+    def put(self, ns, index, value):
+        """Store ``value`` (0: theta, 1: (t, dither)) of stamp ``ns``; False if too old."""
+        entry = self.samples.get(ns)
+        if entry is None:
+            if self.samples and ns < next(reversed(self.samples)):
+                return False                         # older than the newest: out of order
+            entry = self.samples[ns] = [None, None]
+            if len(self.samples) > self.keep:
+                self.samples.popitem(last=False)
+        entry[index] = value
+        return True
+
+    def find(self, ns):
+        """Return (stamp, theta, (t, dither)) of the newest complete sample <= ns, or None."""
+        for stamp, (theta, dither) in reversed(self.samples.items()):
+            if stamp <= ns and theta is not None and dither is not None:
+                return stamp, theta, dither
+        return None
 
 
 class EstimatorNode(ESNode):
@@ -61,34 +140,25 @@ class EstimatorNode(ESNode):
         super().__init__(self.default_name, **kwargs)
         self.core = self.build_core()
         self.n = len(self.p['theta0'])
-        self.dither = self.checked(self._dither)
-        self.names = [f'theta_{i}' for i in range(self.n)]
-        self.pub = self.create_publisher(JointState, 'gradient', self.qos)
-        self.y_sub = self.create_subscription(JointState, 'y', self.gate.wrap(self.y_callback),
-                                              self.qos)
-        self.theta_sub = self.create_subscription(JointState, 'theta',
-                                                  self.gate.wrap(self.theta_callback), self.qos)
+        self.delay_ns = self.checked(delay_ns, self.p)
+        self.names = tuple(f'theta_{i}' for i in range(self.n))
+        self.pub = JointStatePublisher(self, 'gradient', self.names, self.qos)
+        realtime = self.mode == 'realtime'
+        callbacks = {'y': self.realtime_y_callback if realtime else self.y_callback,
+                     'theta': self.theta_callback, 'dither': self.dither_callback}
+        self.subs = [self.create_subscription(JointState, topic, self.gate.wrap(callback),
+                                              self.qos, raw=True)
+                     for topic, callback in callbacks.items()]
         self.gate.bind()          # inputs wait until `gradient` is matched (start_gate)
-        self.ys = {}          # stamp -> (y or None for a fault, frame_id)
+        self.ys = {}          # lockstep: stamp -> (y or None for a fault, frame_id)
         self.thetas = {}      # stamp -> (theta or None for a fault, '')
-        self.last = -1        # last processed stamp (ns)
+        self.dithers = {}     # stamp -> ((t, DitherSample) or None for a fault, '')
+        self.last = -1        # last processed y stamp (ns)
         self.start = None     # stamp of the first step (the first valid theta)
-        self.latest_y = self.latest_theta = None
+        self.held = HeldSamples()                     # real time
+        self.lag = RunningStats()                     # real time: y stamp - sample stamp
         self.trace_peak = 0.0
         self.dt_ns = step_ns(self.p['sample_time'])
-        if self.mode == 'realtime':
-            self.timer = self.create_timer(1.0 / self.p['rate'], self.timer_callback)
-
-    def _dither(self):
-        """Return the dither that theta carries (the scenario gives it under ``/**``)."""
-        p = self.p
-        dither = Dither(self.n, p['dither_amplitude'] or None, p['dither_frequency'] or None,
-                        p['dither_phase'] or None)
-        if getattr(self.core, 'model', '') == 'quadratic' and np.any(dither.amplitude <= 0):
-            raise ParameterRangeError(
-                "dither_amplitude: every entry must be > 0 with model: 'quadratic' "
-                '(the dither excites the local model and sets its units)')
-        return dither
 
     def apply_parameters(self, changed):
         """
@@ -100,7 +170,6 @@ class EstimatorNode(ESNode):
         number of coefficients) starts the new estimator afresh.
         """
         old, new = self.core, self.build_core()
-        self.dither = self._dither()
         fresh_p = bool({'initial_covariance', 'initial_gradient'} & set(changed))
         if type(old) is not type(new):
             self.get_logger().info('estimator model changed: starting afresh')
@@ -112,56 +181,87 @@ class EstimatorNode(ESNode):
         self.core = new
 
     # -- inputs ---------------------------------------------------------------------------
-    def y_callback(self, msg):
-        """Keep y_k (or its fault) by stamp and process the steps that are complete."""
-        self.counters['received/y'] += 1
+    def decode(self, topic, data):
+        """Count and decode a message of ``topic``; None (counted as dropped) if malformed."""
+        self.counters[f'received/{topic}'] += 1
+        try:
+            return decode_joint_state(data)
+        except MalformedMessage:
+            self.drop(topic, 'malformed')
+            return None
+
+    def y_callback(self, data):
+        """Lockstep: keep y_k (or its fault) by stamp and process the steps that are complete."""
+        msg = self.decode('y', data)
+        if msg is None:
+            return
         value, reason = read_vector(msg, 1)
-        ns = self.stamp_of(msg)
         if reason:
             self.drop('y', reason)
-        if self.mode == 'realtime':
-            if not reason:
-                self.latest_y = (value[0], ns, self.steady.now().nanoseconds)
-            return
-        if self.keep('y', self.ys, ns, None if reason else float(value[0]),
-                     msg.header.frame_id):
+        if self.keep('y', self.ys, msg.stamp, None if reason else float(value[0]),
+                     msg.frame_id, self.last):
             self.advance()
 
-    def theta_callback(self, msg):
+    def theta_callback(self, data):
         """Keep theta_k (or its fault) by stamp and process the steps that are complete."""
-        self.counters['received/theta'] += 1
+        msg = self.decode('theta', data)
+        if msg is None:
+            return
         value, reason = read_vector(msg, self.n)
-        ns = self.stamp_of(msg)
         if reason:
             self.drop('theta', reason)
         if self.mode == 'realtime':
-            if not reason:
-                self.latest_theta = (value, ns, self.steady.now().nanoseconds)
+            if not reason and not self.held.put(msg.stamp, 0, value):
+                self.drop('theta', 'old_or_repeated')
             return
-        if self.keep('theta', self.thetas, ns, None if reason else value, ''):
+        if self.keep('theta', self.thetas, msg.stamp, None if reason else value, '',
+                     self.last - self.delay_ns):
             if self.start is None and not reason:
-                self.start = ns                           # the run starts at the first theta
+                self.start = msg.stamp                    # the run starts at the first theta
             self.advance()
 
-    def keep(self, topic, buf, ns, value, frame):
+    def dither_callback(self, data):
+        """Keep the dither sample of theta_k (or its fault) by stamp."""
+        msg = self.decode('dither', data)
+        if msg is None:
+            return
+        value, reason = read_dither(msg, self.n)
+        if reason:
+            self.drop('dither', reason)
+        if self.mode == 'realtime':
+            if not reason and not self.held.put(msg.stamp, 1, value):
+                self.drop('dither', 'old_or_repeated')
+            return
+        if self.keep('dither', self.dithers, msg.stamp, value, '',
+                     self.last - self.delay_ns):
+            self.advance()
+
+    def keep(self, topic, buf, ns, value, frame, last):
         """
         Buffer an input of stamp ``ns`` (None: a fault); return False if it is dropped.
 
-        Dropped: a stamp already processed, off the step grid, or already buffered; a valid
-        value replaces a buffered fault of its stamp (a bad message does not take the slot
-        of the good one that follows).
+        Dropped: a stamp already processed (``<= last``), off the step grid, or already
+        buffered; a valid value replaces a buffered fault of its stamp (a bad message does
+        not take the slot of the good one that follows).
         """
         old = buf.get(ns)
-        if ns <= self.last or ns % self.dt_ns or (old is not None and (
+        if ns <= last or ns % self.dt_ns or (old is not None and (
                 value is None or old[0] is not None)):
             self.drop(topic, 'old_or_repeated' if ns % self.dt_ns == 0 else 'off_step')
             return False
         buf[ns] = (value, frame)
         return True
 
+    # -- lockstep -------------------------------------------------------------------------
+    def complete(self, ns):
+        """Return True if y of stamp ``ns`` and its controller sample are all there."""
+        source = ns - self.delay_ns
+        return ns in self.ys and (source < self.start or (
+            source in self.thetas and source in self.dithers))
+
     def advance(self):
         """
-        Process, in step order, every step whose y and theta are both there.
+        Process, in step order, every step whose y, theta and dither are all there.
 
         The first step is that of the first valid theta (step 0, or the oldest step of the
         transient-local history after a restart); then k+1 follows k.  So a pair that
@@ -169,22 +269,21 @@ class EstimatorNode(ESNode):
         its turn instead of skipping the steps in between.
         """
         ns = self.start if self.last < 0 else self.last + self.dt_ns
-        while ns is not None and ns in self.ys and ns in self.thetas:
+        while ns is not None and self.complete(ns):
             self.process(ns)
             ns += self.dt_ns
 
     def process(self, ns):
-        """Update the estimate with the pair of stamp ``ns`` and publish the gradient."""
+        """Update the estimate with y of stamp ``ns`` and its sample; publish the gradient."""
         y, frame = self.ys.pop(ns)
-        theta, _ = self.thetas.pop(ns)
-        if y is not None and theta is not None:
-            t = ns_to_time(ns)
-            grad, reason = estimate(self.core, t, y, theta, self.dither.sample(t))
-            if reason:
-                self.drop('estimate', reason)
-                self.counters['estimator_resets'] += 1
-            self.counters['updates'] += 1
-            self.note_covariance()
+        source = ns - self.delay_ns
+        if source < self.start:
+            theta = dither = None                         # before the first sample: held
+            self.counters['no_input_steps'] += 1
+        else:
+            theta, dither = self.thetas.pop(source)[0], self.dithers.pop(source)[0]
+        if y is not None and theta is not None and dither is not None:
+            grad = self.update(dither[0], y, theta, dither[1])
         else:
             grad = self.core.output                       # held: the fault is dropped
         self.last = ns
@@ -192,16 +291,29 @@ class EstimatorNode(ESNode):
         if following is not None and following[0] is not None and frame != FINAL_FRAME:
             self.counters['catch_up_steps'] += 1          # answered before a restart
         else:
-            self.pub.publish(joint_state(ns, self.names, grad, frame))
+            self.pub.publish(ns, grad, frame)
         if frame == FINAL_FRAME:
             self.diagnostics_callback()                   # final counters right away
-        for name, buf in (('y', self.ys), ('theta', self.thetas)):
-            while buf and next(iter(buf)) < ns:           # oldest first (arrival order)
+        for name, buf, before in (('y', self.ys, ns), ('theta', self.thetas, source),
+                                  ('dither', self.dithers, source)):
+            while buf and next(iter(buf)) < before:       # oldest first (arrival order)
                 del buf[next(iter(buf))]
                 self.drop(name, 'unpaired')
             while len(buf) > _BUFFER:
                 del buf[min(buf)]
                 self.drop(name, 'buffer_full')
+
+    def update(self, t, y, theta, dither):
+        """Update once (:func:`estimate`) and count what happened; return the output."""
+        grad, reason = estimate(self.core, t, y, theta, dither)
+        if reason == 'overflow':
+            self.drop('estimate', reason)
+            self.counters['estimator_resets'] += 1
+        elif reason:
+            self.drop('dither', reason)
+        self.counters['updates'] += 1
+        self.note_covariance()
+        return grad
 
     def note_covariance(self):
         """Keep the peak of tr(P) (RLS), reported in /diagnostics."""
@@ -211,28 +323,35 @@ class EstimatorNode(ESNode):
             if trace > self.trace_peak:
                 self.trace_peak = trace
 
-    def timer_callback(self):
-        """Real-time update with the newest fresh pair."""
-        self.count_tick()
-        now = self.steady.now().nanoseconds
-        limit = self.p['stale_timeout'] * 1e9
-        if (self.latest_y is None or self.latest_theta is None or
-                now - self.latest_y[2] > limit or now - self.latest_theta[2] > limit):
-            self.counters['stale_input_ticks'] += 1
+    # -- real time ------------------------------------------------------------------------
+    def realtime_y_callback(self, data):
+        """Real time: update with y and the controller sample applied when y was measured."""
+        msg = self.decode('y', data)
+        if msg is None:
             return
-        ns = self.latest_y[1]
-        if ns <= self.last:
-            return                                            # nothing new since last tick
-        t = ns_to_time(ns)
-        grad, reason = estimate(self.core, t, self.latest_y[0], self.latest_theta[0],
-                                self.dither.sample(t))
+        value, reason = read_vector(msg, 1)
         if reason:
-            self.drop('estimate', reason)
-            self.counters['estimator_resets'] += 1
-        self.counters['updates'] += 1
-        self.note_covariance()
+            self.drop('y', reason)
+            return
+        ns = msg.stamp
+        if ns <= self.last:
+            self.drop('y', 'old_or_repeated')
+            return
+        found = self.held.find(ns - self.delay_ns)
+        if found is None:
+            self.counters['unpaired_y'] += 1                  # no controller sample yet
+            return
+        stamp, theta, (t, dither) = found
+        if ns - self.delay_ns - stamp > self.p['stale_timeout'] * 1e9:
+            self.counters['stale_input_steps'] += 1           # the controller is silent
+            return
+        self.count_tick()
+        self.lag.add((ns - stamp) / 1e9)
+        grad = self.update(t, float(value[0]), theta, dither)
         self.last = ns
-        self.pub.publish(joint_state(ns, self.names, grad))
+        self.pub.publish(ns, grad, msg.frame_id)
+        if msg.frame_id == FINAL_FRAME:
+            self.diagnostics_callback()
 
     def diagnostics_stamp_ns(self):
         """Lockstep: the time of the last step processed."""
@@ -243,6 +362,8 @@ class EstimatorNode(ESNode):
     def diagnostic_values(self):
         """Estimate, and for RLS the covariance (now and its peak) and the excitation |phi|."""
         out = {'gradient': np.array2string(self.core.output, precision=6)}
+        if self.mode == 'realtime' and self.lag.count:
+            out['sample_lag_mean_ms'] = f'{self.lag.mean * 1e3:.3f}'   # y - paired sample
         rls = getattr(self.core, 'rls', None)
         if rls is not None:
             out['covariance_trace'] = f'{np.trace(rls.P):.6g}'

@@ -18,11 +18,16 @@ every step is in.  The file is flushed every 0.25 s, so SIGKILL loses at most th
 After start it fetches the parameters of ``node_names`` through their parameter services
 (asynchronously, at most ``param_timeout`` s) and writes the ``rlses_run`` metadata record
 once they and ``plant_info`` are known, or when the wait ends; at shutdown it writes the
-record again if something (e.g. a late ``plant_info``) changed it.  SIGINT / SIGTERM finish
-the file cleanly and exit 0.
+record again if something (e.g. a late ``plant_info``) changed it.  The metadata also holds
+the run's start: ``first_step_stamp_ns``, the stamp of the plant's first step (the first
+``plant_state``, or ``y`` when ``plant_state`` is not recorded), where the time line of
+``report``, ``export`` and ``plot`` begins, and ``wall_clock_start``, that step's wall-clock
+time (ISO 8601, UTC: the stamp itself in real time, its reception in lockstep).  SIGINT /
+SIGTERM finish the file cleanly and exit 0.
 """
 
 import dataclasses
+import datetime
 import json
 import os
 import sys
@@ -55,6 +60,7 @@ KNOWN_TYPES = {
     'y': 'sensor_msgs/msg/JointState',
     'theta': 'sensor_msgs/msg/JointState',
     'theta_hat': 'sensor_msgs/msg/JointState',
+    'dither': 'sensor_msgs/msg/JointState',
     'gradient': 'sensor_msgs/msg/JointState',
     'plant_state': 'sensor_msgs/msg/JointState',
     'plant_info': 'std_msgs/msg/String',
@@ -155,6 +161,9 @@ class RecorderNode(Node):
         self.plant_info: Optional[str] = None
         self.topics = {topic_key(name): _Topic(name, topic_qos(topic_key(name), self.mode))
                        for name in p['topics']}
+        keys = {key.rsplit('/', 1)[-1]: key for key in self.topics}
+        self.step_topic = keys.get('plant_state', keys.get('y'))   # the plant's steps
+        self.first_step = None
         for key, topic in self.topics.items():
             topic.type_name = KNOWN_TYPES.get(key.rsplit('/', 1)[-1])
             if topic.type_name:
@@ -209,8 +218,18 @@ class RecorderNode(Node):
                                     self._offered_qos(topic.channel, topic.qos))
         self.writer.write(topic.channel, data, log_time=log_ns, publish_time=receive_ns)
         topic.count += 1
+        if key == self.step_topic and self.first_step is None:
+            self._note_start(log_ns, receive_ns)
         if topic.type_name == 'std_msgs/msg/String' and key.endswith('plant_info'):
             self._store_plant_info(data)
+
+    def _note_start(self, stamp_ns: int, receive_ns: int) -> None:
+        """Put the run's start (the plant's first step) into the metadata."""
+        self.first_step = stamp_ns
+        wall = stamp_ns if self.mode == 'realtime' else receive_ns
+        when = datetime.datetime.fromtimestamp(wall / 1e9, datetime.timezone.utc)
+        self.writer.update_metadata(first_step_stamp_ns=stamp_ns,
+                                    wall_clock_start=when.isoformat(timespec='microseconds'))
 
     def _store_plant_info(self, data: bytes) -> None:
         """Keep the plant description (JSON text) for the metadata."""

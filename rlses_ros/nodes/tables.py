@@ -20,8 +20,8 @@ def _read_only(specs):
 
 
 #: topics recorded by default
-DEFAULT_TOPICS = ['y', 'theta', 'theta_hat', 'gradient', 'plant_state', 'plant_info',
-                  '/clock', '/diagnostics']
+DEFAULT_TOPICS = ['y', 'theta', 'theta_hat', 'dither', 'gradient', 'plant_state',
+                  'plant_info', '/clock', '/diagnostics']
 #: parameters of ``mcap_recorder`` (read-only: fixed for the whole recording)
 RECORDER_PARAMS = _read_only([
     ParamSpec('output', 'run.mcap', 'MCAP file to write (its folder is created)', 'string'),
@@ -57,7 +57,8 @@ PLAYER_PARAMS = _read_only([
     ParamSpec('pace_topic', '', 'after each step with every pace_inputs topic, wait for a '
               'JointState with the stamp of the step on this topic (empty: do not wait)',
               'string'),
-    ParamSpec('pace_inputs', ['y', 'theta'], 'topics whose step is answered on pace_topic',
+    ParamSpec('pace_inputs', ['y', 'theta', 'dither'], 'topics whose step is answered on '
+              'pace_topic',
               'string_array'),
     ParamSpec('pace_timeout', 5.0, 's to wait for one answer on pace_topic at most', low=0.0),
 ])

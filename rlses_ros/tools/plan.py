@@ -32,8 +32,8 @@ def _write_overrides(path, node, params):
 
 #: ES topics -> (publishing node, its readers inside the loop)
 LOOP_TOPICS = {'theta': ('controller', 2), 'theta_hat': ('controller', 0),
-               'y': ('plant', 1), 'plant_state': ('plant', 0), '/clock': ('plant', 0),
-               'gradient': ('estimator', 1)}
+               'dither': ('controller', 1), 'y': ('plant', 1), 'plant_state': ('plant', 0),
+               '/clock': ('plant', 0), 'gradient': ('estimator', 1)}
 
 
 def reader_counts(recorded=(), recorder_clock=False, watch=()):

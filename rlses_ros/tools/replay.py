@@ -6,12 +6,13 @@
 ``--estimator rls|demod --params-file SCENARIO.yaml -o OUT.mcap`` it runs, each as its own
 process:
 
-1. ``mcap_recorder`` writing OUT.mcap (topics y, theta, gradient, plant_state, plant_info,
-   /clock; the estimator's parameters and the scenario go into the metadata);
+1. ``mcap_recorder`` writing OUT.mcap (topics y, theta, dither, gradient, plant_state,
+   plant_info, /clock; the estimator's parameters and the scenario go into the metadata);
 2. the estimator (``rls_estimator`` / ``demod_estimator``, node ``estimator``) with
    ``--params-file SCENARIO.yaml -p mode:=lockstep -p use_sim_time:=true``;
-3. ``mcap_player`` replaying y, theta, plant_state and plant_info of RUN.mcap once the
-   recorder and the estimator subscribe y and theta, paced by the estimator: step k+1 is
+3. ``mcap_player`` replaying y, theta, dither, plant_state and plant_info of RUN.mcap once
+   the recorder and the estimator subscribe y, theta and dither (the estimator takes the
+   dither from the record, as from the controller), paced by the estimator: step k+1 is
    published once the gradient of step k is out, as in the closed loop (an estimator may
    skip a step whose next theta is already there, which it takes for a restart catch-up),
 
@@ -39,11 +40,11 @@ __all__ = ['ESTIMATORS', 'player_command', 'replay_main', 'ros_args']
 #: --estimator choice -> executable
 ESTIMATORS = {'rls': 'rls_estimator', 'demod': 'demod_estimator'}
 #: topics replayed into the estimator
-REPLAYED = ['y', 'theta', 'plant_state', 'plant_info']
+REPLAYED = ['y', 'theta', 'dither', 'plant_state', 'plant_info']
 #: s the player gets to exit by itself after the last gradient was recorded
 PLAYER_EXIT_TIMEOUT = 15.0
 #: topics recorded into the new file
-RECORDED = ['y', 'theta', 'gradient', 'plant_state', 'plant_info', '/clock']
+RECORDED = ['y', 'theta', 'dither', 'gradient', 'plant_state', 'plant_info', '/clock']
 
 
 def _yaml_value(value: object) -> str:
@@ -129,7 +130,12 @@ def _play(args: argparse.Namespace, group: NodeGroup) -> int:
 
 def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
     """Run recorder, estimator and player; return 0 when every step got a gradient."""
-    steps = read_run(args.run, decode=False).count('y')
+    record = read_run(args.run, decode=False)
+    if not record.count('dither'):
+        raise RecordError(f'{args.run}: has no dither topic, which an estimator needs (the '
+                          "controller's dither samples; records made before the dither "
+                          'topic cannot drive an estimator)')
+    steps = record.count('y')
     remaps = [arg for rule in args.remap for arg in ('-r', rule)]
     recorder = group.start('recorder', find_executable('mcap_recorder') + ['--ros-args'] +
                            remaps + ros_args({'output': args.output, 'mode': 'lockstep',
@@ -140,7 +146,8 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup) -> int:
         '--ros-args', '--params-file', args.params_file, '-r', '__node:=estimator', *remaps,
         '-p', 'mode:=lockstep', '-p', 'use_sim_time:=true'])
     player = group.start('player', player_command(args.run, args.rate, REPLAYED, {
-        'wait_subscribers': 2, 'wait_topics': ['y', 'theta'], 'pace_topic': 'gradient'},
+        'wait_subscribers': 2, 'wait_topics': ['y', 'theta', 'dither'],
+        'pace_topic': 'gradient'},
         args.remap))
     from .monitor import RunMonitor
     monitor = RunMonitor(topics=(), recorder_output=args.output, name='rlses_replay')
