@@ -2,9 +2,10 @@
 Plant nodes: ``static_map_plant``, ``dynamic_plant``, ``abs_wheel_plant``.
 
 One node class serves every plant model (the models share the
-:class:`~plant_sim_nodes.plant.Plant` interface).  Subscribes ``theta``; publishes
-``/clock``, ``y`` (measured, with noise), ``plant_state`` (``y_true`` and the model's state
-fields) and, once and latched, ``plant_info`` (JSON: optimum and model constants).
+:class:`~plant_sim_nodes.plant.Plant` interface).  Subscribes ``theta``; publishes ``y``
+(measured, with noise), ``plant_state`` (``y_true`` and the model's state fields), in
+lockstep ``/clock`` (the simulation time) and, once and latched, ``plant_info`` (JSON:
+optimum and model constants).
 
 Lockstep: the plant is the clock of the run.  When theta_k arrives it publishes /clock =
 t_k, y_k and plant_state_k, then advances its state to t_{k+1}.  The last step (duration
@@ -110,7 +111,8 @@ class PlantNode(ESNode):
         frame = FINAL_FRAME if final else ''
         self.y_pub.publish(ns, (y,), frame)
         self.state_pub.publish(ns, [truth[f] for f in self.fields], frame)
-        self.clock_pub.publish(encode_clock(ns))
+        if self.mode == 'lockstep':                     # simulation time; real time: the wall
+            self.clock_pub.publish(encode_clock(ns))    # clock is everyone's time already
         self.counters['steps'] += 1
         self.emitted_ns = ns
         return final

@@ -228,6 +228,39 @@ def test_realtime_rows_hold_the_newest_estimate(mode, tmp_path, capsys):
     assert row['final_error'] == pytest.approx(0.0)
 
 
+def test_realtime_rows_are_the_plant_steps_and_a_foreign_y_is_counted(tmp_path, capsys):
+    """
+    Real time: a y that is no plant step (another publisher, stamp 0) is no row.
+
+    It stays in the record and ``report`` counts it; the time line still starts at the
+    plant's first step (a foreign row at stamp 0 would put every time at 1.8e9 s).
+    """
+    path = tmp_path / 'foreign.mcap'
+    info = {'kind': 'QuadraticMap', 'theta_star': [1.0], 'y_star': Y_STAR}
+    with RunWriter(str(path)) as writer:
+        writer.write_message('/plant_info', String(data=json.dumps(info)), log_time=0)
+        writer.write_message('/y', joint_state(0, ['y'], [-5.0]))         # foreign, t = 0
+        signals = (('/y', ['y'], Y_STAR), ('/plant_state', ['y_true'], Y_STAR),
+                   ('/theta_hat', ['theta_0'], 1.0))
+        for k in range(10):
+            for topic, names, value in signals:
+                msg = joint_state(k, names, [value])
+                msg.header.stamp.sec += T0_SEC
+                writer.write_message(topic, msg)
+        writer.update_metadata(seed=1, mode='realtime', plant_info=info)
+    assert export_main([str(path), '-o', str(tmp_path / 'out.csv')]) == 0
+    capsys.readouterr()
+    with open(tmp_path / 'out.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r['t']) for r in rows] == pytest.approx([0.01 * k for k in range(10)])
+    assert [float(r['y']) for r in rows] == [Y_STAR] * 10
+    assert report_main([str(path), '--json']) == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert row['steps'] == 10 and row['foreign_y'] == 1
+    assert report_main([str(path)]) == 0
+    assert 'foreign_y' in capsys.readouterr().out.splitlines()[0]
+
+
 def test_demo_table_compares_the_schemes_side_by_side():
     from rlses_ros.tools.demo import format_table
     text = format_table([

@@ -11,6 +11,7 @@ from conftest import (node_argv, quadratic_scenario, start_loop, STEP_NS, T, TIM
                       write_scenario)
 import numpy as np
 import pytest
+from rlses_ros.core.registry import build
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.simulator import simulate
 from rlses_ros.tools.procs import find_executable
@@ -60,6 +61,32 @@ def test_closed_loop_converges_and_equals_offline(estimator, ros_env, tmp_path):
     assert abs(th[len(th) // 6] - 0.5) > 5 * abs(th[-1] - 0.5)   # ... by moving there
     y_true = result.arrays['plant_state'][:, 0]
     assert y_true[-1] >= -0.0026 and y_true[0] == -0.25     # loss: dither a^2 = 0.0025
+
+
+@pytest.mark.parametrize('estimator', ['rls_estimator', 'demod_estimator'])
+def test_input_delay_pairs_y_with_an_earlier_sample_as_offline(estimator, ros_env, tmp_path):
+    """
+    input_delay = 3 steps: y_k pairs with theta_k-3 and its dither, in the nodes as offline.
+
+    The first three steps have no sample: their gradient is the initial one (held).
+    """
+    sections = quadratic_scenario(estimator, duration=2.0,
+                                  estimator_params={'input_delay': 3 * T})
+    path = write_scenario(tmp_path / 'delayed.yaml', sections)
+    result = run(path, ros_env, tmp_path)
+    offline = simulate(path)
+    assert_equals_offline(result, offline)
+    params = offline.params
+    core = build(estimator, params['estimator'])
+    dither = build('es_controller', params['controller']).dither
+    expected = [core.output if k < 3 else core.update(
+        offline.t[k - 3], offline.y[k], offline.theta[k - 3], dither.sample(offline.t[k - 3]))
+        for k in range(len(offline.t))]
+    np.testing.assert_array_equal(offline.gradient, np.array(expected))
+    undelayed = simulate(write_scenario(tmp_path / 'plain.yaml', quadratic_scenario(
+        estimator, duration=2.0)))
+    assert not np.array_equal(undelayed.theta_hat, offline.theta_hat)
+    assert abs(offline.theta_hat[-1, 0] - 0.5) < 0.05       # a static map: still converges
 
 
 def test_rerun_with_noise_is_identical_and_seed_is_honoured(ros_env, tmp_path):

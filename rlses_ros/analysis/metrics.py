@@ -344,8 +344,6 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
 
     """
     t = np.asarray(arrays.t, dtype=float)
-    if t.size and getattr(arrays, 'run_info', {}).get('mode') == 'realtime':
-        t = t - t[0]      # real time: stamps are clock times; times count from the first step
     info = arrays.plant_info
     theta_star, y_star = info.get('theta_star'), info.get('y_star')
     known = theta_star is not None and np.size(arrays.theta_hat) > 0

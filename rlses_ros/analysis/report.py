@@ -7,6 +7,7 @@ import sys
 from typing import Any, Dict, List, Optional, Sequence
 
 from rlses_ros.core.errors import RecordError
+from rlses_ros.records.arrays import foreign_y
 
 from .metrics import compute_metrics
 from .runs import load_run, run_label
@@ -19,7 +20,10 @@ _ABS_COLUMNS = ('stop_time', 'stop_distance', 'distance_ratio', 'slip_settle_tim
 
 def report_rows(paths: Sequence[str]) -> List[Dict[str, Any]]:
     """
-    Return one dict per run: run, label, truncated and the metrics of SPEC section 8.
+    Return one dict per run: run, label, truncated, the metrics of SPEC section 8.
+
+    Also ``foreign_y``: y messages that are not plant steps (another publisher on ``y``);
+    they stay in the record but are no rows of the run.
 
     Parameters
     ----------
@@ -38,6 +42,7 @@ def report_rows(paths: Sequence[str]) -> List[Dict[str, Any]]:
         row: Dict[str, Any] = {'run': path, 'label': run_label(path, arrays),
                                'truncated': record.truncated}
         row.update(compute_metrics(arrays))
+        row['foreign_y'] = foreign_y(record, arrays.stamps)
         rows.append(row)
     return rows
 
@@ -56,6 +61,8 @@ def _table(rows: List[Dict[str, Any]]) -> str:
     columns = ['label', 'truncated', *_TABLE_COLUMNS]
     if any('stop_time' in row for row in rows):
         columns += _ABS_COLUMNS
+    if any(row.get('foreign_y') for row in rows):
+        columns.append('foreign_y')
     cells = [columns] + [[_cell(row.get(c)) for c in columns] for row in rows]
     widths = [max(len(line[i]) for line in cells) for i in range(len(columns))]
     return '\n'.join('  '.join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip()

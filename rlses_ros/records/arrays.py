@@ -3,11 +3,13 @@ The per-step arrays of a recorded run (:class:`~rlses_ros.core.rundata.RunData`)
 
 :func:`run_data` aligns the ES topics of a :class:`~rlses_ros.records.reader.RunRecord` by
 header stamp, the rows being the plant's steps, so that a record and an offline run are
-compared with the same metrics.
+compared with the same metrics.  :func:`hold` is the zero-order hold that real-time rows
+use (the live arrays of ``rlses run`` use it too), :func:`foreign_y` counts the y messages
+that are not plant steps.
 """
 
 import json
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 from rlses_ros.core.errors import RecordError
@@ -15,7 +17,7 @@ from rlses_ros.core.rundata import RunData
 
 from .reader import RunRecord
 
-__all__ = ['run_data']
+__all__ = ['run_data', 'hold', 'step_stamps', 'foreign_y']
 
 
 def _joint_states(record: RunRecord, name: str) -> Dict[int, Tuple[List[str], List[float]]]:
@@ -32,26 +34,57 @@ def _joint_states(record: RunRecord, name: str) -> Dict[int, Tuple[List[str], Li
     return samples
 
 
+def hold(samples: Dict[int, Any], stamps: Sequence[int]) -> List[Any]:
+    """
+    Return, for every stamp, the sample stamped at or before it (zero-order hold).
+
+    ``samples``: stamp (ns) -> value.  None before the first sample.  In real time every
+    node stamps with its own clock, so a plant step takes the newest theta, theta_hat and
+    gradient stamped at or before it: the ones the plant had then.
+    """
+    own = np.array(sorted(samples), dtype=np.int64)
+    index = np.searchsorted(own, np.asarray(stamps, dtype=np.int64), side='right') - 1
+    return [samples[int(own[i])] if i >= 0 else None for i in index]
+
+
 def _vector_column(samples: Dict[int, Tuple[List[str], List[float]]],
-                   stamps: np.ndarray, width: int, hold: bool = False) -> np.ndarray:
+                   stamps: np.ndarray, width: int, held: bool = False) -> np.ndarray:
     """
     Return a (K, width) array of positions at the given stamps, NaN where missing.
 
-    ``hold`` (real-time runs, where every node stamps with its own clock): a stamp without
-    its own sample takes the newest sample stamped at or before it (zero-order hold), as
-    the plant saw it; NaN before the first sample.
+    ``held`` (real-time runs): a stamp takes the newest sample at or before it
+    (:func:`hold`); NaN before the first sample.
     """
     out = np.full((len(stamps), width), np.nan)
-    own = np.array(sorted(samples), dtype=np.int64) if hold else None
-    for row, stamp in enumerate(stamps):
-        sample = samples.get(int(stamp))
-        if sample is None and hold and own.size:
-            index = int(np.searchsorted(own, stamp, side='right')) - 1
-            sample = samples[int(own[index])] if index >= 0 else None
+    rows = hold(samples, stamps) if held and samples else [
+        samples.get(int(stamp)) for stamp in stamps]
+    for row, sample in enumerate(rows):
         if sample is not None:
             values = sample[1][:width]
             out[row, :len(values)] = values
     return out
+
+
+def step_stamps(signals: Dict[str, Dict[int, Any]]) -> np.ndarray:
+    """
+    Return the stamps of the plant's steps: those of ``plant_state`` (sorted).
+
+    Without ``plant_state`` (no simulated plant: your own system behind ``y``) the steps are
+    those of ``y``; with neither, every stamp of the ES topics.
+    """
+    for name in ('plant_state', 'y'):
+        if signals.get(name):
+            return np.array(sorted(signals[name]), dtype=np.int64)
+    return np.array(sorted(set().union(*(set(s) for s in signals.values()))), dtype=np.int64)
+
+
+def foreign_y(record: RunRecord, stamps: Sequence[int]) -> int:
+    """Return how many recorded ``y`` messages are not at a plant step (another publisher)."""
+    topic = record.find_topic('y')
+    if topic is None:
+        return 0
+    steps = {int(s) for s in stamps}
+    return sum(int(ns) not in steps for ns in record.log_times.get(topic, ()))
 
 
 def _latest_plant_info(record: RunRecord) -> Dict[str, Any]:
@@ -72,14 +105,16 @@ def run_data(record: RunRecord) -> RunData:
     """
     Align the ES topics of a run by header stamp: one row per plant step.
 
-    Rows are the plant steps: the stamps of ``y`` and ``plant_state`` (their union, sorted).
-    A topic without a sample at a step has NaN there (NaN-filled, not trimmed); samples of
-    other topics at stamps that are not plant steps (e.g. the controller's next theta after
-    the last plant step) are dropped.  When a topic has several samples with one stamp, the
-    last one received counts.  Real-time runs (metadata ``mode: realtime``), where each node
-    stamps with its own clock: theta, theta_hat and gradient at a plant step are the newest
-    sample stamped at or before it (zero-order hold), so settle_time and final_error are
-    defined there too.
+    Rows are the plant's steps, the stamps of ``plant_state`` (:func:`step_stamps`; ``y``
+    when there is no ``plant_state``).  A topic without a sample at a step has NaN there
+    (NaN-filled, not trimmed); samples at stamps that are not plant steps (the controller's
+    next theta after the last plant step, a y from another publisher) are no rows; they stay
+    in the record (:func:`foreign_y` counts the y among them).  When a topic has several
+    samples with one stamp, the last one received counts.  Real-time runs (metadata
+    ``mode: realtime``), where each node stamps with its own clock: the time ``t`` counts
+    from the first plant step (``stamps`` keep the clock's values), and theta, theta_hat and
+    gradient at a plant step are the newest sample stamped at or before it (zero-order
+    hold), so settle_time and final_error are defined there too.
 
     Parameters
     ----------
@@ -94,10 +129,7 @@ def run_data(record: RunRecord) -> RunData:
     """
     signals = {name: _joint_states(record, name)
                for name in ('y', 'theta', 'theta_hat', 'gradient', 'plant_state')}
-    step_stamps = set(signals['y']) | set(signals['plant_state'])
-    if not step_stamps:
-        step_stamps = set().union(*(set(s) for s in signals.values()))
-    stamps = np.array(sorted(step_stamps), dtype=np.int64)
+    stamps = step_stamps(signals)
     vectors = [signals[name] for name in ('theta', 'theta_hat', 'gradient')]
     width = max([len(v[1]) for samples in vectors for v in samples.values()] or [0])
     names: List[str] = []
@@ -122,15 +154,16 @@ def run_data(record: RunRecord) -> RunData:
                     column[row] = sample[1][index]
         plant_columns[field] = column
     y_true = plant_columns.pop('y_true', np.full(len(stamps), np.nan))
-    hold = record.run_info.get('mode') == 'realtime'
+    realtime = record.run_info.get('mode') == 'realtime'
+    origin = int(stamps[0]) if realtime and stamps.size else 0
     return RunData(
-        t=stamps / 1e9,  # as timebase.ns_to_time, bit for bit
+        t=(stamps - origin) / 1e9,  # as timebase.ns_to_time, bit for bit
         stamps=stamps,
         y=_vector_column(signals['y'], stamps, 1)[:, 0],
         y_true=y_true,
-        theta=_vector_column(signals['theta'], stamps, width, hold),
-        theta_hat=_vector_column(signals['theta_hat'], stamps, width, hold),
-        gradient=_vector_column(signals['gradient'], stamps, width, hold),
+        theta=_vector_column(signals['theta'], stamps, width, realtime),
+        theta_hat=_vector_column(signals['theta_hat'], stamps, width, realtime),
+        gradient=_vector_column(signals['gradient'], stamps, width, realtime),
         plant=plant_columns,
         plant_info=_latest_plant_info(record),
         run_info=record.run_info,

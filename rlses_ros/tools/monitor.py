@@ -54,6 +54,8 @@ class RunMonitor:
         Topic key (``y``, ``clock``, ...) -> messages the recorder has written.
     final_stamp : int or None
         Stamp of the ``plant_state`` that carried the final frame.
+    finals : dict
+        Topic -> stamp of its message that carried the final frame (watched topics).
 
     """
 
@@ -68,6 +70,7 @@ class RunMonitor:
         self.recorded, self.diagnostics, self.diagnostics_stamps = {}, {}, {}
         self.lock = threading.Lock()
         self.final_stamp = None
+        self.finals = {}
         qos = es_qos(mode)
         for topic, store in self.live.items():
             self.node.create_subscription(JointState, topic, self._keeper(topic, store), qos)
@@ -94,8 +97,10 @@ class RunMonitor:
         def keep(msg):
             ns = stamp_ns(msg.header.stamp)
             store.setdefault(ns, list(msg.position))
-            if topic == 'plant_state' and msg.header.frame_id == FINAL_FRAME:
-                self.final_stamp = ns
+            if msg.header.frame_id == FINAL_FRAME:
+                self.finals[topic] = ns
+                if topic == 'plant_state':
+                    self.final_stamp = ns
         return keep
 
     def _diag(self, msg):

@@ -20,7 +20,9 @@ import time
 
 import numpy as np
 from rlses_ros.core.errors import RlsesError
+from rlses_ros.core.registry import executable
 from rlses_ros.core.scenario import load_scenario
+from rlses_ros.records.arrays import hold
 
 from .dds import discovery_env
 from .monitor import DEFAULT_WATCH, RunMonitor
@@ -77,6 +79,10 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     interrupted = []
     old_handlers = {s: signal.signal(s, lambda *a: interrupted.append(a[0]))
                     for s in (signal.SIGINT, signal.SIGTERM)}
+    recorded = set()
+    if record:
+        recorded = {t.lstrip('/') for t in executable('mcap_recorder').resolve(
+            scenario.params('recorder'), 'recorder')['topics']}
     monitor = RunMonitor(mode, DEFAULT_WATCH + tuple(live_topics)).start()
     try:
         with NodeGroup(env=env, log_dir=log_dir) as group:
@@ -96,28 +102,11 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
                 if progress and now - last_print > 0.5:
                     last_print = now
                     _progress(monitor, total, dt, now - t_start)
-                done = monitor.final_stamp is not None or (realtime and monitor.diagnostics.get(
-                    'plant', {}).get('finished') == 'true')     # (volatile: may be missed)
-                if done and not realtime:                 # the monitor's topics complete
-                    if final_seen is None:
-                        final_seen = now
-                    steps = len(monitor.state)
-                    done = now - final_seen > _GRACE or all(
-                        len(store) >= steps for store in monitor.live.values())
-                if done and record:
-                    # lockstep: every topic has one sample per step; real time: only the
-                    # plant's topics do (the other nodes publish at their own timer rates)
-                    if final_seen is None:
-                        final_seen = now
-                    steps = len(monitor.state)
-                    topics = ('y', 'plant_state') if realtime else (
-                        'y', 'theta', 'theta_hat', 'gradient', 'plant_state')
-                    done = all(monitor.recorded.get(t, 0) >= steps for t in topics)
-                    if not done and now - final_seen > 2 * _GRACE:
-                        sys.stderr.write('rlses run: the recorder did not report every step '
-                                         f'within {2 * _GRACE:.0f} s; stopping anyway\n')
-                        done = True
-                if done:
+                if final_seen is None and (monitor.final_stamp is not None or (
+                        realtime and _diag(monitor, 'plant', 'finished') == 'true')):
+                    final_seen = now                   # (real time, volatile: may be missed)
+                if final_seen is not None and _complete(monitor, realtime, recorded,
+                                                        now - final_seen):
                     break
                 if now - t_start > limit:
                     raise RlsesError(f'run did not finish within {limit:.0f} s '
@@ -137,10 +126,45 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     if progress:
         _progress(monitor, total, dt, time.monotonic() - t_start, end='\n')
     wall = time.monotonic() - t_start
-    arrays = _live_arrays(monitor, dt)
+    arrays = _live_arrays(monitor, realtime)
     return RunResult(output if record else None, arrays, codes, len(monitor.state), wall,
                      {'kinds': kinds, 'params': params, 'interrupted': bool(interrupted),
                       'diagnostics': dict(monitor.diagnostics)})
+
+
+def _diag(monitor, node, key):
+    """Return the latest /diagnostics value ``key`` of ``node`` (None if not seen)."""
+    with monitor.lock:
+        return monitor.diagnostics.get(node, {}).get(key)
+
+
+def _complete(monitor, realtime, recorded, since):
+    """
+    Return True once a run whose plant reported its last step ``since`` s ago is complete.
+
+    Lockstep: the monitor's topics have every step, and the recorder has recorded every
+    step of the loop's topics.  Real time: the controller has stopped (its 'final'
+    theta_hat, the plant's last step), and the recorder has every plant step and every
+    theta_hat the monitor saw (the other nodes publish at their own rates).  A late DDS
+    match is given :data:`_GRACE` s (the recorder twice that, then the run stops anyway).
+    """
+    steps = len(monitor.state)
+    if realtime:
+        if 'theta_hat' not in monitor.finals and _diag(
+                monitor, 'controller', 'finished') != 'true' and since < _GRACE:
+            return False
+        wanted = {'y': steps, 'plant_state': steps, 'theta_hat': len(monitor.theta_hat)}
+    else:
+        if since < _GRACE and not all(len(s) >= steps for s in monitor.live.values()):
+            return False
+        wanted = dict.fromkeys(('y', 'theta', 'theta_hat', 'dither', 'gradient',
+                                'plant_state'), steps)
+    done = all(monitor.recorded.get(t, 0) >= n for t, n in wanted.items() if t in recorded)
+    if not done and since > 2 * _GRACE:
+        sys.stderr.write('rlses run: the recorder did not report every step within '
+                         f'{2 * _GRACE:.0f} s; stopping anyway\n')
+        return True
+    return done
 
 
 def _tail(path, lines=3):
@@ -163,14 +187,16 @@ def _progress(monitor, total, dt, elapsed, end='\r'):
     sys.stderr.flush()
 
 
-def _live_arrays(monitor, dt):
+def _live_arrays(monitor, realtime):
     """
     Return what the monitor saw as arrays (None if nothing).
 
     Every live topic as ``<topic>`` (values by stamp) and ``<topic>_t`` (its stamps in s).
-    ``t``: the steps that have both ``plant_state`` and ``theta_hat`` (lockstep: every
-    step), to which ``theta_hat`` and ``plant_state`` are then aligned; in real-time mode
-    the nodes stamp with their own clocks, and ``t`` is ``theta_hat_t``.
+    ``t``: the plant's steps (the stamps of ``plant_state``), with ``theta_hat`` and
+    ``plant_state`` at each: lockstep, the samples of the step (the steps that have
+    both); real time, where the nodes stamp with their own clocks, the newest theta_hat
+    stamped at or before the step (:func:`rlses_ros.records.arrays.hold`, as in a record),
+    and ``t`` counts from the first step.
     """
     out = {}
     for topic, store in monitor.live.items():
@@ -180,6 +206,16 @@ def _live_arrays(monitor, dt):
             out[f'{topic}_t'] = np.array(own) / 1e9
     if 'theta_hat' not in out:
         return None
+    if realtime and monitor.state:
+        stamps = sorted(monitor.state)
+        theta_hat = hold(monitor.theta_hat, stamps)
+        rows = [i for i, v in enumerate(theta_hat) if v is not None]
+        stamps = [stamps[i] for i in rows]
+        out['t'] = (np.array(stamps, dtype=np.int64) - stamps[0]) / 1e9 if stamps else \
+            np.zeros(0)
+        out['theta_hat'] = np.array([theta_hat[i] for i in rows])
+        out['plant_state'] = np.array([monitor.state[s] for s in stamps])
+        return out
     stamps = sorted(set(monitor.state) & set(monitor.theta_hat))
     if stamps:
         out['t'] = np.array(stamps) / 1e9
@@ -225,26 +261,33 @@ def summarize(result):
     Metrics of a finished run (from its record when there is one).
 
     Always: steps, wall time, steps per second, exit codes, theta_hat at the first and the
-    last step seen, and the ``achieved_rate_hz`` that the nodes report on /diagnostics
-    (their timer rates in real-time mode).
+    last plant step, and what the nodes report on /diagnostics in real time: their
+    ``achieved_rate_hz`` and ``cpu_percent``.  With a record, theta_hat and the metrics
+    are the record's (so what is printed is what was recorded); without one, the monitor's
+    live arrays, aligned to the plant's steps the same way.
     """
     out = {'steps': result.steps, 'wall_time_s': round(result.wall_time, 3),
            'steps_per_s': round(result.steps / result.wall_time, 1) if result.wall_time else None,
            'record': result.record, 'exit_codes': result.exit_codes}
     theta_hat = (result.arrays or {}).get('theta_hat')
-    if isinstance(theta_hat, np.ndarray) and len(theta_hat):
-        out['theta_hat_first'] = theta_hat[0].tolist()
-        out['theta_hat_final'] = theta_hat[-1].tolist()
-    rates = {name: float(values['achieved_rate_hz'])
-             for name, values in result.info.get('diagnostics', {}).items()
-             if 'achieved_rate_hz' in values}
-    if rates:
-        out['achieved_rate_hz'] = rates
+    data = None
     if result.record and os.path.exists(result.record):
         from rlses_ros.analysis.metrics import compute_metrics
         from rlses_ros.records.arrays import run_data
         from rlses_ros.records.reader import read_run
-        out['metrics'] = compute_metrics(run_data(read_run(result.record)))
+        data = run_data(read_run(result.record))
+        theta_hat = data.theta_hat[~np.isnan(data.theta_hat).any(axis=1)]
+    if isinstance(theta_hat, np.ndarray) and len(theta_hat):
+        out['theta_hat_first'] = theta_hat[0].tolist()
+        out['theta_hat_final'] = theta_hat[-1].tolist()
+    for key in ('achieved_rate_hz', 'cpu_percent'):
+        values = {name: float(values[key])
+                  for name, values in result.info.get('diagnostics', {}).items()
+                  if key in values}
+        if values:
+            out[key] = values
+    if data is not None:
+        out['metrics'] = compute_metrics(data)
     return out
 
 
@@ -255,6 +298,9 @@ def format_summary(summary):
     if summary.get('achieved_rate_hz'):
         lines.append('  achieved rate (Hz): ' + ', '.join(
             f'{name} {rate:.1f}' for name, rate in sorted(summary['achieved_rate_hz'].items())))
+    if summary.get('cpu_percent'):
+        lines.append('  CPU (% of a core): ' + ', '.join(
+            f'{name} {cpu:.1f}' for name, cpu in sorted(summary['cpu_percent'].items())))
     if 'theta_hat_final' in summary:
         lines.append(f"  theta_hat: {summary['theta_hat_first']} -> {summary['theta_hat_final']}")
     for key, value in (summary.get('metrics') or {}).items():
