@@ -50,13 +50,15 @@ class RunResult:
 
 def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False,
                  record=True, progress=True, domain_id=None, log_dir=None, timeout=None,
-                 live_topics=()):
+                 live_topics=(), prefixes=None):
     """
     Run ``scenario`` through the node processes; return a :class:`RunResult`.
 
     ``live_topics``: further JointState topics (``y``, ``theta``, ``gradient``) that the
     in-process monitor keeps; they appear in ``RunResult.arrays`` beside ``t``,
-    ``theta_hat`` and ``plant_state``.
+    ``theta_hat`` and ``plant_state``.  ``prefixes``: {node: command} that starts that
+    node's process, e.g. ``{'plant': ['ip', 'netns', 'exec', 'robot']}`` (another network
+    namespace: :mod:`rlses_ros.tools.netns`).
     """
     mode = 'realtime' if realtime else 'lockstep'
     if record and output is None:
@@ -86,7 +88,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
     monitor = RunMonitor(mode, DEFAULT_WATCH + tuple(live_topics)).start()
     try:
         with NodeGroup(env=env, log_dir=log_dir) as group:
-            procs = {node: group.start(node, cmds[node])
+            procs = {node: group.start(node, list((prefixes or {}).get(node, ())) + cmds[node])
                      for node in ('recorder', 'plant', 'estimator', 'controller') if node in cmds}
             last_print = 0.0
             final_seen = None
