@@ -1,29 +1,41 @@
 """
 Lockstep steps per second through the node processes against the DDS ping-pong floor.
 
-One run measures, on this machine:
+One run measures, on this machine, side by side (so that the load of the machine cancels
+out as far as possible):
 
 1. the ping-pong round-trip rate between two processes (this one and a ``--pong`` child
-   that echoes a JointState), reliable QoS, with the SingleThreadedExecutor and with the
-   EventsExecutor (the two executors a node can spin in, parameter ``executor``);
-2. the lockstep rate of a scalar scenario (plant, estimator and controller as processes,
-   started with the commands of ``rlses run``, without recording), as steps per second of
-   wall time between step ``--skip`` and the last step (start-up excluded), observed on
-   ``plant_state`` by this process, for each executor;
+   that echoes a JointState), reliable QoS, for each executor compared;
+2. right after it, the lockstep rate of a scalar scenario (plant, estimator and
+   controller as processes, started with the commands of ``rlses run``, without recording)
+   as steps per second of wall time between step ``--skip`` and the last step (start-up
+   excluded), observed on ``plant_state`` by this process, for each estimator compared
+   (``rls``: the default local quadratic RLS, ``demod``: the classical estimator, whose
+   core costs a tenth), with the CPU time each node process spent per step over the same
+   span (from /proc: every thread, DDS included).
 
-and prints both, their ratio and the "hops per step": a lockstep step costs three one-way
-hops (theta -> plant, y -> estimator, gradient -> controller); one hop of the floor is
-1 / (2 x round-trip rate).  Goal: at most 3 hops per step.
+A lockstep step needs three one-way hops in sequence (theta -> plant, y -> estimator,
+gradient -> controller); a round trip is two.  So a loop whose nodes cost nothing beyond a
+bare echo reaches 2/3 of the round-trip rate: the printed ``floor fraction`` is
+steps/s divided by round trips/s (target 0.67).  ``--hops`` adds an observer of theta, y
+and gradient that splits the step into its three hops (medians, as this process sees the
+messages); ``--profile DIR`` runs every node under cProfile and prints where its time
+goes.
 
-    .venv/bin/python benchmarks/lockstep_benchmark.py [--steps 5000] [--repeat 3] [--json]
+    .venv/bin/python benchmarks/lockstep_benchmark.py [--steps 5000] [--repeat 3]
+        [--estimators rls demod] [--executors events single_threaded] [--hops]
+        [--profile DIR] [--set NAME=VALUE ...] [--json]
 
-The nodes run as ``rlses run`` starts them (no ``use_sim_time`` in lockstep, Fast DDS
-discovery profile of :mod:`rlses_ros.tools.dds`); ``--executors`` picks what to compare.
+``--set NAME=VALUE`` sets an environment variable of the node processes (and the pong),
+e.g. ``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS``, to compare DDS settings.  The nodes run
+as ``rlses run`` starts them (no ``use_sim_time`` in lockstep, the Fast DDS profile of
+:mod:`rlses_ros.tools.dds`).
 """
 
 import argparse
 import json
 import os
+import pstats
 import random
 import statistics
 import sys
@@ -46,16 +58,19 @@ from sensor_msgs.msg import JointState
 import yaml
 
 EXECUTORS = ('single_threaded', 'events')
+ESTIMATORS = {
+    'rls': ('rls_estimator', {'model': 'quadratic', 'output': 'gradient', 'forgetting': 5.0,
+                              'initial_covariance': 1000.0, 'distance_forgetting': 0.0}),
+    'demod': ('demod_estimator', {'highpass_frequency': 5.0, 'lowpass_frequency': 5.0}),
+}
+NODES = ('plant', 'estimator', 'controller')
 PING_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 SCENARIO = {
     '/**': {'sample_time': 0.01, 'theta0': [0.0], 'dither_amplitude': [0.05],
             'dither_frequency': [30.0]},
-    'rlses_run': {'plant': 'static_map_plant', 'estimator': 'rls_estimator'},
     'plant': {'map': 'quadratic', 'u_star': [0.5], 'curvature': [2.0], 'noise_sigma': 0.01,
               'seed': 1},
-    'estimator': {'model': 'quadratic', 'output': 'gradient', 'forgetting': 5.0,
-                  'initial_covariance': 1000.0, 'distance_forgetting': 0.0},
     'controller': {'gain': 2.0},
 }
 
@@ -124,35 +139,74 @@ def ping_pong(env, executor_name, count, warmup=200):
         stop_all([child])
 
 
-def lockstep(env, executor_name, steps, skip, workdir):
-    """Return (steps per second after step ``skip``, steps seen) of a lockstep run."""
+def cpu_seconds(pid):
+    """Return the CPU time (user + system, every thread) of process ``pid`` in s."""
+    with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _stamp_step(msg):
+    return (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // 10_000_000
+
+
+def _write_scenario(workdir, executor_name, estimator, steps):
+    kind, params = ESTIMATORS[estimator]
     sections = dict(SCENARIO)
     sections['/**'] = dict(SCENARIO['/**'], executor=executor_name)
     sections['plant'] = dict(SCENARIO['plant'], duration=steps * 0.01)
-    path = os.path.join(workdir, f'bench_{executor_name}.yaml')
+    sections['rlses_run'] = {'plant': 'static_map_plant', 'estimator': kind}
+    sections['estimator'] = params
+    path = os.path.join(workdir, f'bench_{executor_name}_{estimator}.yaml')
     with open(path, 'w', encoding='utf-8') as f:
         yaml.safe_dump({k: {'ros__parameters': v} for k, v in sections.items()}, f)
+    return path
+
+
+def lockstep(env, executor_name, estimator, args, workdir):
+    """
+    Run one lockstep loop; return its measurements.
+
+    {'steps_per_s', 'cpu_us_per_step': {node: us}, 'hops_us': {hop: median us}}
+    (``hops_us`` with ``--hops``).
+    """
+    path = _write_scenario(workdir, executor_name, estimator, args.steps)
     cmds, _, _ = node_commands(load_scenario(path), 'lockstep', workdir=workdir)
     context = Context()
     rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']),
                signal_handler_options=SignalHandlerOptions.NO)
-    arrival = {}
+    arrival = {topic: {} for topic in ('plant_state', 'theta', 'y', 'gradient')}
     done = threading.Event()
+    procs = {}
+    cpu = {}
 
-    def seen(msg):
-        k = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // 10_000_000
-        arrival.setdefault(k, time.perf_counter())
-        if msg.header.frame_id == FINAL_FRAME:
-            done.set()
+    def keeper(topic):
+        def seen(msg):
+            k = _stamp_step(msg)
+            arrival[topic].setdefault(k, time.perf_counter())
+            if topic != 'plant_state':
+                return
+            if k == args.skip:
+                cpu['start'] = {n: cpu_seconds(p.pid) for n, p in procs.items()}
+            if msg.header.frame_id == FINAL_FRAME:
+                cpu['end'] = {n: cpu_seconds(p.pid) for n, p in procs.items()}
+                done.set()
+        return seen
 
     node = rclpy.create_node('bench_observer', context=context)
-    node.create_subscription(JointState, 'plant_state', seen, es_qos('lockstep'))
+    for topic in ('plant_state',) + (('theta', 'y', 'gradient') if args.hops else ()):
+        node.create_subscription(JointState, topic, keeper(topic), es_qos('lockstep'))
     executor = make_executor('events', context=context)     # the lightest observer
     executor.add_node(node)
+    tag = f'{executor_name}_{estimator}'
     try:
-        with NodeGroup(env=env, log_dir=os.path.join(workdir, f'logs_{executor_name}')) as g:
-            for name in ('plant', 'estimator', 'controller'):
-                g.start(name, cmds[name])
+        with NodeGroup(env=env, log_dir=os.path.join(workdir, f'logs_{tag}')) as g:
+            for name in NODES:
+                cmd = cmds[name]
+                if args.profile:
+                    cmd = [sys.executable, '-m', 'cProfile', '-o',
+                           os.path.join(args.profile, f'{tag}_{name}.prof')] + cmd
+                procs[name] = g.start(name, cmd)
             deadline = time.monotonic() + 600.0
             while not done.is_set() and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.1)
@@ -161,40 +215,76 @@ def lockstep(env, executor_name, steps, skip, workdir):
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    last = max(arrival)
-    return (last - skip) / (arrival[last] - arrival[skip]), len(arrival)
-
-
-def measure(env, executors, args, workdir):
-    """Return {executor: (round trips/s, lockstep steps/s)} of one trial."""
-    out = {}
-    for name in executors:
-        rt = ping_pong(env, name, args.round_trips)
-        rate, _ = lockstep(env, name, args.steps, args.skip, workdir)
-        out[name] = (rt, rate)
+    seen = arrival['plant_state']
+    last = max(seen)
+    span = seen[last] - seen[args.skip]
+    out = {'steps_per_s': (last - args.skip) / span,
+           'cpu_us_per_step': {n: 1e6 * (cpu['end'][n] - cpu['start'][n]) / (last - args.skip)
+                               for n in NODES}}
+    if args.hops:
+        out['hops_us'] = _hops(arrival, args.skip, last)
     return out
 
 
-def summarize(trials, executors):
-    """Return the medians of the trials and the derived ratios, by executor."""
+def _hops(arrival, first, last):
+    """Median of each hop of a step (us): theta_k -> y_k -> gradient_k -> theta_k+1."""
+    hops = {'plant (theta->y)': [], 'estimator (y->gradient)': [],
+            'controller (gradient->theta)': []}
+    th, y, g = arrival['theta'], arrival['y'], arrival['gradient']
+    for k in range(first, last):
+        if all(k in d for d in (th, y, g)) and k + 1 in th:
+            hops['plant (theta->y)'].append(y[k] - th[k])
+            hops['estimator (y->gradient)'].append(g[k] - y[k])
+            hops['controller (gradient->theta)'].append(th[k + 1] - g[k])
+    return {name: round(1e6 * statistics.median(v), 1) for name, v in hops.items() if v}
+
+
+def measure(env, args, workdir):
+    """Return {executor: {'round_trips_per_s', estimator: lockstep()}} of one trial."""
+    out = {}
+    for name in args.executors:
+        out[name] = {'round_trips_per_s': ping_pong(env, name, args.round_trips)}
+        for estimator in args.estimators:
+            out[name][estimator] = lockstep(env, name, estimator, args, workdir)
+    return out
+
+
+def _median(values):
+    return round(statistics.median(values), 1)
+
+
+def summarize(trials, args):
+    """Return the medians of the trials and the derived ratios, by executor and estimator."""
     results = {}
-    for name in executors:
-        rts = sorted(t[name][0] for t in trials)
-        rates = sorted(t[name][1] for t in trials)
-        rt, rate = statistics.median(rts), statistics.median(rates)
-        results[name] = {
-            'round_trips_per_s': round(rt, 1), 'one_way_hop_us': round(1e6 / (2 * rt), 1),
-            'lockstep_steps_per_s': round(rate, 1), 'step_us': round(1e6 / rate, 1),
-            'ratio_round_trips_to_steps': round(rt / rate, 3),
-            'hops_per_step': round(2.0 * rt / rate, 2),
-            'trials': [{'round_trips_per_s': round(t[name][0], 1),
-                        'lockstep_steps_per_s': round(t[name][1], 1)} for t in trials]}
-    floor = results.get('single_threaded', {}).get('round_trips_per_s')
-    if floor:
-        for name in executors:
-            results[name]['hops_per_step_vs_single_threaded_floor'] = round(
-                2.0 * floor / results[name]['lockstep_steps_per_s'], 2)
+    for name in args.executors:
+        rt = statistics.median(t[name]['round_trips_per_s'] for t in trials)
+        entry = {'round_trips_per_s': round(rt, 1), 'one_way_hop_us': round(1e6 / (2 * rt), 1)}
+        for est in args.estimators:
+            runs = [t[name][est] for t in trials]
+            rate = statistics.median(r['steps_per_s'] for r in runs)
+            fractions = [r['steps_per_s'] / t[name]['round_trips_per_s']
+                         for r, t in zip(runs, trials)]
+            entry[est] = {
+                'lockstep_steps_per_s': round(rate, 1), 'step_us': round(1e6 / rate, 1),
+                'floor_fraction': round(statistics.median(fractions), 3),
+                'hops_per_step': round(2.0 / statistics.median(fractions), 2),
+                'cpu_us_per_step': {n: _median([r['cpu_us_per_step'][n] for r in runs])
+                                    for n in NODES},
+                'trials': [{'steps_per_s': round(r['steps_per_s'], 1),
+                            'floor_fraction': round(f, 3)} for r, f in zip(runs, fractions)]}
+            if args.hops:
+                entry[est]['hops_us'] = {h: _median([r['hops_us'][h] for r in runs])
+                                         for h in runs[0]['hops_us']}
+        results[name] = entry
     return results
+
+
+def print_profiles(directory, top):
+    """Print the ``top`` functions by own time of every node profile in ``directory``."""
+    for path in sorted(os.listdir(directory)):
+        if path.endswith('.prof'):
+            print(f'--- {path}')
+            pstats.Stats(os.path.join(directory, path)).sort_stats('tottime').print_stats(top)
 
 
 def main(argv=None):
@@ -205,7 +295,13 @@ def main(argv=None):
     ap.add_argument('--round-trips', type=int, default=3000, help='ping-pong round trips')
     ap.add_argument('--repeat', type=int, default=3,
                     help='trials (medians are reported: this machine is noisy)')
-    ap.add_argument('--executors', nargs='+', default=list(EXECUTORS), choices=EXECUTORS)
+    ap.add_argument('--executors', nargs='+', default=['events'], choices=EXECUTORS)
+    ap.add_argument('--estimators', nargs='+', default=list(ESTIMATORS),
+                    choices=list(ESTIMATORS))
+    ap.add_argument('--hops', action='store_true', help='time the three hops of a step')
+    ap.add_argument('--profile', metavar='DIR', help='cProfile every node into DIR')
+    ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                    help='environment variable of the node processes and the pong')
     ap.add_argument('--json', action='store_true', help='print the numbers as JSON')
     ap.add_argument('--pong', help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -216,30 +312,41 @@ def main(argv=None):
     env = ros_env(domain_id=int(os.environ.get('ROS_DOMAIN_ID') or random.randint(101, 200)),
                   log_dir=os.path.join(workdir, 'ros_log'))
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.update(item.split('=', 1) for item in args.set)
     discovery_env(env, workdir)
     for key in ('ROS_DOMAIN_ID', 'ROS_LOG_DIR', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
                 'FASTRTPS_DEFAULT_PROFILES_FILE'):
         if key in env:
             os.environ[key] = env[key]
-    trials = [measure(env, args.executors, args, workdir) for _ in range(args.repeat)]
-    results = summarize(trials, args.executors)
+    if args.profile:
+        os.makedirs(args.profile, exist_ok=True)
+        args.repeat = 1
+    trials = [measure(env, args, workdir) for _ in range(args.repeat)]
+    results = summarize(trials, args)
     results.update({'steps': args.steps, 'skip': args.skip, 'repeat': args.repeat,
-                    'cpus': os.cpu_count()})
+                    'cpus': os.cpu_count(), 'env': args.set})
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
     print(f'lockstep benchmark: {args.steps} steps (first {args.skip} not timed), '
           f'{args.round_trips} round trips, median of {args.repeat} trials, '
-          f'{os.cpu_count()} CPUs')
+          f'{os.cpu_count()} CPUs' + (f", env {' '.join(args.set)}" if args.set else ''))
     for name in args.executors:
         r = results[name]
-        vs = r.get('hops_per_step_vs_single_threaded_floor')
-        print(f'  {name:16s} ping-pong {r["round_trips_per_s"]:7.1f} round trips/s '
-              f'(one-way hop {r["one_way_hop_us"]:.0f} us) | lockstep '
-              f'{r["lockstep_steps_per_s"]:7.1f} steps/s ({r["step_us"]:.0f} us/step) | '
-              f'ratio {r["ratio_round_trips_to_steps"]:.2f} | {r["hops_per_step"]:.2f} '
-              f'hops/step' + (f' ({vs:.2f} hops of the single-threaded floor)' if vs else ''))
-    print('  goal: a step costs at most 3 one-way hops of the ping-pong floor')
+        print(f'  {name}: ping-pong {r["round_trips_per_s"]:.1f} round trips/s '
+              f'(one-way hop {r["one_way_hop_us"]:.0f} us)')
+        for est in args.estimators:
+            e = r[est]
+            cpu = ', '.join(f'{n} {v:.0f}' for n, v in e['cpu_us_per_step'].items())
+            print(f'    {est:6s} lockstep {e["lockstep_steps_per_s"]:7.1f} steps/s '
+                  f'({e["step_us"]:.0f} us/step) | floor fraction {e["floor_fraction"]:.3f} '
+                  f'({e["hops_per_step"]:.2f} hops/step) | CPU us/step: {cpu}')
+            if 'hops_us' in e:
+                print('           hops (us): ' + ', '.join(
+                    f'{h} {v:.0f}' for h, v in e['hops_us'].items()))
+    print('  target: floor fraction >= 0.67 (a step costs at most 3 one-way hops)')
+    if args.profile:
+        print_profiles(args.profile, 12)
     return 0
 
 

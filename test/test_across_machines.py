@@ -40,8 +40,8 @@ def split_run(link, spawn_piped, path, output, *extra):
 
 
 @pytest.mark.skipif(UNAVAILABLE is not None, reason=f'no network namespaces: {UNAVAILABLE}')
-def test_plant_behind_a_delayed_link_lockstep_exact_realtime_converges(spawn_piped,
-                                                                         tmp_path):
+def test_plant_behind_a_delayed_link_lockstep_exact_realtime_converges(
+        spawn_piped, tmp_path):
     sections = quadratic_scenario(noise_sigma=0.01, seed=4, duration=2.0,
                                   common={'rate': 100.0})
     path = write_scenario(tmp_path / 'split.yaml', sections)
