@@ -17,7 +17,9 @@ out as far as possible):
 A lockstep step needs three one-way hops in sequence (theta -> plant, y -> estimator,
 gradient -> controller); a round trip is two.  So a loop whose nodes cost nothing beyond a
 bare echo reaches 2/3 of the round-trip rate: the printed ``floor fraction`` is
-steps/s divided by round trips/s (target 0.67).  ``--hops`` adds an observer of theta, y
+steps/s divided by round trips/s (target 0.67).  The CPU time per step of the three node
+processes bounds the rate from above on a machine of C cores (C / CPU per step), whatever
+the latency.  ``--hops`` adds an observer of theta, y
 and gradient that splits the step into its three hops (medians, as this process sees the
 messages); ``--profile DIR`` runs every node under cProfile and prints where its time
 goes.
@@ -264,12 +266,13 @@ def summarize(trials, args):
             rate = statistics.median(r['steps_per_s'] for r in runs)
             fractions = [r['steps_per_s'] / t[name]['round_trips_per_s']
                          for r, t in zip(runs, trials)]
+            cpu = {n: _median([r['cpu_us_per_step'][n] for r in runs]) for n in NODES}
             entry[est] = {
                 'lockstep_steps_per_s': round(rate, 1), 'step_us': round(1e6 / rate, 1),
+                'cpu_bound_steps_per_s': round(os.cpu_count() * 1e6 / sum(cpu.values()), 1),
                 'floor_fraction': round(statistics.median(fractions), 3),
                 'hops_per_step': round(2.0 / statistics.median(fractions), 2),
-                'cpu_us_per_step': {n: _median([r['cpu_us_per_step'][n] for r in runs])
-                                    for n in NODES},
+                'cpu_us_per_step': cpu,
                 'trials': [{'steps_per_s': round(r['steps_per_s'], 1),
                             'floor_fraction': round(f, 3)} for r, f in zip(runs, fractions)]}
             if args.hops:
@@ -340,7 +343,8 @@ def main(argv=None):
             cpu = ', '.join(f'{n} {v:.0f}' for n, v in e['cpu_us_per_step'].items())
             print(f'    {est:6s} lockstep {e["lockstep_steps_per_s"]:7.1f} steps/s '
                   f'({e["step_us"]:.0f} us/step) | floor fraction {e["floor_fraction"]:.3f} '
-                  f'({e["hops_per_step"]:.2f} hops/step) | CPU us/step: {cpu}')
+                  f'({e["hops_per_step"]:.2f} hops/step) | CPU us/step: {cpu} | the CPUs '
+                  f'allow at most {e["cpu_bound_steps_per_s"]:.0f} steps/s')
             if 'hops_us' in e:
                 print('           hops (us): ' + ', '.join(
                     f'{h} {v:.0f}' for h, v in e['hops_us'].items()))

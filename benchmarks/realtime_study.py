@@ -99,7 +99,7 @@ def node_stats(record):
 
 
 def metrics_row(data):
-    """The metrics of a run that the study reports."""
+    """Return the metrics of a run that the study reports."""
     m = compute_metrics(data)
     return {k: m.get(k) for k in METRICS}
 
@@ -159,9 +159,8 @@ def summarize(rows, periods):
     table = []
     for (study, scheme, rate, link_ms, delay), runs in sorted(
             groups.items(), key=lambda kv: tuple(str(x) for x in kv[0])):
-        lock = [r for r in rows if r['mode'] == 'lockstep' and (r['study'], r['scheme'],
-                                                                 r['rate']) == (study, scheme,
-                                                                                rate)]
+        lock = [r for r in rows if r['mode'] == 'lockstep' and
+                (r['study'], r['scheme'], r['rate']) == (study, scheme, rate)]
         real = runs['realtime']
         if not real:
             continue

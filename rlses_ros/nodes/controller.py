@@ -13,16 +13,20 @@ starts with step 0 once ``wait_for_subscribers`` subscribers matched ``theta``. 
 that is non-finite or of the wrong length, or that would make theta_hat non-finite, is
 counted and dropped and theta_hat is held for that step.
 
-Real-time: a timer at ``rate`` (running once ``wait_for_subscribers`` subscribers matched
-``theta``) integrates the newest gradient over the time since its previous tick while the
-gradient is fresh, and publishes theta, dither and theta_hat stamped with the clock; the
-dither time counts from its first tick (t = 0 there).  While the gradient is older than
-``stale_timeout`` theta_hat is held (``gradient_stale: true`` in /diagnostics), and
-integration resumes with the next gradient that arrives (e.g. from a restarted estimator).
+Real-time: a sampled-data loop on the plant's clock.  Each gradient (one per plant sample,
+stamped with its y) is integrated over the interval between its stamp and the previous
+gradient's (the plant's sample interval; 1/``rate`` for the first and after a gap longer
+than ``stale_timeout``), and answered at once with theta, dither and theta_hat stamped with
+the clock: the sample reaches the plant before its next step, and the estimator pairs that
+step's y with it.  A timer at ``rate`` starts the loop (once ``wait_for_subscribers``
+subscribers matched ``theta``) and publishes on its own only while no fresh gradient comes:
+before the first, and while the gradient is older than ``stale_timeout`` (theta_hat held,
+``gradient_stale: true`` in /diagnostics; integration resumes with the next gradient, e.g.
+from a restarted estimator).  The dither time counts from the first sample (t = 0 there).
 The gradient of the plant's last step (``frame_id`` 'final') ends the run: the timer stops,
-theta_hat returns to its value at that step (what a tick between the step and the
-gradient's arrival integrated is undone) and is published once more, stamped with the
-step and marked 'final', so the record and the controller end on the same theta_hat.
+theta_hat returns to its value at that step (a sample published after the step is undone)
+and is published once more, stamped with the step and marked 'final', so the record and
+the controller end on the same theta_hat.
 """
 
 import collections
@@ -83,7 +87,7 @@ class ControllerNode(ESNode):
             self.start_timer = self.create_timer(0.01, self.start_callback, clock=self.steady)
         else:
             self.t0 = None          # stamp of the first sample: dither time 0
-            self.last_ns = None     # stamp of the previous tick
+            self.last_gradient_ns = None                    # stamp of the last integrated
             self.sent = collections.deque(maxlen=_SENT)     # (stamp, theta_hat) published
             self.timer = self.create_timer(1.0 / self.p['rate'], self.timer_callback)
 
@@ -154,22 +158,43 @@ class ControllerNode(ESNode):
 
     # -- real time ------------------------------------------------------------------------
     def realtime_gradient(self, msg, values, reason):
-        """Keep the newest valid gradient; end the run at the plant's last step."""
-        if self.finished:
+        """Integrate a gradient over the plant's interval since the last one; answer it."""
+        ns = msg.stamp
+        if self.finished or self.t0 is None or (
+                self.last_gradient_ns is not None and ns <= self.last_gradient_ns):
             self.drop('gradient', 'old_or_repeated')
             return
         if reason:
             self.drop('gradient', reason)
         else:
+            stale_ns = int(self.p['stale_timeout'] * 1e9)
+            gap = None if self.last_gradient_ns is None else ns - self.last_gradient_ns
+            dt = gap / 1e9 if gap is not None and gap <= stale_ns else 1.0 / self.p['rate']
+            reason = integrate(self.core, values, dt)
+            if reason:
+                self.drop('gradient', reason)
             self.latest = (values, self.steady.now().nanoseconds)
+            self.last_gradient_ns = ns
+            self.note_freshness(True)
         if msg.frame_id == FINAL_FRAME:
-            self.finish(msg.stamp)
+            self.finish(ns)
+            return
+        self.publish_now()                                    # theta of the next plant step
+
+    def publish_now(self):
+        """Publish theta, dither and theta_hat stamped with the clock; keep theta_hat."""
+        self.count_tick()
+        ns = self.get_clock().now().nanoseconds
+        if self.t0 is None:
+            self.t0 = ns
+        self.publish(ns, ns_to_time(ns - self.t0))
+        self.sent.append((ns, self.core.theta_hat.copy()))
 
     def finish(self, ns):
         """Stop at the plant's last step ``ns``: theta_hat of that step, published 'final'."""
         self.finished = True
         self.timer.cancel()
-        while self.sent and self.sent[-1][0] > ns:            # ticks after the last step
+        while self.sent and self.sent[-1][0] > ns:            # samples after the last step
             self.sent.pop()
         if self.sent:
             self.core.theta_hat = self.sent[-1][1].copy()
@@ -177,36 +202,30 @@ class ControllerNode(ESNode):
         self.get_logger().info('the plant reported its last step: stopped')
         self.diagnostics_callback()
 
-    def timer_callback(self):
-        """Integrate the newest fresh gradient since the last tick; publish the samples."""
-        if self.t0 is None and (
-                self.theta_pub.get_subscription_count() < self.p['wait_for_subscribers'] or
-                not self.gate.is_open()):
-            return
-        self.count_tick()
-        ns = self.get_clock().now().nanoseconds
-        if self.t0 is None:
-            self.t0 = ns
-        now = self.steady.now().nanoseconds
-        fresh = (self.latest is not None and
-                 now - self.latest[1] <= self.p['stale_timeout'] * 1e9)
-        if self.last_ns is not None:
-            if fresh:
-                dt = min(ns - self.last_ns, int(self.p['stale_timeout'] * 1e9)) / 1e9
-                reason = integrate(self.core, self.latest[0], dt)
-                if reason:
-                    self.drop('gradient', reason)
-            else:
-                self.counters['stale_gradient_ticks'] += 1
-        self.last_ns = ns
+    def note_freshness(self, fresh):
+        """Log when the gradient turns stale or fresh again."""
         if fresh == self.stale and self.latest is not None:
             self.stale = not fresh
             if self.stale:
                 self.get_logger().warning('gradient stale: holding theta_hat')
             else:
                 self.get_logger().info('gradient fresh again: integrating')
-        self.publish(ns, ns_to_time(ns - self.t0))
-        self.sent.append((ns, self.core.theta_hat.copy()))
+
+    def timer_callback(self):
+        """Start the loop; while no fresh gradient answers, publish the held theta_hat."""
+        if self.t0 is None and (
+                self.theta_pub.get_subscription_count() < self.p['wait_for_subscribers'] or
+                not self.gate.is_open()):
+            return
+        now = self.steady.now().nanoseconds
+        fresh = (self.latest is not None and
+                 now - self.latest[1] <= self.p['stale_timeout'] * 1e9)
+        self.note_freshness(fresh)
+        if fresh:
+            return                                   # the gradients drive the samples
+        if self.latest is not None:
+            self.counters['stale_gradient_ticks'] += 1
+        self.publish_now()
 
     def diagnostics_stamp_ns(self):
         """Lockstep: the time of the current step."""
