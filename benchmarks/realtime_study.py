@@ -6,11 +6,14 @@ For every study (``config/<study>_<scheme>.yaml``), scheme, rate and seed it run
 
 * lockstep at sample time 1/rate, offline (:func:`rlses_ros.core.simulator.simulate`, equal
   to the lockstep node processes bit for bit: ``test/test_nodes.py``, ``node_study.py``);
+* lockstep the same, with the dither starting at a seeded random phase (a real-time loop
+  cannot start it exactly at the plant's first step; this shows how much that matters);
 * real time at ``rate`` through the node processes (``rlses run --realtime``, recorded),
 
 and prints per study, scheme and rate: settle time (median / worst), final error, y_loss,
 the ABS distance ratio, how many real-time runs diverged (final error above 10x the worst
-lockstep one and above 5 % of |theta*|), the target (scalar and vector maps: real-time
+lockstep one and above 25 % of |theta*|, or an ABS stop 25 % longer than the worst lockstep
+one), the target (scalar and vector maps: real-time
 settle median <= 1.5 x the lockstep median + one dither period), and what every node
 reported in real time: achieved rate, jitter (std of its step interval), CPU (% of a core)
 and the estimator's lag from the paired controller sample to y.
@@ -104,9 +107,19 @@ def metrics_row(data):
     return {k: m.get(k) for k in METRICS}
 
 
-def lockstep_run(study, scheme, rate, seed, duration):
-    """One lockstep run (offline)."""
-    data = simulate(scenario_of(study, scheme, rate, 'lockstep'), seed=seed, duration=duration)
+def lockstep_run(study, scheme, rate, seed, duration, random_phase=False):
+    """
+    One lockstep run (offline); ``random_phase``: the dither starts at a seeded random phase.
+
+    A real-time loop cannot start its dither exactly at the plant's first step; the
+    lockstep runs with a random phase show how much a scheme depends on that phase.
+    """
+    scenario = scenario_of(study, scheme, rate, 'lockstep')
+    if random_phase:
+        n = len(build_run(scenario)[1]['controller']['theta0'])
+        phase = np.random.default_rng(1000 + seed).uniform(0.0, 2 * math.pi, n)
+        scenario = scenario.with_overrides([('controller', 'dither_phase', phase.tolist())])
+    data = simulate(scenario, seed=seed, duration=duration)
     return metrics_row(data)
 
 
@@ -155,18 +168,21 @@ def summarize(rows, periods):
     for row in rows:
         key = (row['study'], row['scheme'], row['rate'], row.get('link_ms'),
                row.get('input_delay', 0.0))
-        groups.setdefault(key, {'lockstep': [], 'realtime': []})[row['mode']].append(row)
+        groups.setdefault(key, {'lockstep': [], 'lockstep_phase': [], 'realtime': []})[
+            row['mode']].append(row)
     table = []
     for (study, scheme, rate, link_ms, delay), runs in sorted(
             groups.items(), key=lambda kv: tuple(str(x) for x in kv[0])):
         lock = [r for r in rows if r['mode'] == 'lockstep' and
                 (r['study'], r['scheme'], r['rate']) == (study, scheme, rate)]
+        phased = [r for r in rows if r['mode'] == 'lockstep_phase' and
+                  (r['study'], r['scheme'], r['rate']) == (study, scheme, rate)]
         real = runs['realtime']
         if not real:
             continue
         entry = {'study': study, 'scheme': scheme, 'rate': rate, 'link_ms': link_ms,
                  'input_delay': delay, 'seeds': len(real)}
-        for mode, group in (('lockstep', lock), ('realtime', real)):
+        for mode, group in (('lockstep', lock), ('lockstep_phase', phased), ('realtime', real)):
             for key in METRICS:
                 values = [_num(r[key]) for r in group if key in r and (
                     r[key] is not None or key == 'settle_time')]
@@ -175,9 +191,13 @@ def summarize(rows, periods):
         worst = max((_num(r['final_error']) for r in lock if r['final_error'] is not None),
                     default=math.inf)
         star = periods[(study, scheme)][1]
+        worst_ratio = max((_num(r.get('distance_ratio')) for r in lock
+                           if r.get('distance_ratio') is not None), default=math.inf)
         entry['diverged'] = sum(
             not math.isfinite(_num(r['final_error'])) or (
-                _num(r['final_error']) > 10 * worst and _num(r['final_error']) > 0.05 * star)
+                _num(r['final_error']) > 10 * worst and _num(r['final_error']) > 0.25 * star)
+            or (r.get('distance_ratio') is not None and
+                _num(r['distance_ratio']) > 1.25 * worst_ratio)
             for r in real)
         if study in TARGET_STUDIES and 'lockstep_settle_time' in entry:
             bound = 1.5 * entry['lockstep_settle_time'][0] + periods[(study, scheme)][0]
@@ -206,9 +226,10 @@ def _all(values):
 
 def markdown(table):
     """Return the summary table as Markdown (medians / worst)."""
-    head = ('| study | scheme | Hz | link | settle lockstep | settle real time | target | '
-            'final error lockstep / real time | y_loss % lockstep / real time | ABS ratio | '
-            'diverged | achieved Hz p/e/c | jitter ms p/e/c | CPU % p/e/c | lag ms |')
+    head = ('| study | scheme | Hz | link | settle lockstep | settle lockstep, random phase | '
+            'settle real time | target | final error lockstep / real time | '
+            'y_loss % lockstep / real time | ABS ratio lockstep / real time | diverged | '
+            'achieved Hz p/e/c | jitter ms p/e/c | CPU % p/e/c | lag ms |')
     lines = [head, '|' + '|'.join(['---'] * (head.count('|') - 1)) + '|']
     for e in table:
         link = '-' if e['link_ms'] is None else f"{e['link_ms']:g} ms" + (
@@ -217,15 +238,15 @@ def markdown(table):
             f"{e['target_s']:.3g} s {'met' if e['target_met'] else 'NOT met'}")
         fe = [e.get(f'{m}_final_error') for m in ('lockstep', 'realtime')]
         yl = [e.get(f'{m}_y_loss') for m in ('lockstep', 'realtime')]
-        ratio = e.get('realtime_distance_ratio')
+        ratios = [e.get(f'{m}_distance_ratio') for m in ('lockstep', 'realtime')]
         nodes = [[e.get(f'{n}_{k}') for n in ('plant', 'estimator', 'controller')]
                  for k in ('achieved_rate_hz', 'step_interval_std_ms', 'cpu_percent')]
         lines.append(
             f"| {e['study']} | {e['scheme']} | {e['rate']:g} | {link} | "
-            f"{_s(e.get('lockstep_settle_time'))} | {_s(e.get('realtime_settle_time'))} | "
-            f'{target} | {_all([f and f[0] for f in fe])} | '
-            f'{_all([y and 100 * y[0] for y in yl])} | '
-            f"{'-' if ratio is None else f'{ratio[0]:.3f}'} | {e['diverged']}/{e['seeds']} | "
+            f"{_s(e.get('lockstep_settle_time'))} | {_s(e.get('lockstep_phase_settle_time'))} | "
+            f"{_s(e.get('realtime_settle_time'))} | {target} | {_all([f and f[0] for f in fe])} | "
+            f'{_all([y and 100 * y[0] for y in yl])} | {_all([r and r[0] for r in ratios])} | '
+            f"{e['diverged']}/{e['seeds']} | "
             f'{_all(nodes[0])} | {_all(nodes[1])} | {_all(nodes[2])} | '
             f"{_all([e.get('estimator_sample_lag_mean_ms')])} |")
     return '\n'.join(lines)
@@ -277,12 +298,13 @@ def main(argv=None):
                  for study in args.link_studies for scheme in args.schemes for seed in seeds]
     t_start = time.monotonic()
     for study, scheme, rate, seed in plan + [p[:4] for p in link_plan]:
-        key = ('lockstep', study, scheme, rate, seed, args.duration)
-        if key not in done:
-            record(key, dict(mode='lockstep', study=study, scheme=scheme, rate=rate,
-                             seed=seed, **lockstep_run(study, scheme, rate, seed,
-                                                       args.duration)))
-            done.add(key)
+        for mode in ('lockstep', 'lockstep_phase'):
+            key = (mode, study, scheme, rate, seed, args.duration)
+            if key not in done:
+                record(key, dict(mode=mode, study=study, scheme=scheme, rate=rate, seed=seed,
+                                 **lockstep_run(study, scheme, rate, seed, args.duration,
+                                                mode == 'lockstep_phase')))
+                done.add(key)
     for study, scheme, rate, seed in plan:
         key = ('realtime', study, scheme, rate, seed, args.duration)
         if key in done:

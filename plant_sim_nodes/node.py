@@ -20,8 +20,10 @@ the run so far with the same noise stream and continues exactly where the old pl
 Real-time: a timer at ``rate`` steps the model with the newest theta, from the first theta
 received on (the run's ``duration`` counts from then): at each tick the model first
 advances over the time since the previous tick (from the stamps, with the theta it held),
-then y is measured with the newest theta and stamped with the clock.  The plant's steps are
-the run's time line: records count from its first step.
+then y is measured with the newest theta and stamped with the clock.  A tick less than half
+a period after the previous step (a late tick just before an on-time one) is skipped, so the
+plant samples once per period.  The plant's steps are the run's time line: records count
+from its first step.
 """
 
 import json
@@ -159,8 +161,10 @@ class PlantNode(ESNode):
         """Real-time step at ``rate`` with the newest theta (once a theta has arrived)."""
         if self.finished or not self.started:
             return
-        self.count_tick()
         ns = self.get_clock().now().nanoseconds
+        if self.emitted_ns is not None and ns - self.emitted_ns < self.dt * 0.5e9:
+            return                              # a late tick just before an on-time one
+        self.count_tick()
         if self.t0 is None:
             self.t0 = ns
         else:                                   # from the previous step to this one

@@ -22,7 +22,11 @@ step's y with it.  A timer at ``rate`` starts the loop (once ``wait_for_subscrib
 subscribers matched ``theta``) and publishes on its own only while no fresh gradient comes:
 before the first, and while the gradient is older than ``stale_timeout`` (theta_hat held,
 ``gradient_stale: true`` in /diagnostics; integration resumes with the next gradient, e.g.
-from a restarted estimator).  The dither time counts from the first sample (t = 0 there).
+from a restarted estimator).  The dither runs on the plant's time line, like lockstep: the
+sample that answers the gradient of a plant step stamped s has the dither time
+s - s_0 + 1/``rate`` (s_0: the plant's first step), the time of the step it is for; until
+the first gradient the timer repeats the first sample (t = 0: the plant may start seconds
+after the controller), later its samples advance t by the clock.
 The gradient of the plant's last step (``frame_id`` 'final') ends the run: the timer stops,
 theta_hat returns to its value at that step (a sample published after the step is undone)
 and is published once more, stamped with the step and marked 'final', so the record and
@@ -86,8 +90,10 @@ class ControllerNode(ESNode):
             self.dt_ns = step_ns(self.p['sample_time'])
             self.start_timer = self.create_timer(0.01, self.start_callback, clock=self.steady)
         else:
-            self.t0 = None          # stamp of the first sample: dither time 0
+            self.t0 = None          # stamp of the first sample
+            self.origin = None      # stamp of the first gradient: the plant's first step
             self.last_gradient_ns = None                    # stamp of the last integrated
+            self.last_sample = None                         # (stamp, dither time) published
             self.sent = collections.deque(maxlen=_SENT)     # (stamp, theta_hat) published
             self.timer = self.create_timer(1.0 / self.p['rate'], self.timer_callback)
 
@@ -179,15 +185,26 @@ class ControllerNode(ESNode):
         if msg.frame_id == FINAL_FRAME:
             self.finish(ns)
             return
-        self.publish_now()                                    # theta of the next plant step
+        if self.origin is None:
+            self.origin = ns
+        self.publish_now(ns_to_time(ns - self.origin) + 1.0 / self.p['rate'])
 
-    def publish_now(self):
-        """Publish theta, dither and theta_hat stamped with the clock; keep theta_hat."""
+    def publish_now(self, t=None):
+        """
+        Publish theta, dither and theta_hat stamped with the clock; keep theta_hat.
+
+        ``t``: the dither time, that of the plant step the sample is for; default: the last
+        sample's advanced by the clock (the first sample: 0).
+        """
         self.count_tick()
         ns = self.get_clock().now().nanoseconds
         if self.t0 is None:
             self.t0 = ns
-        self.publish(ns, ns_to_time(ns - self.t0))
+        if t is None:
+            t = 0.0 if self.last_sample is None else self.last_sample[1] + ns_to_time(
+                ns - self.last_sample[0])
+        self.publish(ns, t)
+        self.last_sample = (ns, t)
         self.sent.append((ns, self.core.theta_hat.copy()))
 
     def finish(self, ns):
@@ -225,7 +242,7 @@ class ControllerNode(ESNode):
             return                                   # the gradients drive the samples
         if self.latest is not None:
             self.counters['stale_gradient_ticks'] += 1
-        self.publish_now()
+        self.publish_now(0.0 if self.origin is None else None)   # (not started: step 0's)
 
     def diagnostics_stamp_ns(self):
         """Lockstep: the time of the current step."""
