@@ -270,7 +270,7 @@ def test_rlses_run_gates_every_publisher_on_its_readers(tmp_path):
     for node, argv in cmds.items():
         extra = argv[len(argv) - argv[::-1].index('--params-file')]     # the run's own file
         given[node] = yaml.safe_load(open(extra, encoding='utf-8'))[node]['ros__parameters']
-    assert given['controller']['wait_for_subscribers'] == 4   # plant, estimator, recorder, us
+    assert given['controller']['wait_for_subscribers'] == 3   # plant, estimator, recorder
     assert given['controller']['start_gate'] == ['theta_hat:2', 'dither:2']
     assert given['plant']['start_gate'] == ['y:7', 'plant_state:2', '/clock:2']  # 7: kept
     assert given['estimator']['start_gate'] == ['gradient:2']

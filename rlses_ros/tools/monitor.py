@@ -21,8 +21,8 @@ from sensor_msgs.msg import JointState
 
 __all__ = ['RunMonitor', 'DEFAULT_WATCH']
 
-#: JointState topics a run's monitor always watches
-DEFAULT_WATCH = ('plant_state', 'theta_hat', 'theta')
+#: JointState topics a run's monitor always watches (each costs a delivery per step)
+DEFAULT_WATCH = ('plant_state', 'theta_hat')
 
 
 class RunMonitor:
