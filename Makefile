@@ -16,8 +16,8 @@ PYTEST_ARGS ?=
 
 PKG := rlses_ros
 EXECUTABLES := es_controller rls_estimator demod_estimator static_map_plant dynamic_plant \
-	abs_wheel_plant mcap_recorder mcap_player rlses
-LINT_PATHS = setup.py $(wildcard rlses_ros plant_sim_nodes test benchmarks)
+	abs_wheel_plant mcap_recorder mcap_player y_from_topic theta_to_params rlses
+LINT_PATHS = setup.py $(wildcard rlses_ros plant_sim_nodes test benchmarks examples)
 
 # Same environment for every ROS process started by a target: DDS
 # discovery on this host only (about 40 ms instead of up to 3 s), the only RMW the wheels have.
@@ -36,7 +36,7 @@ $(BIN)/python:
 # Reinstalls only when a requirements file or the package metadata changed.
 $(STAMP): $(BIN)/python requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
 	$(BIN)/python -m pip install -r requirements.txt -r requirements-dev.txt
-	$(BIN)/python -m pip install -e .
+	$(BIN)/python -m pip install --use-pep517 -e .
 	touch $@
 
 # the paper's comparisons through the node processes (one seed, records and figures), then
@@ -66,10 +66,12 @@ colcon: venv
 	@missing=0; \
 	for f in $(addprefix install/$(PKG)/lib/$(PKG)/,$(EXECUTABLES)) \
 	    install/$(PKG)/share/ament_index/resource_index/packages/$(PKG) \
-	    install/$(PKG)/share/$(PKG)/package.xml; do \
+	    install/$(PKG)/share/$(PKG)/package.xml \
+	    install/$(PKG)/share/$(PKG)/launch/scalar_rls.launch.xml \
+	    install/$(PKG)/share/$(PKG)/config/foxglove/rlses.json install/setup.bash; do \
 	  [ -e "$$f" ] || { echo "colcon: missing $$f" >&2; missing=1; }; \
 	done; \
-	[ $$missing -eq 0 ] && echo "colcon: all $(words $(EXECUTABLES)) executables and the ament index marker are installed"
+	[ $$missing -eq 0 ] && echo "colcon: all $(words $(EXECUTABLES)) executables, the ament index marker, the launch files and install/setup.bash are installed"
 
 clean:
 	rm -rf build install log *.egg-info .pytest_cache

@@ -53,6 +53,7 @@ from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.nodes.main import make_executor
 from rlses_ros.nodes.qos import es_qos
+from rlses_ros.nodes.seal import frame_of
 from rlses_ros.tools.dds import discovery_env
 from rlses_ros.tools.plan import node_commands
 from rlses_ros.tools.procs import NodeGroup, ros_env, spawn, stop_all
@@ -190,7 +191,7 @@ def lockstep(env, executor_name, estimator, args, workdir):
                 return
             if k == args.skip:
                 cpu['start'] = {n: cpu_seconds(p.pid) for n, p in procs.items()}
-            if msg.header.frame_id == FINAL_FRAME:
+            if frame_of(msg.header.frame_id) == FINAL_FRAME:
                 cpu['end'] = {n: cpu_seconds(p.pid) for n, p in procs.items()}
                 done.set()
         return seen

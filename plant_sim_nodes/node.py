@@ -24,6 +24,9 @@ then y is measured with the newest theta and stamped with the clock.  A tick les
 a period after the previous step (a late tick just before an on-time one) is skipped, so the
 plant samples once per period.  The plant's steps are the run's time line: records count
 from its first step.
+
+A foreign theta (not tagged by the run, :mod:`rlses_ros.nodes.seal`) is dropped; the stall
+detector reports a theta that does not come (:mod:`rlses_ros.nodes.stall`).
 """
 
 import json
@@ -36,6 +39,7 @@ from rlses_ros.nodes.main import run_node
 from rlses_ros.nodes.messages import (decode_joint_state, encode_clock, JointStatePublisher,
                                       MalformedMessage, read_vector)
 from rlses_ros.nodes.qos import latched_qos
+from rlses_ros.nodes.stall import StallWatchdog
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -61,8 +65,8 @@ class PlantNode(ESNode):
         self.state_pub = JointStatePublisher(self, 'plant_state', self.fields, self.qos)
         self.info_pub = self.create_publisher(String, 'plant_info', latched_qos())
         self.sub = self.create_subscription(JointState, 'theta',
-                                            self.gate.wrap(self.theta_callback), self.qos,
-                                            raw=True)
+                                            self.gate.wrap(self.theta_callback),
+                                            self.reader_qos, raw=True)
         self.gate.bind()          # the first theta waits until y, plant_state... are matched
         self.publish_info()
         self.theta = np.array(self.p['theta0'], dtype=float)   # applied when input is bad
@@ -70,6 +74,7 @@ class PlantNode(ESNode):
         self.finished = False
         self.started = False      # real-time: stepping starts with the first theta
         self.emitted_ns = None    # stamp of the last step published
+        self.watchdog = StallWatchdog(self)
         if self.mode == 'lockstep':
             self.dt = self.p['sample_time']
             self.dt_ns = step_ns(self.dt)
@@ -117,6 +122,9 @@ class PlantNode(ESNode):
             self.clock_pub.publish(encode_clock(ns))    # clock is everyone's time already
         self.counters['steps'] += 1
         self.emitted_ns = ns
+        self.watchdog.step()
+        if final:
+            self.watchdog.finish()
         return final
 
     def theta_callback(self, data):
@@ -127,6 +135,9 @@ class PlantNode(ESNode):
         except MalformedMessage:
             self.drop('theta', 'malformed')
             return
+        ns = msg.stamp
+        if self.accept_message('theta', msg) is None:
+            return
         values, reason = read_vector(msg, self.n)
         if reason:
             self.drop('theta', reason)
@@ -135,7 +146,6 @@ class PlantNode(ESNode):
                 self.theta = values
                 self.started = True
             return
-        ns = msg.stamp
         if self.step is None:
             if reason:
                 return                            # a bad theta cannot set the step
@@ -150,12 +160,18 @@ class PlantNode(ESNode):
             self.theta = values
         final = self.emit(ns, self.theta, self.steps and self.step == self.steps - 1)
         if final:
-            self.finished = True
+            self.finished = self.completed = True
             self.get_logger().info(f'run complete after {self.step + 1} steps')
             self.diagnostics_callback()                   # final counters right away
             return
         self.model.advance(ns_to_time(ns), self.theta, self.dt)
         self.step += 1
+
+    def waiting_for(self):
+        """Return what the plant waits for when the loop stalls."""
+        if self.mode == 'realtime':
+            return 'its timer'
+        return f'theta of t = {ns_to_time(self.step * self.dt_ns):g} s'
 
     def timer_callback(self):
         """Real-time step at ``rate`` with the newest theta (once a theta has arrived)."""

@@ -13,6 +13,7 @@ from .dither import Dither, DITHER_PARAMS, expand
 from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive
 from .params import ParamSpec
+from .stacking import count, stack_like
 
 __all__ = ['ESController', 'PARAMS', 'build']
 
@@ -68,6 +69,14 @@ class ESController:
         self.sample_time = check_positive('sample_time', sample_time)
         self.gain = np.array(expand('gain', gain, self.n))
         self.dither = Dither(self.n, dither_amplitude, dither_frequency, dither_phase)
+        nyquist = np.pi / self.sample_time
+        if np.any(self.dither.frequency >= nyquist):
+            i = int(np.argmax(self.dither.frequency >= nyquist))
+            given = 'given' if _given(dither_frequency) else 'default (30*1.3^i)'
+            raise ParameterRangeError(
+                f'dither_frequency: {self.dither.frequency[i]:g} rad/s (component {i}, '
+                f'{given}) is out of range: every entry must be < pi/sample_time = '
+                f'{nyquist:g} rad/s (the Nyquist frequency of the steps)')
         self.theta_min = self._bound('theta_min', theta_min, -np.inf)
         self.theta_max = self._bound('theta_max', theta_max, np.inf)
         if np.any(self.theta_min >= self.theta_max):
@@ -113,23 +122,33 @@ class ESController:
 
     def update(self, gradient, dt=None):
         """Integrate one sample with gradient estimate held; return the new theta_hat."""
-        g = np.asarray(gradient, dtype=float).reshape(self.n)
+        g = np.asarray(gradient, dtype=float).reshape(self.theta_hat.shape)
         T = self.sample_time if dt is None else dt
         step = T * self.gain * g                                   # theta_hat' = k h
         limited = self.rate_limit > 0
         if np.any(limited):
             cap = self.rate_limit * T
             clipped = np.where(limited, np.clip(step, -cap, cap), step)
-            if np.any(clipped != step):
-                self.rate_limited_count += 1
+            self.rate_limited_count = count(self.rate_limited_count, clipped != step)
             step = clipped
         new = self.theta_hat + step
         bounded = np.clip(new, self.theta_min, self.theta_max)
         self.saturated = bounded != new
-        if np.any(self.saturated):
-            self.saturation_count += 1
+        self.saturation_count = count(self.saturation_count, self.saturated)
         self.theta_hat = bounded
         return self.theta_hat.copy()
+
+    def batch_key(self):
+        """Return the layout of this controller (controllers of equal layout stack)."""
+        return ('ESController', self.n, self.sample_time)
+
+    @classmethod
+    def stack(cls, controllers):
+        """Return one controller of B runs (arrays (B, N)): :mod:`rlses_ros.core.stacking`."""
+        return stack_like(controllers, arrays=(
+            'theta0', 'gain', 'theta_min', 'theta_max', 'rate_limit', 'theta_hat', 'saturated',
+            'saturation_count', 'rate_limited_count'), shared=('sample_time',),
+            children=('dither',))
 
     def __repr__(self):
         return f'ESController(theta_hat={self.theta_hat.tolist()}, gain={self.gain.tolist()})'

@@ -15,11 +15,13 @@ pairs y with the controller sample that was applied when y was measured:
 The offline simulator (:mod:`rlses_ros.core.simulator`) pairs the same way in lockstep.
 """
 
+import collections
+
 from .errors import ParameterRangeError
 from .params import ParamSpec
 from .timebase import step_ns
 
-__all__ = ['PAIRING_PARAMS', 'delay_ns', 'delay_steps']
+__all__ = ['PAIRING_PARAMS', 'delay_ns', 'delay_steps', 'HeldSamples']
 
 #: parameters of every estimator executable (besides its own table)
 PAIRING_PARAMS = [
@@ -50,3 +52,35 @@ def delay_ns(params):
         return delay_steps(params['input_delay'], params['sample_time']) * step_ns(
             params['sample_time'])
     return step_ns(params['input_delay'])
+
+
+class HeldSamples:
+    """
+    Real time: the controller's recent samples (theta and dither of one stamp), in order.
+
+    :meth:`find` returns the newest complete sample stamped at or before a time, the one a
+    plant that holds its newest input applied then.
+    """
+
+    def __init__(self, keep=1024):
+        self.samples = collections.OrderedDict()     # stamp -> [theta, (t, dither)]
+        self.keep = keep
+
+    def put(self, ns, index, value):
+        """Store ``value`` (0: theta, 1: (t, dither)) of stamp ``ns``; False if too old."""
+        entry = self.samples.get(ns)
+        if entry is None:
+            if self.samples and ns < next(reversed(self.samples)):
+                return False                         # older than the newest: out of order
+            entry = self.samples[ns] = [None, None]
+            if len(self.samples) > self.keep:
+                self.samples.popitem(last=False)
+        entry[index] = value
+        return True
+
+    def find(self, ns):
+        """Return (stamp, theta, (t, dither)) of the newest complete sample <= ns, or None."""
+        for stamp, (theta, dither) in reversed(self.samples.items()):
+            if stamp <= ns and theta is not None and dither is not None:
+                return stamp, theta, dither
+        return None

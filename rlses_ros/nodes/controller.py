@@ -31,6 +31,10 @@ The gradient of the plant's last step (``frame_id`` 'final') ends the run: the t
 theta_hat returns to its value at that step (a sample published after the step is undone)
 and is published once more, stamped with the step and marked 'final', so the record and
 the controller end on the same theta_hat.
+
+A controller restarted in a running lockstep loop resumes at the loop's step
+(:meth:`ControllerNode.resume`); a foreign gradient (not tagged by the run) is dropped; the
+stall detector reports a gradient that does not come (:mod:`rlses_ros.nodes.stall`).
 """
 
 import collections
@@ -42,6 +46,7 @@ from sensor_msgs.msg import JointState
 from .base import ESNode
 from .main import run_node
 from .messages import decode_joint_state, JointStatePublisher, MalformedMessage, read_vector
+from .stall import StallWatchdog
 
 __all__ = ['ControllerNode', 'integrate', 'main']
 
@@ -80,10 +85,12 @@ class ControllerNode(ESNode):
         self.dither_pub = JointStatePublisher(self, 'dither', self.names, self.qos)
         self.theta_hat_pub = JointStatePublisher(self, 'theta_hat', self.names, self.qos)
         self.sub = self.create_subscription(JointState, 'gradient', self.gradient_callback,
-                                            self.qos, raw=True)
+                                            self.reader_qos, raw=True)
         self.gate.bind()          # step 0 waits for `theta_hat`, `dither` too (start_gate)
         self.step = 0
+        self.integrated = 0         # lockstep: gradients taken (0: the step can be adopted)
         self.finished = False
+        self.watchdog = StallWatchdog(self)
         self.latest = None          # real-time: (gradient, receive time ns)
         self.stale = False
         if self.mode == 'lockstep':
@@ -111,6 +118,8 @@ class ControllerNode(ESNode):
                                 effort=dither.amplitude)
         self.theta_hat_pub.publish(ns, self.core.theta_hat)
         self.counters['published'] += 1
+        if self.mode == 'lockstep':                           # (real time: each gradient)
+            self.watchdog.step()
 
     def read(self, data):
         """Decode a gradient message; return (sample, values, reason)."""
@@ -137,33 +146,66 @@ class ControllerNode(ESNode):
         if msg is None:
             self.drop('gradient', reason)
             return
+        frame = self.accept_message('gradient', msg)
+        if frame is None:
+            return
         if self.mode == 'realtime':
-            self.realtime_gradient(msg, values, reason)
+            self.realtime_gradient(msg, frame, values, reason)
             return
         if reason:
             self.drop('gradient', reason)
         ns = msg.stamp
         expected = self.step * self.dt_ns
+        if ns > expected and not reason and not self.integrated and not self.finished and \
+                ns % self.dt_ns == 0:
+            self.resume(ns)
+            expected = ns
         if self.finished or ns < expected:
             self.drop('gradient', 'old_or_repeated')
             return
         if ns > expected:
             self.drop('gradient', 'unexpected_step')
             return
+        self.integrated += 1
         if not reason:                              # else: hold theta_hat for this step
             reason = integrate(self.core, values)
             if reason:
                 self.drop('gradient', reason)
-        if msg.frame_id == FINAL_FRAME:
-            self.finished = True
+        if frame == FINAL_FRAME:
+            self.finished = self.completed = True
+            self.watchdog.finish()
             self.diagnostics_callback()
             return
         self.step += 1
         ns = self.step * self.dt_ns
         self.publish(ns, ns_to_time(ns))
 
+    def resume(self, ns):
+        """
+        Join a running loop at the step of the first gradient (a restarted controller).
+
+        A controller started while the loop runs receives the transient-local history of
+        ``gradient``, which begins at step 0 in a run shorter than the history (then
+        nothing is adopted: the history is integrated from theta0 and theta_hat is exactly
+        that of the controller before) or later: then it takes the step of the oldest
+        gradient and integrates from there, starting from theta0 (the estimate of the
+        controller before is gone with it).  Every theta it publishes while it catches up
+        is one the loop already had (dropped there as old); the first new one moves it.
+        """
+        self.step = ns // self.dt_ns
+        self.counters['resumed_at_step'] = self.step
+        self.get_logger().warning(
+            f'resuming at step {self.step} (t = {ns_to_time(ns):g} s): the gradient history '
+            'starts there; theta_hat restarts from theta0')
+
+    def waiting_for(self):
+        """Return what the controller waits for when the loop stalls."""
+        if self.mode == 'realtime':
+            return 'a fresh gradient'
+        return f'the gradient of t = {ns_to_time(self.step * self.dt_ns):g} s'
+
     # -- real time ------------------------------------------------------------------------
-    def realtime_gradient(self, msg, values, reason):
+    def realtime_gradient(self, msg, frame, values, reason):
         """Integrate a gradient over the plant's interval since the last one; answer it."""
         ns = msg.stamp
         if self.finished or self.t0 is None or (
@@ -182,7 +224,8 @@ class ControllerNode(ESNode):
             self.latest = (values, self.steady.now().nanoseconds)
             self.last_gradient_ns = ns
             self.note_freshness(True)
-        if msg.frame_id == FINAL_FRAME:
+            self.watchdog.step()
+        if frame == FINAL_FRAME:
             self.finish(ns)
             return
         if self.origin is None:
@@ -210,6 +253,7 @@ class ControllerNode(ESNode):
     def finish(self, ns):
         """Stop at the plant's last step ``ns``: theta_hat of that step, published 'final'."""
         self.finished = True
+        self.watchdog.finish()
         self.timer.cancel()
         while self.sent and self.sent[-1][0] > ns:            # samples after the last step
             self.sent.pop()

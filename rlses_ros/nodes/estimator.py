@@ -2,11 +2,14 @@
 Gradient estimator node (RLS or demodulation): (y_k, theta_k, dither_k) -> gradient h_k.
 
 Subscribes ``y`` (JointState, one value), ``theta`` and ``dither`` (N values each, from the
-controller, with equal stamps), publishes ``gradient`` (N values) stamped like y.  The
-estimator has no dither of its own: the perturbation S = a u and its dither time come with
-every controller sample (``dither``: ``position`` = u, ``effort`` = a, ``velocity`` = t), and
-y is paired with the sample that was applied when y was measured
-(:mod:`rlses_ros.core.pairing`, parameter ``input_delay``).
+controller, with equal stamps), publishes ``gradient`` (N values) stamped like y:
+``position`` is the estimator's output, what the controller integrates (the gradient
+estimate, or the Newton step with ``output: newton``), ``velocity`` the gradient estimate
+itself (the same as ``position`` unless the output is the Newton step), so a record and a
+live view show both.  The estimator has no dither of its own: the perturbation S = a u and
+its dither time come with every controller sample (``dither``: ``position`` = u,
+``effort`` = a, ``velocity`` = t), and y is paired with the sample that was applied when y
+was measured (:mod:`rlses_ros.core.pairing`, parameter ``input_delay``).
 
 Lockstep: y_k and the controller sample of step k - m (m = input_delay / T; normally 0) are
 paired by their stamps and processed in step order, exactly once per step; a non-finite or
@@ -32,25 +35,32 @@ held when it measured y); a y without one (before the first sample) is counted a
 ``unpaired_y``, a y whose sample is older than ``stale_timeout`` as ``stale_input_steps``,
 and neither changes the estimate.  The gradient carries y's stamp and frame (the plant's
 'final' reaches the controller).
-"""
 
-import collections
+Inputs of a run must carry its tag (a foreign sample is dropped before anything else,
+``dropped/<topic>/foreign``); a stamp more than :data:`LEAD` steps ahead of the loop is
+dropped before it is buffered; the buffers hold at most :data:`LEAD` stamps each and, when
+full, give up the stamp farthest ahead.  The stall detector reports a step that does not
+come (:mod:`rlses_ros.nodes.stall`).
+"""
 
 import numpy as np
 from rlses_ros.core.dither import DitherSample
 from rlses_ros.core.errors import DimensionError, ParameterRangeError
-from rlses_ros.core.pairing import delay_ns
-from rlses_ros.core.timebase import FINAL_FRAME, step_ns
+from rlses_ros.core.pairing import delay_ns, HeldSamples
+from rlses_ros.core.timebase import FINAL_FRAME, ns_to_time, step_ns
 from sensor_msgs.msg import JointState
 
 from .base import ESNode, RunningStats
 from .main import run_node
 from .messages import decode_joint_state, JointStatePublisher, MalformedMessage, read_vector
+from .qos import LOCKSTEP_DEPTH
+from .stall import StallWatchdog
 
-__all__ = ['EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode', 'estimate',
-           'read_dither', 'HeldSamples', 'rls_main', 'demod_main']
+__all__ = ['LEAD', 'EstimatorNode', 'RLSEstimatorNode', 'DemodEstimatorNode', 'estimate',
+           'read_dither', 'rls_main', 'demod_main']
 
-_BUFFER = 4096   # stamps kept while waiting for the partner message
+#: steps a buffered input may be ahead of the loop: the deepest history a writer keeps
+LEAD = LOCKSTEP_DEPTH
 
 
 def estimate(core, t, y, theta, dither):
@@ -99,38 +109,6 @@ def read_dither(msg, n):
     return (float(t), DitherSample(unit, amplitude)), None
 
 
-class HeldSamples:
-    """
-    Real time: the controller's recent samples (theta and dither of one stamp), in order.
-
-    :meth:`find` returns the newest complete sample stamped at or before a time, the one a
-    plant that holds its newest input applied then.
-    """
-
-    def __init__(self, keep=1024):
-        self.samples = collections.OrderedDict()     # stamp -> [theta, (t, dither)]
-        self.keep = keep
-
-    def put(self, ns, index, value):
-        """Store ``value`` (0: theta, 1: (t, dither)) of stamp ``ns``; False if too old."""
-        entry = self.samples.get(ns)
-        if entry is None:
-            if self.samples and ns < next(reversed(self.samples)):
-                return False                         # older than the newest: out of order
-            entry = self.samples[ns] = [None, None]
-            if len(self.samples) > self.keep:
-                self.samples.popitem(last=False)
-        entry[index] = value
-        return True
-
-    def find(self, ns):
-        """Return (stamp, theta, (t, dither)) of the newest complete sample <= ns, or None."""
-        for stamp, (theta, dither) in reversed(self.samples.items()):
-            if stamp <= ns and theta is not None and dither is not None:
-                return stamp, theta, dither
-        return None
-
-
 class EstimatorNode(ESNode):
     """Common node of ``rls_estimator`` and ``demod_estimator``."""
 
@@ -147,7 +125,7 @@ class EstimatorNode(ESNode):
         callbacks = {'y': self.realtime_y_callback if realtime else self.y_callback,
                      'theta': self.theta_callback, 'dither': self.dither_callback}
         self.subs = [self.create_subscription(JointState, topic, self.gate.wrap(callback),
-                                              self.qos, raw=True)
+                                              self.reader_qos, raw=True)
                      for topic, callback in callbacks.items()]
         self.gate.bind()          # inputs wait until `gradient` is matched (start_gate)
         self.ys = {}          # lockstep: stamp -> (y or None for a fault, frame_id)
@@ -159,6 +137,7 @@ class EstimatorNode(ESNode):
         self.lag = RunningStats()                     # real time: y stamp - sample stamp
         self.trace_peak = 0.0
         self.dt_ns = step_ns(self.p['sample_time'])
+        self.watchdog = StallWatchdog(self)
 
     def apply_parameters(self, changed):
         """
@@ -195,17 +174,20 @@ class EstimatorNode(ESNode):
         msg = self.decode('y', data)
         if msg is None:
             return
+        frame = self.accept_message('y', msg)
+        if frame is None:
+            return
         value, reason = read_vector(msg, 1)
         if reason:
             self.drop('y', reason)
-        if self.keep('y', self.ys, msg.stamp, None if reason else float(value[0]),
-                     msg.frame_id, self.last):
+        if self.keep('y', self.ys, msg.stamp, None if reason else float(value[0]), frame,
+                     self.last):
             self.advance()
 
     def theta_callback(self, data):
         """Keep theta_k (or its fault) by stamp and process the steps that are complete."""
         msg = self.decode('theta', data)
-        if msg is None:
+        if msg is None or self.accept_message('theta', msg) is None:
             return
         value, reason = read_vector(msg, self.n)
         if reason:
@@ -218,12 +200,13 @@ class EstimatorNode(ESNode):
                      self.last - self.delay_ns):
             if self.start is None and not reason:
                 self.start = msg.stamp                    # the run starts at the first theta
+                self.prune()
             self.advance()
 
     def dither_callback(self, data):
         """Keep the dither sample of theta_k (or its fault) by stamp."""
         msg = self.decode('dither', data)
-        if msg is None:
+        if msg is None or self.accept_message('dither', msg) is None:
             return
         value, reason = read_dither(msg, self.n)
         if reason:
@@ -242,13 +225,27 @@ class EstimatorNode(ESNode):
 
         Dropped: a stamp already processed (``<= last``), off the step grid, or already
         buffered; a valid value replaces a buffered fault of its stamp (a bad message does
-        not take the slot of the good one that follows).
+        not take the slot of the good one that follows); a stamp more than :data:`LEAD` steps
+        ahead of the loop (``far_ahead``: no writer of the run can be that far ahead, not
+        even the history a restarted node receives).  The buffer holds at most :data:`LEAD`
+        stamps; when it is full the stamp farthest ahead goes (``buffer_full``), never the
+        one the loop needs next.
         """
         old = buf.get(ns)
         if ns <= last or ns % self.dt_ns or (old is not None and (
                 value is None or old[0] is not None)):
             self.drop(topic, 'old_or_repeated' if ns % self.dt_ns == 0 else 'off_step')
             return False
+        ref = self.last if self.last >= 0 else self.start
+        if ref is not None and ns > ref + LEAD * self.dt_ns:
+            self.drop(topic, 'far_ahead')
+            return False
+        if old is None and len(buf) >= LEAD:
+            farthest = max(buf)
+            self.drop(topic, 'buffer_full')
+            if ns > farthest:
+                return False
+            del buf[farthest]
         buf[ns] = (value, frame)
         return True
 
@@ -258,6 +255,27 @@ class EstimatorNode(ESNode):
         source = ns - self.delay_ns
         return ns in self.ys and (source < self.start or (
             source in self.thetas and source in self.dithers))
+
+    def prune(self):
+        """Drop what was buffered before the first step was known and is far ahead of it."""
+        limit = self.start + LEAD * self.dt_ns
+        for name, buf in (('y', self.ys), ('theta', self.thetas), ('dither', self.dithers)):
+            for stamp in [s for s in buf if s > limit]:
+                del buf[stamp]
+                self.drop(name, 'far_ahead')
+
+    def waiting_for(self):
+        """Return the inputs of the next step that have not arrived (lockstep)."""
+        if self.mode == 'realtime':
+            return 'y (with a fresh theta and dither before it)'
+        ns = self.start if self.last < 0 else self.last + self.dt_ns
+        if ns is None:
+            return 'the first theta'
+        source = ns - self.delay_ns
+        missing = [name for name, buf, stamp in (
+            ('y', self.ys, ns), ('theta', self.thetas, source), ('dither', self.dithers, source))
+            if stamp not in buf and (name == 'y' or source >= self.start)]
+        return f'{" and ".join(missing) or "nothing"} of t = {ns_to_time(ns):g} s'
 
     def advance(self):
         """
@@ -291,17 +309,17 @@ class EstimatorNode(ESNode):
         if following is not None and following[0] is not None and frame != FINAL_FRAME:
             self.counters['catch_up_steps'] += 1          # answered before a restart
         else:
-            self.pub.publish(ns, grad, frame)
+            self.pub.publish(ns, grad, frame, velocity=self.core.gradient)
+        self.watchdog.step()
         if frame == FINAL_FRAME:
+            self.completed = True
+            self.watchdog.finish()
             self.diagnostics_callback()                   # final counters right away
         for name, buf, before in (('y', self.ys, ns), ('theta', self.thetas, source),
                                   ('dither', self.dithers, source)):
             while buf and next(iter(buf)) < before:       # oldest first (arrival order)
                 del buf[next(iter(buf))]
                 self.drop(name, 'unpaired')
-            while len(buf) > _BUFFER:
-                del buf[min(buf)]
-                self.drop(name, 'buffer_full')
 
     def update(self, t, y, theta, dither):
         """Update once (:func:`estimate`) and count what happened; return the output."""
@@ -329,6 +347,9 @@ class EstimatorNode(ESNode):
         msg = self.decode('y', data)
         if msg is None:
             return
+        frame = self.accept_message('y', msg)
+        if frame is None:
+            return
         value, reason = read_vector(msg, 1)
         if reason:
             self.drop('y', reason)
@@ -349,8 +370,10 @@ class EstimatorNode(ESNode):
         self.lag.add((ns - stamp) / 1e9)
         grad = self.update(t, float(value[0]), theta, dither)
         self.last = ns
-        self.pub.publish(ns, grad, msg.frame_id)
-        if msg.frame_id == FINAL_FRAME:
+        self.pub.publish(ns, grad, frame, velocity=self.core.gradient)
+        self.watchdog.step()
+        if frame == FINAL_FRAME:
+            self.watchdog.finish()
             self.diagnostics_callback()
 
     def diagnostics_stamp_ns(self):

@@ -47,14 +47,21 @@ class Sample(NamedTuple):
     effort: Tuple[float, ...] = ()
 
 
-def joint_state(ns, names, values, frame_id=''):
-    """Return a JointState stamped with integer nanoseconds ``ns``."""
+def joint_state(ns, names, values, frame_id='', velocity=None):
+    """
+    Return a JointState stamped with integer nanoseconds ``ns``.
+
+    ``velocity``: a second vector of the same components (the ``gradient`` topic carries
+    the gradient estimate there when ``position`` is the Newton step).
+    """
     msg = JointState()
     msg.header.stamp.sec = int(ns // 1_000_000_000)
     msg.header.stamp.nanosec = int(ns % 1_000_000_000)
     msg.header.frame_id = frame_id
     msg.name = list(names)
     msg.position = [float(v) for v in values]
+    if velocity is not None:
+        msg.velocity = [float(v) for v in velocity]
     return msg
 
 
@@ -169,15 +176,20 @@ class JointStatePublisher:
     """
     Publish JointStates of fixed component names as CDR bytes (no message objects).
 
-    Wraps an rclpy publisher of ``sensor_msgs/msg/JointState`` created on ``node``.
+    Wraps an rclpy publisher of ``sensor_msgs/msg/JointState`` created on ``node``; every
+    sample carries the run's tag of ``topic`` (``node.seal``, :mod:`rlses_ros.nodes.seal`),
+    computed from the values before they are packed.
     """
 
     def __init__(self, node, topic, names, qos):
         self.publisher = node.create_publisher(JointState, topic, qos)
         self.names = tuple(names)
+        self.topic = topic
+        self.seal = node.seal
 
     def publish(self, ns, position, frame_id='', velocity=(), effort=()):
-        """Publish one sample stamped ``ns`` (integer nanoseconds)."""
+        """Publish one sample stamped ``ns`` (integer nanoseconds), tagged for the run."""
+        frame_id = self.seal.frame(self.topic, ns, frame_id, position, velocity, effort)
         self.publisher.publish(encode_joint_state(ns, self.names, position, velocity, effort,
                                                   frame_id))
 

@@ -4,14 +4,26 @@
 Messages are recorded as received (raw CDR of a raw subscription), with
 
 * log_time = the message's header stamp (JointState, DiagnosticArray) or Clock time,
-  i.e. the simulation time of the step it belongs to; for other types (``plant_info``,
-  std_msgs/String) the latest ``/clock`` time seen (else the latest stamp seen, else 0);
+  i.e. the simulation time of the step it belongs to (lockstep) or the stamping node's
+  clock (real time); for other types (``plant_info``, std_msgs/String) the latest
+  ``/clock`` time seen, else the latest stamp seen, else the recorder's own ROS clock
+  (lockstep, ``use_sim_time``: 0 before the first /clock; real time: the wall clock, on
+  the time line of the real-time stamps), so a record never spans from 1970 to today;
 * publish_time = the wall time of reception.
 
+Each channel carries rosbag2's metadata: ``offered_qos_profiles`` and ``topic_type_hash``,
+both as the topic's publishers announce them (``get_publishers_info_by_topic``).
+
+Channels are named by the topics' full names, as rosbag2 does, or with ``relative_names``
+(``rlses run`` sets it) relative to the recorder's namespace (``/rlses_1a2b/y`` as ``/y``);
+the metadata keeps the recorder's ``namespace`` and ``domain_id``, and the player replays
+the topics relative to that namespace.
+
 Every 0.5 s (wall time) the node publishes on ``/diagnostics`` (stamped with the latest
-simulation time recorded, or its clock before the first stamp) one status named
-``recorder`` with key/values ``count/<topic>`` (messages recorded so far; ``<topic>`` is the
-configured name without a leading ``/``, e.g. ``count/y``, ``count/clock``), ``total``,
+simulation time recorded, or its clock before the first stamp) one status named after the
+node (``recorder``; ``hardware_id``: its full name) with key/values ``count/<topic>``
+(messages recorded so far; ``<topic>`` is the configured name without a leading ``/``, e.g.
+``count/y``, ``count/clock``), ``total``,
 ``output`` and ``metadata`` (``written`` or ``pending``), so an orchestrator can tell when
 every step is in.  The file is flushed every 0.25 s, so SIGKILL loses at most that much.
 
@@ -23,7 +35,14 @@ the run's start: ``first_step_stamp_ns``, the stamp of the plant's first step (t
 ``plant_state``, or ``y`` when ``plant_state`` is not recorded), where the time line of
 ``report``, ``export`` and ``plot`` begins, and ``wall_clock_start``, that step's wall-clock
 time (ISO 8601, UTC: the stamp itself in real time, its reception in lockstep).  SIGINT /
-SIGTERM finish the file cleanly and exit 0.
+SIGTERM finish the file cleanly and exit 0.  With ``exit_when_done`` (lockstep) the recorder
+also ends by itself once the step marked ``final`` has arrived on every recorded topic that
+carries the mark (``y``, ``plant_state``, ``gradient``) and :data:`QUIET_PERIOD` s passed
+without a message: what a hand-started or launched run needs to end on its own.
+
+The recorder of a run (it has the run's key, :mod:`rlses_ros.nodes.seal`) records only the
+run's JointState samples: a foreign one is counted (``dropped/<topic>/foreign`` in its
+/diagnostics) and not written, so the record holds the run alone.
 """
 
 import dataclasses
@@ -43,14 +62,17 @@ from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rlses_ros.core.errors import ParameterRangeError, RecordError, TypeNotFoundError
-from rlses_ros.records.cdr import cdr_stamp_ns
+from rlses_ros.core.timebase import FINAL_FRAME
+from rlses_ros.records.cdr import cdr_frame_id, cdr_stamp_ns
 from rlses_ros.records.msgdefs import message_class
 from rlses_ros.records.writer import RunWriter
 from std_msgs.msg import String
 
 from .base import declare_validated
 from .main import run_node
-from .qos import es_qos, latched_qos, qos_to_yaml, REALTIME_DEPTH
+from .messages import decode_joint_state
+from .qos import latched_qos, qos_to_yaml, reader_qos, REALTIME_DEPTH
+from .seal import frame_of, RUN_TOPICS, RunSeal
 from .tables import DEFAULT_TOPICS, RECORDER_PARAMS
 
 __all__ = ['DEFAULT_TOPICS', 'KNOWN_TYPES', 'RecorderNode', 'main', 'topic_key']
@@ -70,6 +92,10 @@ KNOWN_TYPES = {
 #: types whose CDR starts with a stamp (header or Clock time)
 STAMPED_TYPES = frozenset(('sensor_msgs/msg/JointState', 'rosgraph_msgs/msg/Clock',
                            'diagnostic_msgs/msg/DiagnosticArray'))
+#: topics whose last step carries ``header.frame_id = 'final'``
+FINAL_TOPICS = ('y', 'plant_state', 'gradient')
+#: s without a message after the last final mark before the recorder exits by itself
+QUIET_PERIOD = 0.5
 DIAGNOSTICS_PERIOD = 0.5
 FLUSH_PERIOD = 0.25
 POLL_PERIOD = 0.1
@@ -95,7 +121,8 @@ def topic_qos(key: str, mode: str) -> QoSProfile:
     -------
     QoSProfile
         ``plant_info``: latched; ``clock``: best effort (matches any publisher) with a deep
-        history; ``diagnostics``: reliable, volatile; others: :func:`es_qos`.
+        history; ``diagnostics``: reliable, volatile; others: :func:`reader_qos` (lockstep:
+        keep all, so that a flood cannot push a sample of the run out).
 
     """
     last = key.rsplit('/', 1)[-1]
@@ -107,7 +134,7 @@ def topic_qos(key: str, mode: str) -> QoSProfile:
     if last == 'diagnostics':
         return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
-    return es_qos(mode)
+    return reader_qos(mode)
 
 
 @dataclasses.dataclass
@@ -144,6 +171,7 @@ class RecorderNode(Node):
         super().__init__('recorder', **kwargs)
         p = declare_validated(self, RECORDER_PARAMS, argv)
         self.output, self.mode = p['output'], p['mode']
+        self.relative_names = p['relative_names']
         scenario = ''
         if p['scenario_file']:
             try:
@@ -154,8 +182,12 @@ class RecorderNode(Node):
                                           f'cannot be read: {err}') from None
         directory = os.path.dirname(os.path.abspath(self.output))
         os.makedirs(directory, exist_ok=True)
+        self.seal = RunSeal()           # a run's recorder records only the run's samples
+        self.foreign: Dict[str, int] = {}
         self.writer = RunWriter(self.output)
-        self.writer.update_metadata(scenario=scenario, seed=p['seed'], mode=self.mode)
+        self.writer.update_metadata(scenario=scenario, seed=p['seed'], mode=self.mode,
+                                    namespace=self.get_namespace(),
+                                    domain_id=self.context.get_domain_id())
         self.latest_ns: Optional[int] = None
         self.latest_clock_ns: Optional[int] = None
         self.plant_info: Optional[str] = None
@@ -168,6 +200,10 @@ class RecorderNode(Node):
             topic.type_name = KNOWN_TYPES.get(key.rsplit('/', 1)[-1])
             if topic.type_name:
                 self._subscribe(key, topic)
+        self.exit_when_done = p['exit_when_done'] and self.mode == 'lockstep'
+        self.finals = {key for key in self.topics if key.rsplit('/', 1)[-1] in FINAL_TOPICS}
+        self.exit_when_done = self.exit_when_done and bool(self.finals)
+        self.last_receive = time.monotonic()
         self.fetches = [self._parameter_fetch(name) for name in p['node_names']]
         self.deadline = time.monotonic() + p['param_timeout']
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -190,15 +226,28 @@ class RecorderNode(Node):
             self.record(key, data)
         return callback
 
-    def _offered_qos(self, channel: str, fallback: QoSProfile) -> str:
-        """Return the publishers' offered QoS of a topic as rosbag2 YAML."""
+    def _publisher_metadata(self, channel: str, fallback: QoSProfile) -> tuple:
+        """Return (offered QoS as rosbag2 YAML, RIHS01 type hash) of a topic's publishers."""
         infos = self.get_publishers_info_by_topic(channel)
-        return ''.join(qos_to_yaml(info.qos_profile) for info in infos) or qos_to_yaml(fallback)
+        qos = ''.join(qos_to_yaml(info.qos_profile) for info in infos) or qos_to_yaml(fallback)
+        hashes = [str(info.topic_type_hash) for info in infos]
+        return qos, (hashes[0] if hashes else None)
+
+    def channel_name(self, resolved: str) -> str:
+        """Return the recorded name of a topic (``relative_names``: without the namespace)."""
+        prefix = self.get_namespace().rstrip('/')
+        if self.relative_names and prefix and resolved.startswith(prefix + '/'):
+            return resolved[len(prefix):]
+        return resolved
 
     def record(self, key: str, data: bytes) -> None:
         """Write one received message (raw CDR) of a configured topic."""
         topic = self.topics[key]
         receive_ns = time.time_ns()
+        self.last_receive = time.monotonic()
+        if self.seal.enabled and topic.type_name == 'sensor_msgs/msg/JointState' and \
+                self._run_topic(topic) and not self._genuine(key, data):
+            return
         if topic.type_name in STAMPED_TYPES:
             try:
                 log_ns = cdr_stamp_ns(data)
@@ -209,13 +258,19 @@ class RecorderNode(Node):
                 self.latest_ns = max(log_ns, self.latest_ns or 0)
             if topic.type_name == 'rosgraph_msgs/msg/Clock':
                 self.latest_clock_ns = log_ns
+            elif key in self.finals and frame_of(cdr_frame_id(data)) == FINAL_FRAME:
+                self.finals.discard(key)
+        elif self.latest_clock_ns is not None:
+            log_ns = self.latest_clock_ns
+        elif self.latest_ns is not None:
+            log_ns = self.latest_ns
         else:
-            log_ns = self.latest_clock_ns if self.latest_clock_ns is not None else (
-                self.latest_ns or 0)
+            log_ns = max(0, self.get_clock().now().nanoseconds)
         if topic.channel is None:
-            topic.channel = topic.subscription.topic_name
-            self.writer.add_channel(topic.channel, topic.type_name,
-                                    self._offered_qos(topic.channel, topic.qos))
+            topic.channel = self.channel_name(topic.subscription.topic_name)
+            qos, type_hash = self._publisher_metadata(topic.subscription.topic_name,
+                                                      topic.qos)
+            self.writer.add_channel(topic.channel, topic.type_name, qos, type_hash)
         self.writer.write(topic.channel, data, log_time=log_ns, publish_time=receive_ns)
         topic.count += 1
         if key == self.step_topic and self.first_step is None:
@@ -230,6 +285,26 @@ class RecorderNode(Node):
         when = datetime.datetime.fromtimestamp(wall / 1e9, datetime.timezone.utc)
         self.writer.update_metadata(first_step_stamp_ns=stamp_ns,
                                     wall_clock_start=when.isoformat(timespec='microseconds'))
+
+    def _run_topic(self, topic) -> bool:
+        """Return True for a topic of the run's own nodes (tagged), not one of your system."""
+        resolved = topic.subscription.topic_name
+        leaf = resolved.rsplit('/', 1)[-1]
+        return leaf in RUN_TOPICS and resolved == \
+            self.get_namespace().rstrip('/') + '/' + leaf
+
+    def _genuine(self, key: str, data: bytes) -> bool:
+        """Return True for a sample tagged by the run (:mod:`rlses_ros.nodes.seal`)."""
+        try:
+            sample = decode_joint_state(data)
+            _, genuine = self.seal.check(key.rsplit('/', 1)[-1], sample.stamp,
+                                         sample.frame_id, sample.position, sample.velocity,
+                                         sample.effort)
+        except Exception:  # noqa: BLE001 (bytes that do not decode are not the run's)
+            genuine = False
+        if not genuine:
+            self.foreign[key] = self.foreign.get(key, 0) + 1
+        return genuine
 
     def _store_plant_info(self, data: bytes) -> None:
         """Keep the plant description (JSON text) for the metadata."""
@@ -312,20 +387,45 @@ class RecorderNode(Node):
             self.poll_timer.cancel()
 
     def _resolve_from_graph(self) -> None:
-        """Subscribe topics of unknown type once a publisher shows their type."""
+        """
+        Subscribe topics of unknown type once a publisher shows their type.
+
+        Such a topic (one of your system's) is read with the reliability and durability its
+        publishers offer, as rosbag2 does: best effort if one of them is, volatile if one
+        of them is, so that every publisher matches.
+        """
         pending = {key: t for key, t in self.topics.items() if t.type_name is None}
         if not pending:
             return
         graph = dict(self.get_topic_names_and_types())
         for key, topic in pending.items():
-            types = graph.get(self.resolve_topic_name(topic.name))
+            name = self.resolve_topic_name(topic.name)
+            types = graph.get(name)
             if types:
                 topic.type_name = types[0]
+                offered = [info.qos_profile for info in self.get_publishers_info_by_topic(name)]
+                if any(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered):
+                    topic.qos.reliability = ReliabilityPolicy.BEST_EFFORT
+                if any(q.durability == DurabilityPolicy.VOLATILE for q in offered):
+                    topic.qos.durability = DurabilityPolicy.VOLATILE
                 try:
                     self._subscribe(key, topic)
                 except TypeNotFoundError as err:
                     self.get_logger().error(f'{topic.name}: not recorded: {err}')
                     topic.type_name = ''     # resolved, but not recordable
+
+    def start_line(self) -> str:
+        """Return the line logged on start (run_node): output, mode and topics."""
+        return (f'recorder (mcap_recorder): {self.mode}, output={self.output}, '
+                f'topics={[t.name for t in self.topics.values()]}')
+
+    def run_complete(self) -> bool:
+        """Return True once every final step is recorded and the topics are quiet."""
+        if not (self.exit_when_done and not self.finals and
+                time.monotonic() - self.last_receive >= QUIET_PERIOD):
+            return False
+        self.diagnostics_callback()          # the final counts, acknowledged before the exit
+        return True
 
     # -- health and flushing -----------------------------------------------------------------
     def diagnostics_callback(self) -> None:
@@ -333,11 +433,14 @@ class RecorderNode(Node):
         total = sum(t.count for t in self.topics.values())
         values = [KeyValue(key=f'count/{key}', value=str(t.count))
                   for key, t in self.topics.items()]
+        values += [KeyValue(key=f'dropped/{key}/foreign', value=str(n))
+                   for key, n in sorted(self.foreign.items())]
         values += [KeyValue(key='total', value=str(total)),
                    KeyValue(key='output', value=self.output),
                    KeyValue(key='metadata',
                             value='written' if self.writer.metadata_written else 'pending')]
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name='recorder',
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_name(),
+                                  hardware_id=self.get_fully_qualified_name(),
                                   message=f'recorded {total} messages', values=values)
         array = DiagnosticArray(status=[status])
         if self.latest_ns is None:

@@ -20,15 +20,27 @@ from .reader import RunRecord
 __all__ = ['run_data', 'hold', 'step_stamps', 'foreign_y']
 
 
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+
+
 def _joint_states(record: RunRecord, name: str) -> Dict[int, Tuple[List[str], List[float]]]:
-    """Return stamp (ns) -> (names, positions) of a JointState topic; later samples win."""
+    """
+    Return stamp (ns) -> (names, positions) of a JointState topic; later samples win.
+
+    Raises RecordError for a topic of another type or a message that cannot be decoded.
+    """
     topic = record.find_topic(name)
     if topic is None:
         return {}
+    if record.types.get(topic) != JOINT_STATE:
+        raise RecordError(f'{record.path}: {topic} is {record.types.get(topic) or "untyped"}, '
+                          f'not {JOINT_STATE}: not a record of an rlses_ros run')
     samples = {}
-    for msg in record.messages[topic]:
+    for index, msg in enumerate(record.messages[topic]):
         if isinstance(msg, (bytes, bytearray, memoryview)):
-            raise RecordError('run_data needs a record read with decode=True')
+            raise RecordError(f'{record.path}: message {index} of {topic} cannot be decoded '
+                              'with the schema in the file (or the record was read with '
+                              'decode=False)')
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         samples[stamp] = (list(msg.name), list(msg.position))
     return samples
@@ -45,6 +57,18 @@ def hold(samples: Dict[int, Any], stamps: Sequence[int]) -> List[Any]:
     own = np.array(sorted(samples), dtype=np.int64)
     index = np.searchsorted(own, np.asarray(stamps, dtype=np.int64), side='right') - 1
     return [samples[int(own[i])] if i >= 0 else None for i in index]
+
+
+def _velocities(record: RunRecord, name: str) -> Dict[int, Tuple[List[str], List[float]]]:
+    """Return stamp (ns) -> (names, velocity) of a JointState topic, where velocity is set."""
+    topic = record.find_topic(name)
+    samples = {}
+    for msg in record.messages[topic] if topic is not None else ():
+        velocity = list(getattr(msg, 'velocity', ()) or ())
+        if velocity:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            samples[stamp] = (list(msg.name), velocity)
+    return samples
 
 
 def _vector_column(samples: Dict[int, Tuple[List[str], List[float]]],
@@ -126,9 +150,19 @@ def run_data(record: RunRecord) -> RunData:
     RunData
         The run's per-step arrays, plant description and metadata.
 
+    Raises
+    ------
+    RecordError
+        Not a run of rlses_ros (no ES samples, an ES topic of another type) or a message
+        that cannot be decoded.
+
     """
     signals = {name: _joint_states(record, name)
                for name in ('y', 'theta', 'theta_hat', 'gradient', 'plant_state')}
+    if not any(signals.values()):
+        raise RecordError(f'{record.path}: no y, theta, theta_hat, gradient or plant_state '
+                          'samples: not a record of an rlses_ros run (topics: '
+                          f'{sorted(record.messages) or "none"})')
     stamps = step_stamps(signals)
     vectors = [signals[name] for name in ('theta', 'theta_hat', 'gradient')]
     width = max([len(v[1]) for samples in vectors for v in samples.values()] or [0])
@@ -164,6 +198,8 @@ def run_data(record: RunRecord) -> RunData:
         theta=_vector_column(signals['theta'], stamps, width, realtime),
         theta_hat=_vector_column(signals['theta_hat'], stamps, width, realtime),
         gradient=_vector_column(signals['gradient'], stamps, width, realtime),
+        gradient_estimate=_vector_column(_velocities(record, 'gradient'), stamps, width,
+                                         realtime),
         plant=plant_columns,
         plant_info=_latest_plant_info(record),
         run_info=record.run_info,

@@ -4,7 +4,8 @@ The ``rlses`` command: run, report, export, plot, replay, simulate, demo.
 ``rlses run`` starts the nodes of a scenario as processes (:mod:`rlses_ros.tools.run`);
 ``report`` / ``export`` / ``plot`` read MCAP records (:mod:`rlses_ros.analysis`);
 ``replay`` republishes a record (:mod:`rlses_ros.tools.replay`); ``simulate`` runs a
-scenario in the offline simulator; ``demo`` runs the paper's comparisons
+scenario in the offline simulator; ``sweep`` runs it over seeds and a parameter grid
+(:mod:`rlses_ros.tools.sweep`); ``demo`` runs the paper's comparisons
 (:mod:`rlses_ros.tools.demo`); ``params`` prints the parameter tables of the registry.
 """
 
@@ -21,8 +22,11 @@ commands:
   plot RUN.mcap [RUN.mcap ...] -o FIG.png
   replay RUN.mcap [--rate R] [--estimator rls|demod --params-file S.yaml -o OUT.mcap]
   simulate SCENARIO.yaml [--seed N] [--duration S] [--set ...] [--json]   (offline, no ROS)
+  sweep SCENARIO.yaml --seeds 1-20 [--grid NODE.PARAM=[v1,v2]]... [--engine local|ray] -o DIR
   demo [--out DIR] [--offline]     the paper's comparisons, RLS against classical
   params [EXECUTABLE ...]          the declared parameters (defaults, ranges) as Markdown
+  launch-files [--check]           write launch/*.launch.xml from config/ (developers)
+  foxglove-layout [-o FILE]        write the Foxglove layout config/foxglove/rlses.json
 
 `rlses COMMAND -h` shows the options of a command."""
 
@@ -40,11 +44,20 @@ def _command(name):
     if name == 'simulate':
         from .demo import simulate_main
         return simulate_main
+    if name == 'sweep':
+        from .sweep import sweep_main
+        return sweep_main
     if name == 'params':
         return params_main
     if name == 'demo':
         from .demo import demo_main
         return demo_main
+    if name == 'foxglove-layout':
+        from .foxglove_layout import foxglove_layout_main
+        return foxglove_layout_main
+    if name == 'launch-files':
+        from .launchgen import launch_files_main
+        return launch_files_main
     return None
 
 
@@ -96,12 +109,12 @@ def _print_params(names):
         print(f'rlses params: unknown executable {unknown[0]!r}: one of {sorted(known)}',
               file=sys.stderr)
         return 2
-    shared = {s.name for s in COMMON + NODE_MACHINERY}
+    shared = COMMON + NODE_MACHINERY
     rows = [('every ES node (put them under `/**`)', COMMON),
             ('every ES node, the node process', NODE_MACHINERY)]
     for name in names:
-        exe = known[name]
-        own = [s for s in exe.all_specs if not (exe.es_node and s.name in shared)]
+        exe = known[name]           # its own specs, and the shared ones it declares its way
+        own = [s for s in exe.all_specs if not (exe.es_node and s in shared)]
         rows.append((f'`{name}`', own))
     for title, specs in rows:
         print(f'\n{title}:\n\n| parameter | default | allowed | meaning |\n|---|---|---|---|')
@@ -111,7 +124,7 @@ def _print_params(names):
 
 
 def main(argv=None):
-    """Entry point of ``rlses``."""
+    """Entry point of ``rlses``: the command's exit code; 2 and one line for bad input."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] in ('-h', '--help', 'help'):
         print(_USAGE)
@@ -120,7 +133,14 @@ def main(argv=None):
     if func is None:
         print(f'rlses: unknown command {argv[0]!r}\n\n{_USAGE}', file=sys.stderr)
         return 2
-    code = func(argv[1:])
+    from rlses_ros.core.errors import one_line, RlsesError
+    try:
+        code = func(argv[1:])
+    except KeyboardInterrupt:
+        return 130
+    except (RlsesError, OSError) as exc:          # (each command reports its own first)
+        print(f'rlses {argv[0]}: error: {one_line(exc)}', file=sys.stderr)
+        return 2
     return 0 if code is None else int(code)
 
 
