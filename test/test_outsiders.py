@@ -15,8 +15,8 @@ from pathlib import Path
 import signal
 import sys
 
-from conftest import (descendants, node_argv, quadratic_scenario, STEP_NS, T, TIMEOUT,
-                      write_scenario)
+from conftest import (descendants, dither_message, node_argv, quadratic_scenario, STEP_NS, T,
+                      TIMEOUT, write_scenario)
 import numpy as np
 import pytest
 from rlses_ros.core.registry import build, resolve_params
@@ -107,13 +107,16 @@ def test_stamps_far_ahead_are_dropped_before_they_are_buffered(nodes, probe, tmp
     """A node without a run key (started by hand): far-future stamps take no buffer."""
     sections = quadratic_scenario()
     path = write_scenario(tmp_path / 'est.yaml', sections)
-    pubs = {'y': probe.publisher('y'), 'theta': probe.publisher('theta')}
+    pubs = {t: probe.publisher(t) for t in ('y', 'theta', 'dither')}
+    dither = build('es_controller', resolve_params('es_controller', dict(
+        sections['/**'], **sections['controller']), 'controller')).dither
     gradient = probe.listen('gradient')
     probe.processes = [nodes.start('estimator', node_argv('rls_estimator', 'estimator',
                                                           path))]
     probe.wait_for(lambda: pubs['y'].get_subscription_count(), 'the estimator')
     for k in range(LEAD + 1, LEAD + 501):            # ahead of the loop's first step (0)
         pubs['y'].publish(joint_state(k * STEP_NS, ['y'], [9.0]))
+    pubs['dither'].publish(dither_message(0, dither))
     pubs['theta'].publish(joint_state(0, ['theta_0'], [0.1]))
     for k in range(LEAD + 501, LEAD + 1001):         # ahead of it once it is known
         pubs['y'].publish(joint_state(k * STEP_NS, ['y'], [9.0]))
@@ -153,10 +156,13 @@ def test_the_estimator_holds_its_last_output_on_a_dropped_input(nodes, probe, tm
     theta = [0.3 + 0.002 * k + 0.05 * math.sin(30.0 * k * T) for k in range(last + 1)]
     y = [-(th - 0.5) ** 2 for th in theta]
     y[15] = math.nan
-    pubs = {'y': probe.publisher('y'), 'theta': probe.publisher('theta')}
+    pubs = {t: probe.publisher(t) for t in ('y', 'theta', 'dither')}
+    dither = build('es_controller', resolve_params('es_controller', dict(
+        sections['/**'], **sections['controller']), 'controller')).dither
 
     def send(k):
         pubs['theta'].publish(joint_state(k * STEP_NS, ['theta_0'], [theta[k]]))
+        pubs['dither'].publish(dither_message(k, dither))
         pubs['y'].publish(joint_state(k * STEP_NS, ['y'], [y[k]],
                                       FINAL_FRAME if k == last else ''))
 
@@ -168,8 +174,6 @@ def test_the_estimator_holds_its_last_output_on_a_dropped_input(nodes, probe, tm
     probe.wait_for(lambda: gradient.final is not None, 'the final gradient')
     over = dict(sections['/**'], **sections['estimator'])
     core = build('rls_estimator', resolve_params('rls_estimator', over, 'estimator'))
-    dither = build('es_controller', resolve_params('es_controller', dict(
-        sections['/**'], **sections['controller']), 'controller')).dither
     expected, raw = [], []
     for k in range(last + 1):
         if k != 15:

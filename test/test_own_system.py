@@ -167,7 +167,8 @@ def test_plant_none_plans_the_adapters_in_real_time(tmp_path):
     assert overrides(tmp_path, 'y_from_topic')['start_gate'] == ['y:3']   # est, rec, monitor
     controller = overrides(tmp_path, 'controller')
     assert controller['wait_for_subscribers'] == 4     # estimator, both adapters, recorder
-    assert controller['start_gate'] == ['theta_hat:3']  # theta_to_params, recorder, monitor
+    assert controller['start_gate'] == ['theta_hat:3',  # theta_to_params, recorder, monitor
+                                        'dither:2']     # estimator, recorder
     recorder = overrides(tmp_path, 'recorder')
     assert '/tracking_error' in recorder['topics'] and 'theta_applied' in recorder['topics']
     assert 'plant_state' not in recorder['topics'] and '/clock' not in recorder['topics']

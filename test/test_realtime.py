@@ -18,6 +18,7 @@ import pytest
 from rlses_ros.analysis.export import export_main
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.timebase import FINAL_FRAME
+from rlses_ros.nodes.seal import frame_of
 from rlses_ros.records.arrays import run_data
 from rlses_ros.records.reader import read_run
 from rlses_ros.tools.plan import node_commands
@@ -97,11 +98,11 @@ def test_realtime_record_counts_from_the_first_plant_step_and_ends_at_the_last(
     start = datetime.datetime.fromisoformat(run.run_info['wall_clock_start'])
     assert start.timestamp() == pytest.approx(data.stamps[0] / 1e9, abs=1e-6)
     last_stamp = int(run.log_times[state][-1])
-    assert run.messages[state][-1].header.frame_id == FINAL_FRAME
+    assert frame_of(run.messages[state][-1].header.frame_id) == FINAL_FRAME
 
     theta_hat = run.find_topic('theta_hat')
     last = run.messages[theta_hat][-1]                       # the last one received
-    assert last.header.frame_id == FINAL_FRAME
+    assert frame_of(last.header.frame_id) == FINAL_FRAME
     assert int(run.log_times[theta_hat][-1]) == last_stamp
     assert summary['theta_hat_final'] == [last.position[0]] == data.theta_hat[-1].tolist()
     controller = [s for m in run.messages[run.find_topic('/diagnostics')] for s in m.status
