@@ -266,6 +266,8 @@ def main(argv=None):
     ap.add_argument('--link-rate', type=float, default=100.0)
     ap.add_argument('--out', default=os.path.join('runs', 'realtime_study'))
     ap.add_argument('--fresh', action='store_true', help='discard earlier results in OUT')
+    ap.add_argument('--report', action='store_true',
+                    help='run nothing: the table of every run in OUT/results.jsonl')
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     results = os.path.join(args.out, 'results.jsonl')
@@ -277,8 +279,13 @@ def main(argv=None):
             rows = [json.loads(line) for line in f if line.strip()]
     done = {tuple(r['key']) for r in rows}
     seeds = parse_seeds(args.seeds)
+    linked = args.link_studies if args.link_delays else []
+    if args.report:                   # every run there is, as it is
+        args.studies = sorted({r['study'] for r in rows})
+        args.schemes = sorted({r['scheme'] for r in rows})
+        seeds, args.rates, args.link_delays, linked = sorted({r['seed'] for r in rows}), [], [], []
     periods = {}
-    for study in set(args.studies) | set(args.link_studies if args.link_delays else []):
+    for study in set(args.studies) | set(linked):
         for scheme in args.schemes:
             scenario = scenario_of(study, scheme, 100.0, 'realtime')
             star = float(np.linalg.norm(simulate(scenario_of(study, scheme, 100.0, 'lockstep'),
@@ -335,7 +342,7 @@ def main(argv=None):
                           f'input_delay {input_delay:g}: {study} {scheme} seed {seed}: '
                           f"settle {row['settle_time']}, final error {row['final_error']}",
                           flush=True)
-    wanted = {(s, c) for s in args.studies + args.link_studies for c in args.schemes}
+    wanted = {(s, c) for s in list(args.studies) + list(linked) for c in args.schemes}
     table = summarize([r for r in rows if (r['study'], r['scheme']) in wanted and
                        r['seed'] in seeds], periods)
     text = markdown(table)
