@@ -9,8 +9,8 @@
   <let name="plant_start_gate" value="y:1" unless="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:2" if="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:1" unless="$(var record)"/>
-  <let name="controller_start_gate" value="theta_hat:1" if="$(var record)"/>
-  <let name="controller_start_gate" value="theta_hat:0" unless="$(var record)"/>
+  <let name="controller_start_gate" value="theta_hat:1,dither:2" if="$(var record)"/>
+  <let name="controller_start_gate" value="dither:1" unless="$(var record)"/>
   <let name="controller_wait_for_subscribers" value="3" if="$(var record)"/>
   <let name="controller_wait_for_subscribers" value="2" unless="$(var record)"/>
   <group if="$(var record)">
@@ -39,8 +39,6 @@
     <param from="$(find-pkg-share rlses_ros)/config/paper/vector_classical.yaml"/>
     <param name="demod_amplitude" value="[4.5, 11.0]"/>
     <param name="demod_frequency" value="[5.0, 5.0]"/>
-    <param name="dither_amplitude" value="[0.01, 0.01]"/>
-    <param name="dither_frequency" value="[1.0, 2.0]"/>
     <param name="highpass_frequency" value="0.6"/>
     <param name="lowpass_frequency" value="0.8"/>
     <param name="mode" value="lockstep"/>

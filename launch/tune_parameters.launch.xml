@@ -11,8 +11,8 @@
   <let name="theta_to_params_start_gate" value="theta_hat:0" unless="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:2" if="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:1" unless="$(var record)"/>
-  <let name="controller_start_gate" value="theta_hat:2" if="$(var record)"/>
-  <let name="controller_start_gate" value="theta_hat:1" unless="$(var record)"/>
+  <let name="controller_start_gate" value="theta_hat:2,dither:2" if="$(var record)"/>
+  <let name="controller_start_gate" value="theta_hat:1,dither:1" unless="$(var record)"/>
   <let name="controller_wait_for_subscribers" value="4" if="$(var record)"/>
   <let name="controller_wait_for_subscribers" value="3" unless="$(var record)"/>
   <group if="$(var record)">
@@ -24,7 +24,7 @@
       <param name="relative_names" value="false"/>
       <param name="scenario_file" value="$(find-pkg-share rlses_ros)/config/tune_parameters.yaml"/>
       <param name="seed" value="0"/>
-      <param name="topics" value="y,theta,theta_hat,gradient,/diagnostics,theta_applied,/tracking_error" value-sep=","/>
+      <param name="topics" value="y,theta,theta_hat,dither,gradient,/diagnostics,theta_applied,/tracking_error" value-sep=","/>
       <param name="use_sim_time" value="false"/>
     </node>
   </group>
@@ -55,8 +55,6 @@
   <node pkg="rlses_ros" exec="rls_estimator" name="estimator" output="screen">
     <param from="$(find-pkg-share rlses_ros)/config/tune_parameters.yaml"/>
     <param name="distance_forgetting" value="0.3"/>
-    <param name="dither_amplitude" value="[1.0]"/>
-    <param name="dither_frequency" value="[2.0]"/>
     <param name="forgetting" value="0.5"/>
     <param name="initial_covariance" value="1000000.0"/>
     <param name="mode" value="realtime"/>

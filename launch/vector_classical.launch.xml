@@ -9,8 +9,8 @@
   <let name="plant_start_gate" value="y:1" unless="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:2" if="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:1" unless="$(var record)"/>
-  <let name="controller_start_gate" value="theta_hat:1" if="$(var record)"/>
-  <let name="controller_start_gate" value="theta_hat:0" unless="$(var record)"/>
+  <let name="controller_start_gate" value="theta_hat:1,dither:2" if="$(var record)"/>
+  <let name="controller_start_gate" value="dither:1" unless="$(var record)"/>
   <let name="controller_wait_for_subscribers" value="3" if="$(var record)"/>
   <let name="controller_wait_for_subscribers" value="2" unless="$(var record)"/>
   <group if="$(var record)">
@@ -37,8 +37,6 @@
   </node>
   <node pkg="rlses_ros" exec="demod_estimator" name="estimator" output="screen">
     <param from="$(find-pkg-share rlses_ros)/config/vector_classical.yaml"/>
-    <param name="dither_amplitude" value="[0.02, 0.02]"/>
-    <param name="dither_frequency" value="[60.0, 82.2]"/>
     <param name="highpass_frequency" value="12.0"/>
     <param name="lowpass_frequency" value="2.0"/>
     <param name="mode" value="lockstep"/>
