@@ -54,8 +54,10 @@ def write_records(folder):
             writer.write('/y', b'\x00\x01\x00\x00garbage', log_time=k)
     with RunWriter(str(paths['good'])) as writer:
         for k in range(5):
-            for topic, names in (('/y', ['y']), ('/theta', ['theta_0'])):
+            for topic, names in (('/y', ['y']), ('/theta', ['theta_0']), ('/dither', ['theta_0'])):
                 msg = JointState(name=names, position=[0.1 * k])
+                if topic == '/dither':
+                    msg.velocity, msg.effort = [0.01 * k], [0.02]      # t, amplitude
                 msg.header.stamp.nanosec = k * 10_000_000
                 writer.write_message(topic, msg)
     return paths

@@ -151,12 +151,12 @@ def _check_inputs(args: argparse.Namespace) -> int:
         if not steps:
             raise RecordError(f'{args.run}: no y recorded: not a record of an rlses_ros run '
                               f'(topics: {sorted(record.messages)})')
+        from rlses_ros.core.scenario import load_scenario
+        load_scenario(args.params_file)                 # ScenarioError: unreadable
         if not record.count('dither'):
             raise RecordError(f'{args.run}: has no dither topic, which an estimator needs '
                               "(the controller's dither samples; records made before the "
                               'dither topic cannot drive an estimator)')
-        from rlses_ros.core.scenario import load_scenario
-        load_scenario(args.params_file)                 # ScenarioError: unreadable
     return steps
 
 
