@@ -364,7 +364,7 @@ def test_replay_through_an_estimator_needs_the_dither(ros, capsys):
     status = replay_main([str(path), '--estimator', 'rls', '--params-file',
                           str(REPO / 'config' / 'scalar_rls.yaml'), '-o',
                           str(ros.tmp / 'out.mcap'), '--log-dir', str(ros.log_dir)])
-    assert status == 1
+    assert status == 2                                  # a record that cannot be replayed
     assert 'has no dither topic' in capsys.readouterr().err
 
 

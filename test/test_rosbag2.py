@@ -76,8 +76,12 @@ def test_recorded_run_reads_like_a_rosbag2_record(mode, probe, tmp_path):
     summary, metadata, counts = summary_of(out)
     assert metadata['rosbag2'] == {'ROS_DISTRO': 'jazzy'}
     types = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
-    assert {'/y', '/theta', '/theta_hat', '/gradient', '/plant_state', '/plant_info',
-            '/clock', '/diagnostics'} <= set(types)
+    expected = {'/y', '/theta', '/theta_hat', '/dither', '/gradient', '/plant_state',
+                '/plant_info', '/diagnostics'}
+    if mode == 'lockstep':                 # (real time: the wall clock is everyone's time)
+        expected.add('/clock')
+    assert expected <= set(types)
+    assert ('/clock' in types) == (mode == 'lockstep')
     for channel in summary.channels.values():
         name = types[channel.topic]
         assert channel.metadata['topic_type_hash'] == rclpy_hash(
