@@ -9,8 +9,8 @@
   <let name="plant_start_gate" value="y:1" unless="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:2" if="$(var record)"/>
   <let name="estimator_start_gate" value="gradient:1" unless="$(var record)"/>
-  <let name="controller_start_gate" value="theta_hat:1" if="$(var record)"/>
-  <let name="controller_start_gate" value="theta_hat:0" unless="$(var record)"/>
+  <let name="controller_start_gate" value="theta_hat:1,dither:2" if="$(var record)"/>
+  <let name="controller_start_gate" value="dither:1" unless="$(var record)"/>
   <let name="controller_wait_for_subscribers" value="3" if="$(var record)"/>
   <let name="controller_wait_for_subscribers" value="2" unless="$(var record)"/>
   <group if="$(var record)">
@@ -41,8 +41,6 @@
     <param from="$(find-pkg-share rlses_ros)/config/abs_rls.yaml"/>
     <param name="curvature_prior" value="0.000625"/>
     <param name="distance_forgetting" value="0.3"/>
-    <param name="dither_amplitude" value="[0.005]"/>
-    <param name="dither_frequency" value="[7.0]"/>
     <param name="forgetting" value="0.2"/>
     <param name="gradient_prior" value="25.0"/>
     <param name="level_memory" value="1.0"/>

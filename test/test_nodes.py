@@ -11,6 +11,7 @@ from conftest import (node_argv, quadratic_scenario, start_loop, STEP_NS, T, TIM
                       write_scenario)
 import numpy as np
 import pytest
+from rlses_ros.core.registry import build
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.simulator import simulate
 from rlses_ros.tools.procs import find_executable
@@ -60,6 +61,32 @@ def test_closed_loop_converges_and_equals_offline(estimator, ros_env, tmp_path):
     assert abs(th[len(th) // 6] - 0.5) > 5 * abs(th[-1] - 0.5)   # ... by moving there
     y_true = result.arrays['plant_state'][:, 0]
     assert y_true[-1] >= -0.0026 and y_true[0] == -0.25     # loss: dither a^2 = 0.0025
+
+
+@pytest.mark.parametrize('estimator', ['rls_estimator', 'demod_estimator'])
+def test_input_delay_pairs_y_with_an_earlier_sample_as_offline(estimator, ros_env, tmp_path):
+    """
+    input_delay = 3 steps: y_k pairs with theta_k-3 and its dither, in the nodes as offline.
+
+    The first three steps have no sample: their gradient is the initial one (held).
+    """
+    sections = quadratic_scenario(estimator, duration=2.0,
+                                  estimator_params={'input_delay': 3 * T})
+    path = write_scenario(tmp_path / 'delayed.yaml', sections)
+    result = run(path, ros_env, tmp_path)
+    offline = simulate(path)
+    assert_equals_offline(result, offline)
+    params = offline.params
+    core = build(estimator, params['estimator'])
+    dither = build('es_controller', params['controller']).dither
+    expected = [core.output if k < 3 else core.update(
+        offline.t[k - 3], offline.y[k], offline.theta[k - 3], dither.sample(offline.t[k - 3]))
+        for k in range(len(offline.t))]
+    np.testing.assert_array_equal(offline.gradient, np.array(expected))
+    undelayed = simulate(write_scenario(tmp_path / 'plain.yaml', quadratic_scenario(
+        estimator, duration=2.0)))
+    assert not np.array_equal(undelayed.theta_hat, offline.theta_hat)
+    assert abs(offline.theta_hat[-1, 0] - 0.5) < 0.05       # a static map: still converges
 
 
 def test_rerun_with_noise_is_identical_and_seed_is_honoured(ros_env, tmp_path):
@@ -227,9 +254,9 @@ def test_rlses_run_gates_every_publisher_on_its_readers(tmp_path):
     gates = start_gates(DEFAULT_TOPICS, recorder_clock=True, watch=DEFAULT_WATCH + LIVE)
     assert gates == {'plant': ['y:3', 'plant_state:2', '/clock:2'],     # clock: time source
                      'estimator': ['gradient:3'],                        # + recording
-                     'controller': ['theta_hat:2']}
+                     'controller': ['theta_hat:2', 'dither:2']}   # + the estimator
     assert start_gates(['y', '/clock'], recorder_clock=False) == {
-        'plant': ['y:2', '/clock:1'], 'estimator': ['gradient:1'], 'controller': []}
+        'plant': ['y:2', '/clock:1'], 'estimator': ['gradient:1'], 'controller': ['dither:1']}
     assert merge_gates('plant', ['y:5', '/clock:1'], ['y:2', 'plant_state:1']) == [
         'y:5', '/clock:1', 'plant_state:1']
     with pytest.raises(Exception, match=r"plant\.start_gate: 'y' is not allowed"):
@@ -242,8 +269,8 @@ def test_rlses_run_gates_every_publisher_on_its_readers(tmp_path):
     for node, argv in cmds.items():
         extra = argv[len(argv) - argv[::-1].index('--params-file')]     # the run's own file
         given[node] = yaml.safe_load(open(extra, encoding='utf-8'))[node]['ros__parameters']
-    assert given['controller']['wait_for_subscribers'] == 4   # plant, estimator, recorder, us
-    assert given['controller']['start_gate'] == ['theta_hat:2']
+    assert given['controller']['wait_for_subscribers'] == 3   # plant, estimator, recorder
+    assert given['controller']['start_gate'] == ['theta_hat:2', 'dither:2']
     assert given['plant']['start_gate'] == ['y:7', 'plant_state:2', '/clock:2']  # 7: kept
     assert given['estimator']['start_gate'] == ['gradient:2']
     assert 'start_gate' not in given['recorder']

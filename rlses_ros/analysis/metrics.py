@@ -401,8 +401,6 @@ def compute_metrics(arrays: Any) -> Dict[str, Any]:
 
     """
     t = np.asarray(arrays.t, dtype=float)
-    if t.size and getattr(arrays, 'run_info', {}).get('mode') == 'realtime':
-        t = t - t[0]      # real time: stamps are clock times; times count from the first step
     star = optimum_track(arrays) if np.size(arrays.theta_hat) else None
     known = star is not None and np.size(arrays.theta_hat) > 0
     y_star = _y_star_track(arrays)

@@ -13,6 +13,7 @@ import sys
 from typing import Any, Dict, List, Optional, Sequence
 
 from rlses_ros.core.errors import one_line, RecordError
+from rlses_ros.records.arrays import foreign_y
 
 from .metrics import compute_metrics
 from .runs import load_run, run_label
@@ -27,6 +28,9 @@ _NOT_METRICS = ('run', 'label', 'truncated', 'path', 'theta_hat_initial')
 def report_rows(paths: Sequence[str]) -> List[Dict[str, Any]]:
     """
     Return one dict per run: run, label, truncated and the metrics of its kind.
+
+    Also ``foreign_y``: y messages that are not plant steps (another publisher on ``y``);
+    they stay in the record but are no rows of the run.
 
     Parameters
     ----------
@@ -45,6 +49,7 @@ def report_rows(paths: Sequence[str]) -> List[Dict[str, Any]]:
         row: Dict[str, Any] = {'run': path, 'label': run_label(path, arrays),
                                'truncated': record.truncated}
         row.update(compute_metrics(arrays))
+        row['foreign_y'] = foreign_y(record, arrays.stamps)
         rows.append(row)
     return rows
 
@@ -56,7 +61,8 @@ def report_table(rows: List[Dict[str, Any]]) -> str:
     Columns are every metric any row has (in the order computed), with units in the
     header; a time that never came is 'never', a metric a run does not define '-' (a run
     without a known optimum defines no settle time; a column no run defines is left out).
-    A truncated record is marked after its label.  Runs without a known optimum have their
+    A truncated record is marked after its label; ``foreign_y`` is a column only when a run
+    has y messages that are not plant steps.  Runs without a known optimum have their
     path below the table.
     """
     def defined(row, metric):                # no optimum (a path): None is not 'never'
@@ -66,6 +72,8 @@ def report_table(rows: List[Dict[str, Any]]) -> str:
     for row in rows:
         metrics += [k for k in row if k not in _NOT_METRICS and k not in metrics]
     metrics = [m for m in metrics if any(defined(row, m) for row in rows)]
+    if not any(row.get('foreign_y') for row in rows):
+        metrics = [m for m in metrics if m != 'foreign_y']     # shown only when there are
     cells = [['run'] + [header(m) for m in metrics]]
     for row in rows:
         label = row['label'] + (' (truncated)' if row.get('truncated') else '')

@@ -20,7 +20,9 @@ is the simulator's, step for step:
 
 A run's arrays end at its own last step; rows that have ended go on being computed (their
 values are never read) until every run of the loop has ended.  If a loop raises, its runs
-are simulated one by one, so that the error is that of the run that causes it.
+are simulated one by one, so that the error is that of the run that causes it.  A run whose
+estimator pairs y with an earlier controller sample (``input_delay`` > 0) is simulated by
+itself (the loop pairs y_k with theta_k only).
 """
 
 import numpy as np
@@ -213,6 +215,9 @@ def simulate_batch(items, batch_max=BATCH_MAX, strict=False):
             run = _Run(scenario, seed, duration)
         except Exception as exc:   # noqa: BLE001 (each run reports its own failure)
             out[i] = exc
+            continue
+        if run.params['estimator'].get('input_delay', 0.0):
+            out[i] = _single(run)                       # (pairs with an earlier sample)
             continue
         built.setdefault((run.dt_ns, run.n), []).append((i, run))
     for members in built.values():

@@ -30,11 +30,15 @@ every step is in.  The file is flushed every 0.25 s, so SIGKILL loses at most th
 After start it fetches the parameters of ``node_names`` through their parameter services
 (asynchronously, at most ``param_timeout`` s) and writes the ``rlses_run`` metadata record
 once they and ``plant_info`` are known, or when the wait ends; at shutdown it writes the
-record again if something (e.g. a late ``plant_info``) changed it.  SIGINT / SIGTERM finish
-the file cleanly and exit 0.  With ``exit_when_done`` (lockstep) the recorder also ends by
-itself once the step marked ``final`` has arrived on every recorded topic that carries the
-mark (``y``, ``plant_state``, ``gradient``) and :data:`QUIET_PERIOD` s passed without a
-message: what a hand-started or launched run needs to end on its own.
+record again if something (e.g. a late ``plant_info``) changed it.  The metadata also holds
+the run's start: ``first_step_stamp_ns``, the stamp of the plant's first step (the first
+``plant_state``, or ``y`` when ``plant_state`` is not recorded), where the time line of
+``report``, ``export`` and ``plot`` begins, and ``wall_clock_start``, that step's wall-clock
+time (ISO 8601, UTC: the stamp itself in real time, its reception in lockstep).  SIGINT /
+SIGTERM finish the file cleanly and exit 0.  With ``exit_when_done`` (lockstep) the recorder
+also ends by itself once the step marked ``final`` has arrived on every recorded topic that
+carries the mark (``y``, ``plant_state``, ``gradient``) and :data:`QUIET_PERIOD` s passed
+without a message: what a hand-started or launched run needs to end on its own.
 
 The recorder of a run (it has the run's key, :mod:`rlses_ros.nodes.seal`) records only the
 run's JointState samples: a foreign one is counted (``dropped/<topic>/foreign`` in its
@@ -42,6 +46,7 @@ run's JointState samples: a foreign one is counted (``dropped/<topic>/foreign`` 
 """
 
 import dataclasses
+import datetime
 import json
 import os
 import sys
@@ -61,11 +66,11 @@ from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.records.cdr import cdr_frame_id, cdr_stamp_ns
 from rlses_ros.records.msgdefs import message_class
 from rlses_ros.records.writer import RunWriter
-from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from .base import declare_validated
 from .main import run_node
+from .messages import decode_joint_state
 from .qos import latched_qos, qos_to_yaml, reader_qos, REALTIME_DEPTH
 from .seal import frame_of, RUN_TOPICS, RunSeal
 from .tables import DEFAULT_TOPICS, RECORDER_PARAMS
@@ -77,6 +82,7 @@ KNOWN_TYPES = {
     'y': 'sensor_msgs/msg/JointState',
     'theta': 'sensor_msgs/msg/JointState',
     'theta_hat': 'sensor_msgs/msg/JointState',
+    'dither': 'sensor_msgs/msg/JointState',
     'gradient': 'sensor_msgs/msg/JointState',
     'plant_state': 'sensor_msgs/msg/JointState',
     'plant_info': 'std_msgs/msg/String',
@@ -187,6 +193,9 @@ class RecorderNode(Node):
         self.plant_info: Optional[str] = None
         self.topics = {topic_key(name): _Topic(name, topic_qos(topic_key(name), self.mode))
                        for name in p['topics']}
+        keys = {key.rsplit('/', 1)[-1]: key for key in self.topics}
+        self.step_topic = keys.get('plant_state', keys.get('y'))   # the plant's steps
+        self.first_step = None
         for key, topic in self.topics.items():
             topic.type_name = KNOWN_TYPES.get(key.rsplit('/', 1)[-1])
             if topic.type_name:
@@ -264,8 +273,18 @@ class RecorderNode(Node):
             self.writer.add_channel(topic.channel, topic.type_name, qos, type_hash)
         self.writer.write(topic.channel, data, log_time=log_ns, publish_time=receive_ns)
         topic.count += 1
+        if key == self.step_topic and self.first_step is None:
+            self._note_start(log_ns, receive_ns)
         if topic.type_name == 'std_msgs/msg/String' and key.endswith('plant_info'):
             self._store_plant_info(data)
+
+    def _note_start(self, stamp_ns: int, receive_ns: int) -> None:
+        """Put the run's start (the plant's first step) into the metadata."""
+        self.first_step = stamp_ns
+        wall = stamp_ns if self.mode == 'realtime' else receive_ns
+        when = datetime.datetime.fromtimestamp(wall / 1e9, datetime.timezone.utc)
+        self.writer.update_metadata(first_step_stamp_ns=stamp_ns,
+                                    wall_clock_start=when.isoformat(timespec='microseconds'))
 
     def _run_topic(self, topic) -> bool:
         """Return True for a topic of the run's own nodes (tagged), not one of your system."""
@@ -277,8 +296,10 @@ class RecorderNode(Node):
     def _genuine(self, key: str, data: bytes) -> bool:
         """Return True for a sample tagged by the run (:mod:`rlses_ros.nodes.seal`)."""
         try:
-            _, genuine = self.seal.unseal(key.rsplit('/', 1)[-1],
-                                          deserialize_message(data, JointState))
+            sample = decode_joint_state(data)
+            _, genuine = self.seal.check(key.rsplit('/', 1)[-1], sample.stamp,
+                                         sample.frame_id, sample.position, sample.velocity,
+                                         sample.effort)
         except Exception:  # noqa: BLE001 (bytes that do not decode are not the run's)
             genuine = False
         if not genuine:

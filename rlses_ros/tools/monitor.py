@@ -29,8 +29,9 @@ from sensor_msgs.msg import JointState
 
 __all__ = ['RunMonitor', 'DEFAULT_WATCH', 'PUBLISHERS']
 
-#: JointState topics a run's monitor always watches
-DEFAULT_WATCH = ('plant_state', 'theta_hat', 'theta')
+#: JointState topics a run's monitor always watches (each costs a delivery per step; the
+#: controller's samples are seen on theta_hat, stamped like theta)
+DEFAULT_WATCH = ('plant_state', 'theta_hat')
 #: node name of an endpoint whose node rmw has not announced (yet)
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 #: s a publisher may stay without a known node before it counts as foreign
@@ -81,6 +82,8 @@ class RunMonitor:
         Topic key (``y``, ``clock``, ...) -> messages the recorder has written.
     final_stamp : int or None
         Stamp of the ``step_topic`` sample that carried the final frame.
+    finals : dict
+        Topic -> stamp of its message that carried the final frame (watched topics).
 
     """
 
@@ -105,6 +108,7 @@ class RunMonitor:
         self._unknown = {}            # gid -> when first seen without a known node
         self.lock = threading.Lock()
         self.final_stamp = None
+        self.finals = {}
         qos = reader_qos(mode)
         for topic, store in self.live.items():
             self.node.create_subscription(JointState, topic, self._keeper(topic, store), qos)
@@ -137,8 +141,10 @@ class RunMonitor:
                     self.foreign_samples[topic] = self.foreign_samples.get(topic, 0) + 1
                 return
             store.setdefault(ns, list(msg.position))
-            if topic == self.step_topic and frame == FINAL_FRAME:
-                self.final_stamp = ns
+            if frame == FINAL_FRAME:
+                self.finals[topic] = ns
+                if topic == self.step_topic:
+                    self.final_stamp = ns
         return keep
 
     def system_topic(self, topic):

@@ -48,7 +48,8 @@ _PUBLISHER = {'plant': STEP_NODE, 'estimator': 'estimator', 'controller': 'contr
 _NOT_PUBLISHED = ('plant_state', 'plant_info', '/clock')
 #: topics of the run -> the node of the run that publishes them (all others are foreign)
 PUBLISHERS = {'y': STEP_NODE, 'theta': 'controller', 'theta_hat': 'controller',
-              'gradient': 'estimator', 'theta_applied': 'theta_to_params'}
+              'dither': 'controller', 'gradient': 'estimator',
+              'theta_applied': 'theta_to_params'}
 
 
 class _Quoted(str):

@@ -6,13 +6,14 @@
 ``--estimator rls|demod|newton --params-file SCENARIO.yaml -o OUT.mcap`` it runs, each as its own
 process:
 
-1. ``mcap_recorder`` writing OUT.mcap (topics y, theta, gradient, plant_state, plant_info,
-   /clock; the estimator's parameters and the scenario go into the metadata);
+1. ``mcap_recorder`` writing OUT.mcap (topics y, theta, dither, gradient, plant_state,
+   plant_info, /clock; the estimator's parameters and the scenario go into the metadata);
 2. the estimator (``rls_estimator`` / ``demod_estimator`` / ``newton_demod_estimator``,
    node ``estimator``) with
    ``--params-file SCENARIO.yaml -p mode:=lockstep -p use_sim_time:=true``;
-3. ``mcap_player`` replaying y, theta, plant_state and plant_info of RUN.mcap once the
-   recorder and the estimator subscribe y and theta, paced by the estimator: step k+1 is
+3. ``mcap_player`` replaying y, theta, dither, plant_state and plant_info of RUN.mcap once
+   the recorder and the estimator subscribe y, theta and dither (the estimator takes the
+   dither from the record, as from the controller), paced by the estimator: step k+1 is
    published once the gradient of step k is out, as in the closed loop (an estimator may
    skip a step whose next theta is already there, which it takes for a restart catch-up),
 
@@ -53,11 +54,11 @@ __all__ = ['ESTIMATORS', 'player_command', 'replay_main', 'ros_args']
 ESTIMATORS = {'rls': 'rls_estimator', 'demod': 'demod_estimator',
               'newton': 'newton_demod_estimator'}
 #: topics replayed into the estimator
-REPLAYED = ['y', 'theta', 'plant_state', 'plant_info']
+REPLAYED = ['y', 'theta', 'dither', 'plant_state', 'plant_info']
 #: s the player gets to exit by itself after the last gradient was recorded
 PLAYER_EXIT_TIMEOUT = 15.0
 #: topics recorded into the new file
-RECORDED = ['y', 'theta', 'gradient', 'plant_state', 'plant_info', '/clock']
+RECORDED = ['y', 'theta', 'dither', 'gradient', 'plant_state', 'plant_info', '/clock']
 
 
 def _yaml_value(value: object) -> str:
@@ -154,6 +155,10 @@ def _check_inputs(args: argparse.Namespace) -> int:
                               f'(topics: {sorted(record.messages)})')
         from rlses_ros.core.scenario import load_scenario
         load_scenario(args.params_file)                 # ScenarioError: unreadable
+        if not record.count('dither'):
+            raise RecordError(f'{args.run}: has no dither topic, which an estimator needs '
+                              "(the controller's dither samples; records made before the "
+                              'dither topic cannot drive an estimator)')
     return steps
 
 
@@ -206,7 +211,8 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup, steps: int,
         '--ros-args', '--params-file', args.params_file, '-r', '__node:=estimator', *remaps,
         '-p', 'mode:=lockstep', '-p', 'use_sim_time:=true'])
     player = group.start('player', player_command(args.run, args.rate, REPLAYED, {
-        'wait_subscribers': 2, 'wait_topics': ['y', 'theta'], 'pace_topic': 'gradient'},
+        'wait_subscribers': 2, 'wait_topics': ['y', 'theta', 'dither'],
+        'pace_topic': 'gradient'},
         args.remap + namespace_remaps(namespace)[1::2]))
     from .monitor import RunMonitor
     monitor = RunMonitor(topics=(), recorder_output=args.output, name='rlses_replay',

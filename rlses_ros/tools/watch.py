@@ -10,7 +10,8 @@ The health of a run as ``rlses run`` sees it: node exits, a stalled loop, foreig
   :data:`START_TIMEOUT`): lockstep names the node whose output of the current step is
   missing (theta_k seen but no y_k: the plant; y_k but no theta_{k+1}: the estimator if it
   has not processed step k, else the controller); real time names the plant, whose timer
-  makes the steps.
+  makes the steps.  The controller's samples are seen on ``theta_hat``, published with the
+  stamp of every theta (one watched topic less: each costs a delivery per step).
 
 It also asks the monitor for the publishers of the run's topics every
 :data:`GRAPH_PERIOD` s (:meth:`RunMonitor.check_publishers`).
@@ -65,7 +66,7 @@ class RunWatch:
         self.monitor, self.processes, self.mode = monitor, processes, mode
         self.step_node = step_node
         self.stall_timeout = float(stall_timeout)
-        self.progress = None          # (steps seen, theta stamps seen)
+        self.progress = None          # (steps seen, controller sample stamps seen)
         self.since = None
         self.graph_at = None
 
@@ -91,7 +92,7 @@ class RunWatch:
         self._check_progress(now)
 
     def _check_progress(self, now):
-        state, theta = self.monitor.state, self.monitor.live.get('theta', {})
+        state, theta = self.monitor.state, self.monitor.theta_hat
         progress = (len(state), len(theta))
         if progress != self.progress:
             self.progress, self.since = progress, now
@@ -106,7 +107,7 @@ class RunWatch:
 
     def stalled_node(self):
         """Return (node, what is missing) of a stalled loop."""
-        state, theta = self.monitor.state, self.monitor.live.get('theta', {})
+        state, theta = self.monitor.state, self.monitor.theta_hat
         if self.mode == 'realtime' or not theta:
             return self.step_node if theta or self.mode == 'realtime' else 'controller', \
                 f'no {self.monitor.step_topic}' if theta else 'no theta_0'
