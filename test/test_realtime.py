@@ -54,7 +54,9 @@ def test_realtime_converges_whatever_the_dither_phase_and_start_order(
     opposite sign and drive theta_hat away from u_star.
     """
     path = realtime_scenario(tmp_path, estimator, phase=phase)
-    cmds, _, _ = node_commands(load_scenario(path), 'realtime', workdir=str(tmp_path))
+    # watch: the controller's first theta_hat waits for the probe's reader too (volatile)
+    cmds, _, _ = node_commands(load_scenario(path), 'realtime', workdir=str(tmp_path),
+                               watch=('theta_hat',))
     theta_hat = probe.listen('theta_hat', mode='realtime')
     for name in order:
         probe.processes.append(nodes.start(name, cmds[name]))
