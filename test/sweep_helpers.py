@@ -1,11 +1,14 @@
 """Helpers of the sweep tests: results files and a sweep that blocks until interrupted."""
 
 import csv
+import os
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+
+from rlses_ros.tools.procs import CHILD
 
 __all__ = ['read_csv', 'BLOCKING', 'interrupt_after_rows']
 
@@ -51,7 +54,11 @@ def interrupt_after_rows(argv, results, rows=2, timeout=180, env=None):
 
     The process is killed if it is still running at the end (also when an assertion fails).
     """
-    proc = subprocess.Popen([sys.executable] + list(argv), env=env, stdout=subprocess.PIPE,
+    # through child.py, as rlses starts its processes: SIGINT gets its default action even
+    # when this test runs with SIGINT ignored (a background job, CI), as a foreground
+    # process's Ctrl-C would find it
+    proc = subprocess.Popen([sys.executable, '-S', '-E', CHILD, str(os.getpid()),
+                             sys.executable] + list(argv), env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + timeout

@@ -25,7 +25,6 @@ Choices that differ from a simulated plant, and why:
 """
 
 import os
-import tempfile
 
 from rlses_ros.core.registry import executable
 from rlses_ros.core.scenario import check_names
@@ -33,7 +32,7 @@ from rlses_ros.nodes.tables import DEFAULT_TOPICS
 from rlses_ros.nodes.y_from_topic import check_field, message_type
 import yaml
 
-from .plan import LOOP_TOPICS, merge_gates, namespace_remaps, reader_counts
+from .plan import LOOP_TOPICS, merge_gates, namespace_remaps, reader_counts, work_folder
 from .procs import find_executable
 
 __all__ = ['STEP_NODE', 'ADAPTERS', 'PUBLISHERS', 'resolve_run', 'recorder_topics',
@@ -151,13 +150,7 @@ def node_commands(scenario, seed=None, duration=None, record=None, workdir=None,
         given.update(mode='realtime', node_names=list(ADAPTERS) + ['estimator', 'controller'])
         params['recorder'] = execs['recorder'].resolve(given, 'recorder')
         recorded = params['recorder']['topics']
-    workdir = workdir or tempfile.mkdtemp(prefix='rlses_params_')
-    os.makedirs(workdir, exist_ok=True)
-    scenario_path = scenario.path
-    if not scenario_path:
-        scenario_path = os.path.join(workdir, f'{scenario.name}.yaml')
-        with open(scenario_path, 'w', encoding='utf-8') as f:
-            f.write(scenario.text)
+    workdir, scenario_path = work_folder(scenario, workdir)
     counts = reader_counts(recorded, recorder_clock=False, watch=watch, observers=observers)
     counts['theta_hat'] += 1                                 # theta_to_params reads it
     counts['theta'] += 1                     # y_from_topic too (it starts with the loop)

@@ -21,8 +21,8 @@ import yaml
 
 from .procs import find_executable
 
-__all__ = ['node_commands', 'namespace_remaps', 'reader_counts', 'start_gates', 'merge_gates',
-           'LOOP_TOPICS', 'SYSTEM_TOPICS']
+__all__ = ['node_commands', 'work_folder', 'namespace_remaps', 'reader_counts', 'start_gates',
+           'merge_gates', 'LOOP_TOPICS', 'SYSTEM_TOPICS']
 
 
 def _write_overrides(path, section, params):
@@ -104,6 +104,23 @@ def merge_gates(node, *gate_lists):
     return [f'{topic}:{n}' for topic, n in merged.items()]
 
 
+def work_folder(scenario, workdir=None):
+    """
+    Return (workdir, scenario file) of a run.
+
+    ``workdir`` (default a new temporary folder) is created; the scenario's file is its own,
+    or written there if the scenario has none (a scenario given as text).
+    """
+    workdir = workdir or tempfile.mkdtemp(prefix='rlses_params_')
+    os.makedirs(workdir, exist_ok=True)
+    scenario_path = scenario.path
+    if not scenario_path:
+        scenario_path = os.path.join(workdir, f'{scenario.name}.yaml')
+        with open(scenario_path, 'w', encoding='utf-8') as f:
+            f.write(scenario.text)
+    return workdir, scenario_path
+
+
 def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir=None,
                   watch=(), observers=(), namespace='/'):
     """
@@ -140,13 +157,7 @@ def node_commands(scenario, mode, seed=None, duration=None, record=None, workdir
         kinds['recorder'] = 'mcap_recorder'
     execs = {node: executable(kind) for node, kind in kinds.items()}
     check_names(scenario, execs)                           # the recorder's section too
-    workdir = workdir or tempfile.mkdtemp(prefix='rlses_params_')
-    os.makedirs(workdir, exist_ok=True)
-    scenario_path = scenario.path
-    if not scenario_path:
-        scenario_path = os.path.join(workdir, f'{scenario.name}.yaml')
-        with open(scenario_path, 'w', encoding='utf-8') as f:
-            f.write(scenario.text)
+    workdir, scenario_path = work_folder(scenario, workdir)
     # The lockstep nodes work on the step stamps of the messages and stamp /diagnostics with
     # their step, so they do not need the ROS clock: without use_sim_time they do not each
     # take every /clock message (about half the CPU of a step).  The recorder keeps it.
