@@ -10,7 +10,7 @@ import time
 
 from rlses_ros.tools.procs import CHILD
 
-__all__ = ['read_csv', 'BLOCKING', 'interrupt_after_rows']
+__all__ = ['read_csv', 'BLOCKING', 'interrupt_after_rows', 'children_of', 'alive']
 
 #: a sweep script: seeds 1..4, 1 s runs, tasks of one run; with 'block', seeds >= 3 never
 #: finish (their metrics wait forever), so a test can interrupt it with two rows done
@@ -48,9 +48,36 @@ def read_csv(path):
         return list(csv.DictReader(f))
 
 
-def interrupt_after_rows(argv, results, rows=2, timeout=180, env=None):
+def children_of(pid):
+    """Return the pids of the processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                with open(f'/proc/{entry}/stat', encoding='utf-8') as f:
+                    fields = f.read().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+def alive(pid):
+    """Return True while ``pid`` exists and is not a zombie."""
+    try:
+        with open(f'/proc/{pid}/stat', encoding='utf-8') as f:
+            return f.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+def interrupt_after_rows(argv, results, rows=2, timeout=180, env=None, sig=signal.SIGINT,
+                         before=None):
     """
-    Start ``argv``; once ``results`` has ``rows`` rows send SIGINT; return its exit code.
+    Start ``argv``; once ``results`` has ``rows`` rows send ``sig``; return its exit code.
+
+    ``before(proc)`` is called just before the signal.
 
     The process is killed if it is still running at the end (also when an assertion fails).
     """
@@ -69,7 +96,9 @@ def interrupt_after_rows(argv, results, rows=2, timeout=180, env=None):
                 found = read_csv(results)
         assert len(found) == rows, proc.stderr.read().decode() if proc.poll() is not None \
             else f'{len(found)} rows after {timeout} s'
-        proc.send_signal(signal.SIGINT)
+        if before is not None:
+            before(proc)
+        proc.send_signal(sig)
         return proc.wait(timeout=60)
     finally:
         if proc.poll() is None:

@@ -12,8 +12,10 @@ import contextlib
 import csv
 import io
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -24,7 +26,7 @@ from rlses_ros.tools.engines import LocalEngine
 from rlses_ros.tools.sweep import execute, sweep_main
 from rlses_ros.tools.sweep_plan import (chunks, parse_grid, parse_seeds, SweepDefinition,
                                         SweepError)
-from sweep_helpers import BLOCKING, interrupt_after_rows, read_csv
+from sweep_helpers import alive, BLOCKING, children_of, interrupt_after_rows, read_csv
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -193,6 +195,27 @@ def test_ctrl_c_keeps_what_finished_and_a_rerun_completes_the_sweep(tmp_path):
                           capture_output=True, timeout=120)
     assert done.returncode == 0, done.stderr.decode()
     assert [r['seed'] for r in read_csv(out / 'results.csv')] == ['1', '2', '3', '4']
+
+
+def test_the_workers_of_a_killed_sweep_end_with_it(tmp_path):
+    """SIGKILL of a sweep (no chance to stop its pool): its workers get SIGTERM and end."""
+    script = tmp_path / 'blocking_sweep.py'
+    script.write_text(BLOCKING)
+    workers = []
+    code = interrupt_after_rows([str(script), SCALAR, str(tmp_path / 'sweep'), 'block',
+                                 'local'], tmp_path / 'sweep' / 'results.csv',
+                                sig=signal.SIGKILL,
+                                before=lambda proc: workers.extend(children_of(proc.pid)))
+    assert code == -signal.SIGKILL
+    # the child.py wrapper execs the sweep (same pid); its pool: 2 workers + resource tracker
+    assert len(workers) >= 2, workers
+    deadline = time.monotonic() + 60
+    while any(alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)                   # polling the workers' ends, not synchronising
+    left = [pid for pid in workers if alive(pid)]
+    for pid in left:                      # (clean up before failing)
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f'workers still running after their sweep was killed: {left}'
 
 
 def test_execute_returns_the_rows_and_the_printed_table(tmp_path):

@@ -26,7 +26,7 @@ import os
 import signal
 import sys
 
-__all__ = ['main', 'PR_SET_PDEATHSIG', 'PARENT_GONE']
+__all__ = ['main', 'arm_parent_death_signal', 'PR_SET_PDEATHSIG', 'PARENT_GONE']
 
 #: prctl option (linux/prctl.h)
 PR_SET_PDEATHSIG = 1
@@ -34,7 +34,7 @@ PR_SET_PDEATHSIG = 1
 PARENT_GONE = 129
 
 
-def _arm_parent_death_signal():
+def arm_parent_death_signal():
     """Ask for SIGTERM when the parent dies; return False where the kernel has no prctl."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
@@ -48,7 +48,7 @@ def main(argv):
     parent, command = int(argv[0]), argv[1:]
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_DFL)
-    _arm_parent_death_signal()
+    arm_parent_death_signal()
     if os.getppid() != parent:
         return PARENT_GONE
     try:

@@ -27,6 +27,7 @@ import os
 import signal
 import socket
 
+from .child import arm_parent_death_signal
 from .sweep_plan import SweepError
 
 __all__ = ['LocalEngine', 'RayEngine', 'make_engine', 'ENGINES', 'HEARTBEAT']
@@ -36,8 +37,10 @@ ENGINES = ('local', 'ray')
 HEARTBEAT = 1.0
 
 
-def _ignore_sigint():
+def _worker_start():
+    """Start of a pool worker: Ctrl-C is the sweep's to handle; the worker dies with it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    arm_parent_death_signal()       # a sweep killed with SIGKILL leaves no worker behind
 
 
 def _call(item):
@@ -71,7 +74,7 @@ class LocalEngine:
             return
         if self.pool is None:            # started once, kept until close()
             ctx = multiprocessing.get_context('spawn')
-            self.pool = ctx.Pool(self.workers, initializer=_ignore_sigint)
+            self.pool = ctx.Pool(self.workers, initializer=_worker_start)
         items = [(func, i, task) for i, task in enumerate(tasks)]
         results = self.pool.imap_unordered(_call, items, chunksize=1)
         for _ in range(len(tasks)):
