@@ -86,12 +86,8 @@ def node_overrides(argv, fully_qualified_name):
                     continue
             names.append(key)
         elif flag == '--params-file':
-            try:
-                with open(value, encoding='utf-8') as f:
-                    data = yaml.safe_load(f) or {}
-            except (OSError, yaml.YAMLError):
-                continue                             # rcl reports an unreadable file itself
-            for section, body in data.items() if isinstance(data, dict) else ():
+            data = _load_params_file(value)
+            for section, body in data.items() if data is not None else ():
                 section = str(section)
                 pattern = section if section.startswith('/') else '/' + section
                 if pattern == '/**' or not isinstance(body, dict):
@@ -101,17 +97,23 @@ def node_overrides(argv, fully_qualified_name):
     return names
 
 
+def _load_params_file(path):
+    """Return the parsed parameter file ``path`` (a dict), or None if unreadable or not a map."""
+    try:
+        with open(path, encoding='utf-8') as f:
+            data = yaml.safe_load(f) or {}
+    except (OSError, yaml.YAMLError):
+        return None                                  # rcl reports an unreadable file itself
+    return data if isinstance(data, dict) else None
+
+
 def _params_files(argv):
     """Yield the parsed ``--params-file`` files of ``argv`` in order (unreadable: skipped)."""
     tokens = list(_ros_arguments(argv or []))
     for flag, value in zip(tokens, tokens[1:]):
         if flag == '--params-file':
-            try:
-                with open(value, encoding='utf-8') as f:
-                    data = yaml.safe_load(f) or {}
-            except (OSError, yaml.YAMLError):
-                continue                             # rcl reports an unreadable file itself
-            if isinstance(data, dict):
+            data = _load_params_file(value)
+            if data is not None:
                 yield data
 
 
