@@ -88,8 +88,8 @@ def test_two_runs_at_once_in_one_domain_give_what_each_gives_alone(spawn_piped, 
         record = read_run(str(tmp_path / f'together_{seed}.mcap'))
         assert record.count('theta') == record.count('y') == 200, seed
         assert record.count('plant_info') == 1
-        clock = record.log_times[record.find_topic('clock')].tolist()   # (best effort)
-        assert 150 < len(clock) == len(set(clock)) <= 200          # one run's clock only
+        clock = record.log_times[record.find_topic('clock')].tolist()   # (reliable)
+        assert len(clock) == len(set(clock)) == 200        # every step, one run's clock only
         info = record.run_info
         assert info['domain_id'] == domain and info['namespace'].startswith('/rlses_')
         for array in record.messages[record.find_topic('diagnostics')]:

@@ -272,7 +272,7 @@ def _complete(monitor, realtime, recorded, since, own=False):
     Return True once a run whose plant reported its last step ``since`` s ago is complete.
 
     Lockstep: the monitor's topics have every step, and the recorder has recorded every
-    step of the loop's topics.  Real time: the controller has stopped (its 'final'
+    step of the loop's topics and /clock (reliable in lockstep).  Real time: the controller has stopped (its 'final'
     theta_hat, the plant's last step), and the recorder has every plant step and every
     theta_hat the monitor saw (the other nodes publish at their own rates); against your
     own system (``own``) the steps are those of ``y``.  A late DDS
@@ -290,7 +290,7 @@ def _complete(monitor, realtime, recorded, since, own=False):
         if since < _GRACE and not all(len(s) >= steps for s in monitor.live.values()):
             return False
         wanted = dict.fromkeys(('y', 'theta', 'theta_hat', 'dither', 'gradient',
-                                'plant_state'), steps)
+                                'plant_state', 'clock'), steps)
     done = all(monitor.recorded.get(t, 0) >= n for t, n in wanted.items() if t in recorded)
     if not done and since > 2 * _GRACE:
         sys.stderr.write('rlses run: the recorder did not report every step within '
