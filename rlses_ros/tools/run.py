@@ -272,11 +272,11 @@ def _complete(monitor, realtime, recorded, since, own=False):
     Return True once a run whose plant reported its last step ``since`` s ago is complete.
 
     Lockstep: the monitor's topics have every step, and the recorder has recorded every
-    step of the loop's topics and /clock (reliable in lockstep).  Real time: the controller has stopped (its 'final'
-    theta_hat, the plant's last step), and the recorder has every plant step and every
-    theta_hat the monitor saw (the other nodes publish at their own rates); against your
-    own system (``own``) the steps are those of ``y``.  A late DDS
-    match is given :data:`_GRACE` s (the recorder twice that, then the run stops anyway).
+    step of the loop's topics and of /clock (reliable in lockstep).  Real time: the
+    controller has stopped (its 'final' theta_hat, the plant's last step), and the recorder
+    has every plant step and every theta_hat the monitor saw (the other nodes publish at
+    their own rates); against your own system (``own``) the steps are those of ``y``.  A
+    late DDS match is given :data:`_GRACE` s (the recorder twice that, then the run stops anyway).
     """
     steps = len(monitor.state)
     if realtime:
