@@ -1,0 +1,167 @@
+"""
+CPU per node at a real-time rate, from /proc, for the code of this tree against a baseline.
+
+Runs the scalar scenario of ``lockstep_benchmark.py`` in real time (plant, estimator and
+controller as processes, started with the commands of ``rlses run``, no recorder) for
+``--duration`` s at ``--rate`` Hz, and reads the CPU time of each node process (user +
+system, every thread, DDS included: ``/proc/PID/stat``) when this process sees the plant's
+step at ``--skip`` s and at its last step; CPU % is that CPU time over the wall time between
+the two, in % of one core (goal: 5 % each at 100 Hz).
+
+``--baseline DIR`` runs every case a second time with the nodes importing the package from
+the source tree DIR instead (``PYTHONPATH=DIR``, e.g. the main branch:
+``git archive main | tar -x -C DIR``), alternating baseline and this tree trial by trial so
+that the load of the machine falls on both alike, and prints both with their ratio.
+
+    .venv/bin/python benchmarks/cpu_benchmark.py [--baseline DIR] [--duration 10]
+        [--rate 100] [--repeat 2] [--estimators rls demod] [--json]
+"""
+
+import argparse
+import json
+import os
+import random
+import statistics
+import sys
+import tempfile
+import threading
+import time
+
+from lockstep_benchmark import cpu_seconds, ESTIMATORS, NODES, SCENARIO
+import rclpy
+from rclpy.context import Context
+from rclpy.signals import SignalHandlerOptions
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.core.timebase import FINAL_FRAME
+from rlses_ros.nodes.main import make_executor
+from rlses_ros.nodes.qos import es_qos
+from rlses_ros.nodes.seal import frame_of
+from rlses_ros.tools.dds import discovery_env
+from rlses_ros.tools.plan import node_commands
+from rlses_ros.tools.procs import NodeGroup, ros_env
+from sensor_msgs.msg import JointState
+import yaml
+
+
+def _write_scenario(workdir, estimator, args, tag):
+    kind, params = ESTIMATORS[estimator]
+    sections = dict(SCENARIO)
+    sections['/**'] = dict(SCENARIO['/**'], rate=args.rate)
+    sections['plant'] = dict(SCENARIO['plant'], duration=args.duration)
+    sections['rlses_run'] = {'plant': 'static_map_plant', 'estimator': kind}
+    sections['estimator'] = params
+    path = os.path.join(workdir, f'cpu_{tag}_{estimator}.yaml')
+    with open(path, 'w', encoding='utf-8') as f:
+        yaml.safe_dump({k: {'ros__parameters': v} for k, v in sections.items()}, f)
+    return path
+
+
+def realtime_cpu(env, estimator, args, workdir, tag):
+    """Run one real-time loop; return {'cpu_percent': {node: %}, 'rate_hz': achieved}."""
+    path = _write_scenario(workdir, estimator, args, tag)
+    cmds, _, _ = node_commands(load_scenario(path), 'realtime', workdir=workdir)
+    context = Context()
+    rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']),
+               signal_handler_options=SignalHandlerOptions.NO)
+    done = threading.Event()
+    procs, marks = {}, {}
+    seen = []
+
+    def plant_state(msg):
+        now = time.monotonic()
+        seen.append(now)
+        if 'start' not in marks and now - seen[0] >= args.skip:
+            marks['start'] = (now, len(seen), {n: cpu_seconds(p.pid) for n, p in procs.items()})
+        if frame_of(msg.header.frame_id) == FINAL_FRAME and 'start' in marks:
+            marks['end'] = (now, len(seen), {n: cpu_seconds(p.pid) for n, p in procs.items()})
+            done.set()
+
+    node = rclpy.create_node('cpu_observer', context=context)
+    node.create_subscription(JointState, 'plant_state', plant_state, es_qos('realtime'))
+    executor = make_executor('events', context=context)
+    executor.add_node(node)
+    try:
+        with NodeGroup(env=env, log_dir=os.path.join(workdir, f'logs_{tag}_{estimator}')) as g:
+            for name in NODES:
+                procs[name] = g.start(name, cmds[name])
+            deadline = time.monotonic() + args.duration + 120.0
+            while not done.is_set() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+                if any(p.poll() is not None for p in g.processes):
+                    raise RuntimeError(f'a node exited: see {g.log_dir}')
+            if not done.is_set():
+                raise RuntimeError(f'the run did not end: see {g.log_dir}')
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    (t0, k0, c0), (t1, k1, c1) = marks['start'], marks['end']
+    return {'cpu_percent': {n: 100.0 * (c1[n] - c0[n]) / (t1 - t0) for n in NODES},
+            'rate_hz': (k1 - k0) / (t1 - t0)}
+
+
+def main(argv=None):
+    """Run the benchmark and print its numbers (or JSON)."""
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--duration', type=float, default=10.0, help='s of real time per run')
+    ap.add_argument('--skip', type=float, default=1.0, help='start-up s not measured')
+    ap.add_argument('--rate', type=float, default=100.0, help='Hz')
+    ap.add_argument('--repeat', type=int, default=2, help='trials (medians are reported)')
+    ap.add_argument('--estimators', nargs='+', default=list(ESTIMATORS),
+                    choices=list(ESTIMATORS))
+    ap.add_argument('--baseline', metavar='DIR',
+                    help='source tree whose package the nodes import for the baseline runs')
+    ap.add_argument('--json', action='store_true', help='print the numbers as JSON')
+    args = ap.parse_args(argv)
+    workdir = tempfile.mkdtemp(prefix='rlses_cpu_')
+    env = ros_env(domain_id=int(os.environ.get('ROS_DOMAIN_ID') or random.randint(101, 200)),
+                  log_dir=os.path.join(workdir, 'ros_log'))
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    discovery_env(env, workdir)
+    for key in ('ROS_DOMAIN_ID', 'ROS_LOG_DIR', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                'FASTRTPS_DEFAULT_PROFILES_FILE'):
+        os.environ[key] = env[key]
+    variants = {'this tree': env}
+    if args.baseline:
+        base = dict(env, PYTHONPATH=os.path.abspath(args.baseline))
+        variants = {'baseline': base, 'this tree': env}
+    runs = {(v, e): [] for v in variants for e in args.estimators}
+    for trial in range(args.repeat):
+        order = list(variants.items())
+        if trial % 2:                                   # alternate which goes first
+            order.reverse()
+        for est in args.estimators:
+            for variant, venv in order:
+                runs[variant, est].append(
+                    realtime_cpu(venv, est, args, workdir, f'{trial}_{variant[:4]}'))
+    results = {}
+    for (variant, est), trials in runs.items():
+        results.setdefault(est, {})[variant] = {
+            'cpu_percent': {n: round(statistics.median(t['cpu_percent'][n] for t in trials), 2)
+                            for n in NODES},
+            'rate_hz': round(statistics.median(t['rate_hz'] for t in trials), 1),
+            'trials': trials}
+    results.update({'duration': args.duration, 'skip': args.skip, 'rate': args.rate,
+                    'repeat': args.repeat, 'baseline': args.baseline})
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return 0
+    print(f'real-time CPU per node: {args.rate:g} Hz, {args.duration:g} s runs (first '
+          f'{args.skip:g} s not measured), median of {args.repeat} trials, {os.cpu_count()} CPUs'
+          + (f', baseline {args.baseline}' if args.baseline else ''))
+    for est in args.estimators:
+        r = results[est]
+        for variant in variants:
+            cpu = ', '.join(f'{n} {v:.1f}' for n, v in r[variant]['cpu_percent'].items())
+            print(f'  {est:6s} {variant:10s} CPU % of a core: {cpu} | plant at '
+                  f'{r[variant]["rate_hz"]:.1f} Hz')
+        if args.baseline:
+            ratio = ', '.join(
+                f'{n} {r["this tree"]["cpu_percent"][n] / r["baseline"]["cpu_percent"][n]:.2f}'
+                for n in NODES)
+            print(f'  {est:6s} ratio this tree / baseline: {ratio}')
+    print('  goal: at most 5 % of a core per node at 100 Hz')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
