@@ -236,7 +236,7 @@ class ESNode(Node):
         """Count a dropped message and log it, throttled to one line per 2 s per reason."""
         key = f'dropped/{topic}/{reason}'
         self.counters[key] += 1
-        now = self.steady.now().nanoseconds
+        now = time.monotonic_ns()
         if now - self._last_log.get(key, -1e18) > 2e9:
             self._last_log[key] = now
             self.get_logger().warning(
@@ -279,7 +279,7 @@ class ESNode(Node):
         (``step_interval_std_ms``, ``step_interval_max_ms``) and ``cpu_percent`` (CPU
         time of the process, every thread, in % of one core since the first step).
         """
-        now = self.steady.now().nanoseconds
+        now = time.monotonic_ns()
         self._ticks += 1
         if self._first_tick is None:
             self._first_tick = now
@@ -292,7 +292,7 @@ class ESNode(Node):
         """Mean timer rate in Hz since the first real-time tick (None before two ticks)."""
         if self._ticks < 2:
             return None
-        span = (self.steady.now().nanoseconds - self._first_tick) / 1e9
+        span = (time.monotonic_ns() - self._first_tick) / 1e9
         return (self._ticks - 1) / span if span > 0 else None
 
     def diagnostic_values(self):
@@ -313,7 +313,7 @@ class ESNode(Node):
             values['achieved_rate_hz'] = f'{rate:.1f}'
             values['step_interval_std_ms'] = f'{self._intervals.std() * 1e3:.3f}'
             values['step_interval_max_ms'] = f'{self._intervals.max * 1e3:.3f}'
-            span = (self.steady.now().nanoseconds - self._first_tick) / 1e9
+            span = (time.monotonic_ns() - self._first_tick) / 1e9
             values['cpu_percent'] = f'{100 * (time.process_time() - self._cpu0) / span:.1f}'
         faults = sum(v for k, v in self.counters.items() if k.startswith(('dropped/', 'stale')))
         status.level = DiagnosticStatus.WARN if faults else DiagnosticStatus.OK

@@ -22,7 +22,10 @@ step's y with it.  A timer at ``rate`` starts the loop (once ``wait_for_subscrib
 subscribers matched ``theta``) and publishes on its own only while no fresh gradient comes:
 before the first, and while the gradient is older than ``stale_timeout`` (theta_hat held,
 ``gradient_stale: true`` in /diagnostics; integration resumes with the next gradient, e.g.
-from a restarted estimator).  The dither runs on the plant's time line, like lockstep: the
+from a restarted estimator).  While the gradients come, the timer does not tick at ``rate``
+(a wake-up of the process per period for nothing): every fresh gradient restarts it with the
+period ``stale_timeout``, so it fires only once the gradient has turned stale, and from then
+on at ``rate`` again.  The dither runs on the plant's time line, like lockstep: the
 sample that answers the gradient of a plant step stamped s has the dither time
 s - s_0 + 1/``rate`` (s_0: the plant's first step), the time of the step it is for; until
 the first gradient the timer repeats the first sample (t = 0: the plant may start seconds
@@ -38,6 +41,7 @@ stall detector reports a gradient that does not come (:mod:`rlses_ros.nodes.stal
 """
 
 import collections
+import time
 
 import numpy as np
 from rlses_ros.core.timebase import FINAL_FRAME, ns_to_time, step_ns
@@ -103,6 +107,7 @@ class ControllerNode(ESNode):
             self.last_sample = None                         # (stamp, dither time) published
             self.sent = collections.deque(maxlen=_SENT)     # (stamp, theta_hat) published
             self.timer = self.create_timer(1.0 / self.p['rate'], self.timer_callback)
+            self.timer_ns = self.timer.timer_period_ns
 
     def apply_parameters(self, changed):
         """Rebuild the core keeping theta_hat (clipped into new bounds) and its counters."""
@@ -221,10 +226,11 @@ class ControllerNode(ESNode):
             reason = integrate(self.core, values, dt)
             if reason:
                 self.drop('gradient', reason)
-            self.latest = (values, self.steady.now().nanoseconds)
+            self.latest = (values, time.monotonic_ns())
             self.last_gradient_ns = ns
             self.note_freshness(True)
             self.watchdog.step()
+            self.timer_period(self.p['stale_timeout'])        # fires once it turns stale
         if frame == FINAL_FRAME:
             self.finish(ns)
             return
@@ -278,15 +284,24 @@ class ControllerNode(ESNode):
                 self.theta_pub.get_subscription_count() < self.p['wait_for_subscribers'] or
                 not self.gate.is_open()):
             return
-        now = self.steady.now().nanoseconds
+        now = time.monotonic_ns()
         fresh = (self.latest is not None and
                  now - self.latest[1] <= self.p['stale_timeout'] * 1e9)
         self.note_freshness(fresh)
         if fresh:
             return                                   # the gradients drive the samples
+        self.timer_period(1.0 / self.p['rate'], restart=False)
         if self.latest is not None:
             self.counters['stale_gradient_ticks'] += 1
         self.publish_now(0.0 if self.origin is None else None)   # (not started: step 0's)
+
+    def timer_period(self, seconds, restart=True):
+        """Let the real-time timer fire every ``seconds`` s (``restart``: counted from now)."""
+        ns = int(round(seconds * 1e9))
+        if self.timer_ns != ns:
+            self.timer.timer_period_ns = self.timer_ns = ns
+        if restart:
+            self.timer.reset()
 
     def diagnostics_stamp_ns(self):
         """Lockstep: the time of the current step."""
@@ -304,7 +319,7 @@ class ControllerNode(ESNode):
         if self.mode == 'realtime':
             out['gradient_stale'] = str(self.latest is None or self.stale).lower()
             if self.latest is not None:
-                age = (self.steady.now().nanoseconds - self.latest[1]) / 1e9
+                age = (time.monotonic_ns() - self.latest[1]) / 1e9
                 out['gradient_age_s'] = f'{age:.3f}'
         return out
 

@@ -12,6 +12,8 @@ is older than ``stall_timeout`` s of wall time and then reports, until the loop 
 its first step; ``stall_timeout`` 0 turns the detector off.
 """
 
+import time
+
 from rclpy.clock import Clock, ClockType
 
 __all__ = ['StallWatchdog']
@@ -30,13 +32,13 @@ class StallWatchdog:
 
     def __init__(self, node):
         self.node = node
-        self.clock = Clock(clock_type=ClockType.STEADY_TIME)
         self.last = None              # steady ns of the latest step (None: not started)
         self.done = False
         self.stalled = None           # message while stalled
         self.count = 0                # stalls reported so far
         period = min(max(node.p['stall_timeout'] / 4.0, 0.05), 1.0)
-        self.timer = node.create_timer(period, self.check, clock=self.clock)
+        self.timer = node.create_timer(period, self.check,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     @property
     def timeout(self):
@@ -45,7 +47,7 @@ class StallWatchdog:
 
     def step(self):
         """Note that the node completed one (the loop moves)."""
-        self.last = self.clock.now().nanoseconds
+        self.last = time.monotonic_ns()        # (the steady clock, without a Time object)
         if self.stalled is not None:
             self.node.get_logger().info('the loop moves again')
             self.stalled = None
@@ -59,7 +61,7 @@ class StallWatchdog:
         """Report a stall when the latest step is older than stall_timeout (timer)."""
         if self.done or self.last is None or not self.timeout:
             return
-        age = (self.clock.now().nanoseconds - self.last) / 1e9
+        age = (time.monotonic_ns() - self.last) / 1e9
         if age < self.timeout or self.stalled is not None:
             return
         waiting = self.node.waiting_for()
@@ -72,7 +74,7 @@ class StallWatchdog:
     def values(self):
         """Return the key/values of /diagnostics (empty while nothing was ever stalled)."""
         if self.stalled is not None:
-            age = (self.clock.now().nanoseconds - self.last) / 1e9
+            age = (time.monotonic_ns() - self.last) / 1e9
             return {'stalled': self.stalled, 'stalled_for_s': f'{age:.1f}',
                     'stall_count': self.count}
         return {'stall_count': self.count} if self.count else {}
