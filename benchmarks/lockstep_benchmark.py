@@ -26,7 +26,11 @@ goes.
 
     .venv/bin/python benchmarks/lockstep_benchmark.py [--steps 5000] [--repeat 3]
         [--estimators rls demod] [--executors events single_threaded] [--hops]
-        [--profile DIR] [--set NAME=VALUE ...] [--json]
+        [--profile DIR] [--set NAME=VALUE ...] [--baseline DIR] [--json]
+
+``--baseline DIR`` runs every loop a second time, right after or before (alternating by
+trial) the one of this tree, with the nodes importing the package from the source tree DIR
+(``PYTHONPATH=DIR``, e.g. ``git archive main | tar -x -C DIR``), and prints the ratios.
 
 ``--set NAME=VALUE`` sets an environment variable of the node processes (and the pong),
 e.g. ``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS``, to compare DDS settings.  The nodes run
@@ -242,13 +246,21 @@ def _hops(arrival, first, last):
     return {name: round(1e6 * statistics.median(v), 1) for name, v in hops.items() if v}
 
 
-def measure(env, args, workdir):
-    """Return {executor: {'round_trips_per_s', estimator: lockstep()}} of one trial."""
+def measure(env, args, workdir, trial=0):
+    """Return {label: {'round_trips_per_s', estimator: lockstep()}} of one trial."""
     out = {}
     for name in args.executors:
-        out[name] = {'round_trips_per_s': ping_pong(env, name, args.round_trips)}
+        rt = ping_pong(env, name, args.round_trips)
+        variants = [(name, env)]
+        if args.baseline:                 # the same loop with the baseline's code, in turn
+            variants.append((f'{name} baseline', dict(env, PYTHONPATH=args.baseline)))
+            if trial % 2:
+                variants.reverse()
+        for label, venv in variants:
+            out[label] = {'round_trips_per_s': rt}
         for estimator in args.estimators:
-            out[name][estimator] = lockstep(env, name, estimator, args, workdir)
+            for label, venv in variants:
+                out[label][estimator] = lockstep(venv, name, estimator, args, workdir)
     return out
 
 
@@ -259,7 +271,7 @@ def _median(values):
 def summarize(trials, args):
     """Return the medians of the trials and the derived ratios, by executor and estimator."""
     results = {}
-    for name in args.executors:
+    for name in args.labels:
         rt = statistics.median(t[name]['round_trips_per_s'] for t in trials)
         entry = {'round_trips_per_s': round(rt, 1), 'one_way_hop_us': round(1e6 / (2 * rt), 1)}
         for est in args.estimators:
@@ -306,12 +318,17 @@ def main(argv=None):
     ap.add_argument('--profile', metavar='DIR', help='cProfile every node into DIR')
     ap.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                     help='environment variable of the node processes and the pong')
+    ap.add_argument('--baseline', metavar='DIR',
+                    help='also run each loop with the nodes importing the package from the '
+                         'source tree DIR (PYTHONPATH), in turn with this tree')
     ap.add_argument('--json', action='store_true', help='print the numbers as JSON')
     ap.add_argument('--pong', help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.pong:
         pong_main(args.pong)
         return 0
+    if args.baseline:
+        args.baseline = os.path.abspath(args.baseline)
     workdir = tempfile.mkdtemp(prefix='rlses_bench_')
     env = ros_env(domain_id=int(os.environ.get('ROS_DOMAIN_ID') or random.randint(101, 200)),
                   log_dir=os.path.join(workdir, 'ros_log'))
@@ -325,7 +342,9 @@ def main(argv=None):
     if args.profile:
         os.makedirs(args.profile, exist_ok=True)
         args.repeat = 1
-    trials = [measure(env, args, workdir) for _ in range(args.repeat)]
+    args.labels = [label for name in args.executors for label in (
+        [f'{name} baseline', name] if args.baseline else [name])]
+    trials = [measure(env, args, workdir, trial) for trial in range(args.repeat)]
     results = summarize(trials, args)
     results.update({'steps': args.steps, 'skip': args.skip, 'repeat': args.repeat,
                     'cpus': os.cpu_count(), 'env': args.set})
@@ -335,7 +354,7 @@ def main(argv=None):
     print(f'lockstep benchmark: {args.steps} steps (first {args.skip} not timed), '
           f'{args.round_trips} round trips, median of {args.repeat} trials, '
           f'{os.cpu_count()} CPUs' + (f", env {' '.join(args.set)}" if args.set else ''))
-    for name in args.executors:
+    for name in args.labels:
         r = results[name]
         print(f'  {name}: ping-pong {r["round_trips_per_s"]:.1f} round trips/s '
               f'(one-way hop {r["one_way_hop_us"]:.0f} us)')
@@ -349,6 +368,14 @@ def main(argv=None):
             if 'hops_us' in e:
                 print('           hops (us): ' + ', '.join(
                     f'{h} {v:.0f}' for h, v in e['hops_us'].items()))
+    for name in args.executors if args.baseline else ():
+        for est in args.estimators:
+            new, old = results[name][est], results[f'{name} baseline'][est]
+            cpu = ', '.join(f'{n} {new["cpu_us_per_step"][n] / old["cpu_us_per_step"][n]:.2f}'
+                            for n in NODES)
+            print(f'  {name} {est}: this tree / baseline: steps/s '
+                  f'{new["lockstep_steps_per_s"] / old["lockstep_steps_per_s"]:.2f}, '
+                  f'CPU per step {cpu}')
     print('  target: floor fraction >= 0.67 (a step costs at most 3 one-way hops)')
     if args.profile:
         print_profiles(args.profile, 12)

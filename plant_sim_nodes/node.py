@@ -18,7 +18,8 @@ the run so far with the same noise stream and continues exactly where the old pl
 (the repeated y are dropped by the estimator as old).
 
 Real-time: a timer at ``rate`` steps the model with the newest theta, from the first theta
-received on (the run's ``duration`` counts from then): at each tick the model first
+received on (the run's ``duration`` counts from then); the thetas that came are taken at the
+tick (the process wakes once per step, not once more per theta).  At each tick the model first
 advances over the time since the previous tick (from the stamps, with the theta it held),
 then y is measured with the newest theta and stamped with the clock.  A tick less than half
 a period after the previous step (a late tick just before an on-time one) is skipped, so the
@@ -64,9 +65,13 @@ class PlantNode(ESNode):
         self.y_pub = JointStatePublisher(self, 'y', ('y',), self.qos)
         self.state_pub = JointStatePublisher(self, 'plant_state', self.fields, self.qos)
         self.info_pub = self.create_publisher(String, 'plant_info', latched_qos())
-        self.sub = self.create_subscription(JointState, 'theta',
-                                            self.gate.wrap(self.theta_callback),
-                                            self.reader_qos, raw=True)
+        if self.mode == 'lockstep':
+            self.sub = self.create_subscription(JointState, 'theta',
+                                                self.gate.wrap(self.theta_callback),
+                                                self.reader_qos, raw=True)
+        else:                     # taken at the tick (the process wakes once per step)
+            self.sub = self.polled_subscription('theta', self.reader_qos)
+            self.theta_input = self.gate.wrap(self.theta_callback)
         self.gate.bind()          # the first theta waits until y, plant_state... are matched
         self.publish_info()
         self.theta = np.array(self.p['theta0'], dtype=float)   # applied when input is bad
@@ -175,6 +180,8 @@ class PlantNode(ESNode):
 
     def timer_callback(self):
         """Real-time step at ``rate`` with the newest theta (once a theta has arrived)."""
+        for data in self.take_all(self.sub):
+            self.theta_input(data)
         if self.finished or not self.started:
             return
         ns = self.get_clock().now().nanoseconds

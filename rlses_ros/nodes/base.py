@@ -20,7 +20,9 @@ Every node is a thin adapter: message -> array -> core call -> message.  What th
   tags what the node publishes, :meth:`ESNode.accept` drops a foreign sample
   (``dropped/<topic>/foreign``); loop nodes have a stall detector
   (:mod:`rlses_ros.nodes.stall`) whose ERROR this base reports;
-- subscriptions take :func:`~rlses_ros.nodes.qos.reader_qos` (lockstep: keep all).
+- subscriptions take :func:`~rlses_ros.nodes.qos.reader_qos` (lockstep: keep all);
+  :meth:`ESNode.polled_subscription` is a reader the node takes from itself
+  (:meth:`ESNode.take_all`) instead of the executor calling it per message (real time).
 
 The start gate (:mod:`rlses_ros.nodes.gate`) and the process main
 (:mod:`rlses_ros.nodes.main`) are objects of their own.
@@ -40,6 +42,7 @@ from rlses_ros.core.errors import ParameterRangeError, RlsesError
 from rlses_ros.core.params import check_known, COMMON, NODE_MACHINERY, validate
 from rlses_ros.core.registry import executable
 from rlses_ros.core.timebase import stamp_ns
+from sensor_msgs.msg import JointState
 
 from .gate import StartGate
 from .main import namespaced_sections, node_overrides
@@ -48,6 +51,10 @@ from .qos import es_qos, reader_qos
 from .seal import RunSeal
 
 __all__ = ['ESNode', 'RunningStats', 'descriptor', 'declare_validated']
+
+
+def _untaken(data):
+    """Callback of a polled subscription (never called: the node takes the messages)."""
 
 
 class RunningStats:
@@ -138,6 +145,7 @@ class ESNode(Node):
         self.add_post_set_parameters_callback(self.apply_parameters_callback)
         self.gate = StartGate(self, self.p['start_gate'])
         self.completed = False        # lockstep: the last step of the run is through
+        self.polled = []              # subscriptions the node takes from itself
 
     # -- start and end --------------------------------------------------------------------
     def start_line(self):
@@ -230,6 +238,38 @@ class ESNode(Node):
 
     def apply_parameters(self, changed):
         """Rebuild the core from ``self.p`` and continue from the old core's state."""
+
+    # -- polled inputs --------------------------------------------------------------------
+    def polled_subscription(self, topic, qos):
+        """
+        Subscribe raw JointStates of ``topic`` that the node takes itself (:meth:`take_all`).
+
+        The executor does not see the reader, so a message does not wake the process: for an
+        input that only has to be current at the node's next step (real time: the plant's
+        theta at its tick, the estimator's controller samples at the next y), the process
+        wakes once per step instead of once per message.  For everyone else it is a reader
+        of the node like any other (graph, matching, QoS, start gates).
+        """
+        sub = self.create_subscription(JointState, topic, _untaken, qos, raw=True)
+        self._subscriptions.remove(sub)           # (rclpy keeps no public accessor)
+        self.polled.append(sub)
+        return sub
+
+    @staticmethod
+    def take_all(sub):
+        """Yield the serialised messages waiting in the polled subscription ``sub``."""
+        take = sub.handle.take_message
+        while True:
+            got = take(sub.msg_type, True)
+            if got is None:
+                return
+            yield got[0]
+
+    def destroy_node(self):
+        """Destroy the node with its polled subscriptions."""
+        self._subscriptions.extend(self.polled)
+        self.polled = []
+        super().destroy_node()
 
     # -- faults and diagnostics -----------------------------------------------------------
     def drop(self, topic, reason):

@@ -29,7 +29,9 @@ answered by the estimator that ran before: its gradient is not published again
 (``catch_up_steps``); otherwise (it depends on which history arrives first) the controller
 drops the repeat.
 
-Real-time: event-driven on y, one update per plant sample.  Each y is paired with the newest
+Real-time: event-driven on y, one update per plant sample.  The controller's samples (theta,
+dither) are taken when a y comes, not when they come (one wake-up of the process per step
+instead of three).  Each y is paired with the newest
 controller sample stamped at or before y's stamp minus ``input_delay`` (the sample the plant
 held when it measured y); a y without one (before the first sample) is counted as
 ``unpaired_y``, a y whose sample is older than ``stale_timeout`` as ``stale_input_steps``,
@@ -125,6 +127,10 @@ class EstimatorNode(ESNode):
         realtime = self.mode == 'realtime'
         callbacks = {'y': self.realtime_y_callback if realtime else self.y_callback,
                      'theta': self.theta_callback, 'dither': self.dither_callback}
+        if realtime:              # theta and dither are taken when y comes (one wake-up)
+            self.samples = [self.polled_subscription('theta', self.reader_qos),
+                            self.polled_subscription('dither', self.reader_qos)]
+            del callbacks['theta'], callbacks['dither']
         self.subs = [self.create_subscription(JointState, topic, self.gate.wrap(callback),
                                               self.reader_qos, raw=True)
                      for topic, callback in callbacks.items()]
@@ -344,8 +350,20 @@ class EstimatorNode(ESNode):
                 self.trace_peak = trace
 
     # -- real time ------------------------------------------------------------------------
+    def take_samples(self):
+        """Real time: take the controller's samples that came (theta and dither in turn)."""
+        thetas, dithers = (self.take_all(sub) for sub in self.samples)
+        for data in thetas:
+            self.theta_callback(data)
+            for data in dithers:          # the dither of that theta (normally next in line)
+                self.dither_callback(data)
+                break
+        for data in dithers:
+            self.dither_callback(data)
+
     def realtime_y_callback(self, data):
         """Real time: update with y and the controller sample applied when y was measured."""
+        self.take_samples()
         msg = self.decode('y', data)
         if msg is None:
             return
