@@ -54,7 +54,7 @@ __all__ = ['ESNode', 'RunningStats', 'descriptor', 'declare_validated']
 
 
 def _untaken(data):
-    """Callback of a polled subscription (never called: the node takes the messages)."""
+    """Ignore a message (a polled subscription: the node takes its messages itself)."""
 
 
 class RunningStats:
