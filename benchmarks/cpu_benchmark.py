@@ -6,7 +6,8 @@ controller as processes, started with the commands of ``rlses run``, no recorder
 ``--duration`` s at ``--rate`` Hz, and reads the CPU time of each node process (user +
 system, every thread, DDS included: ``/proc/PID/stat``) when this process sees the plant's
 step at ``--skip`` s and at its last step; CPU % is that CPU time over the wall time between
-the two, in % of one core (goal: 5 % each at 100 Hz).
+the two, in % of one core (goal: 5 % each at 100 Hz), and per plant step seen (which does not
+depend on the rate the plant achieved).
 
 ``--baseline DIR`` runs every case a second time with the nodes importing the package from
 the source tree DIR instead (``PYTHONPATH=DIR``, e.g. the main branch:
@@ -96,6 +97,7 @@ def realtime_cpu(env, estimator, args, workdir, tag):
         rclpy.try_shutdown(context=context)
     (t0, k0, c0), (t1, k1, c1) = marks['start'], marks['end']
     return {'cpu_percent': {n: 100.0 * (c1[n] - c0[n]) / (t1 - t0) for n in NODES},
+            'cpu_us_per_step': {n: 1e6 * (c1[n] - c0[n]) / (k1 - k0) for n in NODES},
             'rate_hz': (k1 - k0) / (t1 - t0)}
 
 
@@ -138,6 +140,8 @@ def main(argv=None):
         results.setdefault(est, {})[variant] = {
             'cpu_percent': {n: round(statistics.median(t['cpu_percent'][n] for t in trials), 2)
                             for n in NODES},
+            'cpu_us_per_step': {n: round(statistics.median(
+                t['cpu_us_per_step'][n] for t in trials), 1) for n in NODES},
             'rate_hz': round(statistics.median(t['rate_hz'] for t in trials), 1),
             'trials': trials}
     results.update({'duration': args.duration, 'skip': args.skip, 'rate': args.rate,
@@ -152,8 +156,9 @@ def main(argv=None):
         r = results[est]
         for variant in variants:
             cpu = ', '.join(f'{n} {v:.1f}' for n, v in r[variant]['cpu_percent'].items())
-            print(f'  {est:6s} {variant:10s} CPU % of a core: {cpu} | plant at '
-                  f'{r[variant]["rate_hz"]:.1f} Hz')
+            per_step = ', '.join(f'{v:.0f}' for v in r[variant]['cpu_us_per_step'].values())
+            print(f'  {est:6s} {variant:10s} CPU % of a core: {cpu} | us a plant step: '
+                  f'{per_step} | plant at {r[variant]["rate_hz"]:.1f} Hz')
         if args.baseline:
             ratio = ', '.join(
                 f'{n} {r["this tree"]["cpu_percent"][n] / r["baseline"]["cpu_percent"][n]:.2f}'
