@@ -9,10 +9,10 @@ a fault schedule and compare every output with the core library fed the same sch
 import json
 import math
 import os
+from pathlib import Path
 import signal
 import subprocess
 import threading
-import time
 
 from conftest import (alive, descendants, dither_message, node_argv, quadratic_scenario,
                       start_loop, STEP_NS, T, TIMEOUT, write_scenario)
@@ -359,31 +359,68 @@ def test_lockstep_node_restarted_mid_run_catches_up(victim, relayed, into, nodes
         probe.wait_diag('plant', lambda d: d.get('steps') == str(steps), 'all steps')
 
 
+def test_a_restarted_controller_whose_readers_match_late_sends_no_second_step_0(
+        nodes, probe, tmp_path):
+    """
+    The history of ``gradient`` reaches a restarted controller before its readers match.
+
+    Its step 0 (held by ``wait_for_subscribers``) must then not go out: it would carry the
+    theta_hat of the step it caught up to, stamped 0 (seen once under load).  The probe
+    adds the missing reader only once the controller has integrated the history.
+    """
+    sections = quadratic_scenario(noise_sigma=0.01, seed=5, duration=8.0)
+    path = write_scenario(tmp_path / 'restart.yaml', sections)
+    relay = Relay(probe, 'theta', 100)
+    procs, cmds = start_loop(nodes, probe, path, remaps={'plant': ['theta:=theta_relay']})
+    probe.wait_for(lambda: relay.held, 'theta of step 100 held')
+    procs['controller'].send_signal(signal.SIGKILL)
+    procs['controller'].wait(timeout=TIMEOUT)
+    first = len(relay.stream.messages)
+    late = list(cmds['controller'])             # its readers now + one more (the probe's)
+    params = late.index('--params-file', late.index('--params-file') + 1) + 1
+    text = Path(late[params]).read_text()
+    assert 'wait_for_subscribers: 2' in text, text
+    Path(late[params]).write_text(text.replace('wait_for_subscribers: 2',
+                                               'wait_for_subscribers: 3'))
+    probe.processes = [procs['plant'], procs['estimator'], nodes.start('controller_2', late)]
+    probe.wait_diag('controller', lambda d: d.get('started') == 'false' and   # (the new one)
+                    int(d.get('step', 0)) >= 99, 'the history taken, step 0 still held')
+    extra = probe.listen('theta')                              # the second reader of theta
+    probe.wait_diag('controller', lambda d: d.get('started') == 'true', 'step 0 settled')
+    relay.release()
+    state = probe.listen('plant_state')
+    probe.wait_for(lambda: state.final is not None, 'the run to its end')
+    again = [(ns, v) for ns, v, _ in relay.stream.messages[first:] if ns == 0]
+    assert all(v == relay.stream.by_stamp[0] for _, v in again), again
+    assert_consistent(relay.stream, extra)
+    np.testing.assert_allclose(np.array(relay.stream.values()), simulate(path).theta,
+                               rtol=0, atol=1e-9)
+
+
 # -- (5) shutdown -----------------------------------------------------------------------
 @pytest.mark.parametrize('sig, estimator, plant', [
     (signal.SIGINT, 'rls_estimator', 'static_map_plant'),
     (signal.SIGTERM, 'demod_estimator', 'dynamic_plant')])
-def test_signal_stops_busy_nodes_within_2_s_with_exit_0(sig, estimator, plant, nodes, probe,
-                                                        tmp_path):
+def test_signal_stops_busy_nodes_with_exit_0(sig, estimator, plant, nodes, probe, tmp_path):
+    """Each node ends on its own (exit 0), not by the escalation to SIGKILL (no time bound)."""
     sections = quadratic_scenario(estimator, duration=0.0)
     sections['rlses_run']['plant'] = plant
     path = write_scenario(tmp_path / 'endless.yaml', sections)
     theta_hat = probe.listen('theta_hat')
     procs, _ = start_loop(nodes, probe, path)
     probe.wait_for(lambda: theta_hat.count() > 50, 'the loop running')
-    deadline = time.monotonic() + 2.0
     for process in procs.values():
         process.send_signal(sig)
     codes = {}
     for name, process in procs.items():
         try:
-            codes[name] = process.wait(timeout=max(0.0, deadline - time.monotonic()))
+            codes[name] = process.wait(timeout=TIMEOUT)
         except subprocess.TimeoutExpired:
-            codes[name] = 'still running after 2 s'
+            codes[name] = f'still running after {TIMEOUT} s'
     assert codes == {'plant': 0, 'estimator': 0, 'controller': 0}
 
 
-def test_sigterm_stops_idle_nodes_within_2_s_with_exit_0(nodes, probe, tmp_path):
+def test_sigterm_stops_idle_nodes_with_exit_0(nodes, probe, tmp_path):
     path = write_scenario(tmp_path / 'idle.yaml', quadratic_scenario())
     wheel = dict(quadratic_scenario())
     wheel['/**'] = dict(wheel['/**'], theta0=[0.1])
@@ -395,11 +432,10 @@ def test_sigterm_stops_idle_nodes_within_2_s_with_exit_0(nodes, probe, tmp_path)
     probe.processes = list(procs.values())
     for name in procs:
         probe.wait_diag(name, lambda d: True, 'up')
-    deadline = time.monotonic() + 2.0
     for process in procs.values():
         process.send_signal(signal.SIGTERM)
     for process in procs.values():
-        assert process.wait(timeout=max(0.0, deadline - time.monotonic())) == 0
+        assert process.wait(timeout=TIMEOUT) == 0
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

@@ -133,11 +133,19 @@ class ControllerNode(ESNode):
 
     # -- lockstep -------------------------------------------------------------------------
     def start_callback(self):
-        """Publish step 0 once enough subscribers matched ``theta``."""
+        """
+        Publish step 0 once enough subscribers matched ``theta``.
+
+        Not if the node already took gradients (a controller restarted in a running loop
+        receives the history while it waits for its readers): its steps are published as
+        it integrates them, and a step 0 now would carry the theta_hat of a later step.
+        """
         if self.theta_pub.get_subscription_count() < self.p['wait_for_subscribers'] or \
                 not self.gate.is_open():
             return
         self.start_timer.cancel()
+        if self.integrated or self.step:
+            return                  # restarted: caught up on the history already
         self.publish(0, 0.0)
 
     def gradient_callback(self, data):
@@ -301,6 +309,8 @@ class ControllerNode(ESNode):
                'saturated': ','.join(str(int(s)) for s in self.core.saturated),
                'theta_hat': np.array2string(self.core.theta_hat, precision=6),
                'finished': str(self.finished).lower()}
+        if self.mode == 'lockstep':                 # the wait for step 0's readers is over
+            out['started'] = str(self.start_timer.is_canceled()).lower()
         if self.mode == 'realtime':
             out['gradient_stale'] = str(self.latest is None or self.stale).lower()
             if self.latest is not None:
