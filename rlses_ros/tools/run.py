@@ -219,6 +219,7 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
             loop = RunWatch(monitor, procs, mode, pp.get('stall_timeout', 0.0), step_node)
             last_print = 0.0
             final_seen = None
+            recorder_counts, recorder_moved = None, t_start
             limit = timeout if timeout is not None else (
                 (pp['duration'] or 1e9) * (1.5 if realtime else 20) + 60)
             while not interrupted:
@@ -231,8 +232,13 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
                 if final_seen is None and (monitor.final_stamp is not None or (
                         realtime and _diag(monitor, step_node, 'finished') == 'true')):
                     final_seen = now                   # (real time, volatile: may be missed)
-                if final_seen is not None and _complete(monitor, realtime, recorded,
-                                                        now - final_seen, own):
+                with monitor.lock:
+                    counts = dict(monitor.recorded)
+                if counts != recorder_counts:
+                    recorder_counts, recorder_moved = counts, now
+                if final_seen is not None and _complete(
+                        monitor, realtime, recorded, now - final_seen, own,
+                        now - max(final_seen, recorder_moved)):
                     break
                 if now - t_start > limit:
                     raise RunFailure(f'run did not finish within {limit:.0f} s '
@@ -267,7 +273,7 @@ def _diag(monitor, node, key):
         return monitor.diagnostics.get(node, {}).get(key)
 
 
-def _complete(monitor, realtime, recorded, since, own=False):
+def _complete(monitor, realtime, recorded, since, own=False, stale=None):
     """
     Return True once a run whose plant reported its last step ``since`` s ago is complete.
 
@@ -276,7 +282,10 @@ def _complete(monitor, realtime, recorded, since, own=False):
     controller has stopped (its 'final' theta_hat, the plant's last step), and the recorder
     has every plant step and every theta_hat the monitor saw (the other nodes publish at
     their own rates); against your own system (``own``) the steps are those of ``y``.  A
-    late DDS match is given :data:`_GRACE` s (the recorder twice that, then the run stops anyway).
+    late DDS match is given :data:`_GRACE` s.  The recorder may lag behind the loop (a
+    flood it reads and drops, a loaded machine): the run waits as long as its counts grow
+    (``stale``: s since they last changed) and fails (:class:`RunFailure`, exit 1, the
+    record holds what it got) once they stood still for twice :data:`_GRACE` s.
     """
     steps = len(monitor.state)
     if realtime:
@@ -292,10 +301,11 @@ def _complete(monitor, realtime, recorded, since, own=False):
         wanted = dict.fromkeys(('y', 'theta', 'theta_hat', 'dither', 'gradient',
                                 'plant_state', 'clock'), steps)
     done = all(monitor.recorded.get(t, 0) >= n for t, n in wanted.items() if t in recorded)
-    if not done and since > 2 * _GRACE:
-        sys.stderr.write('rlses run: the recorder did not report every step within '
-                         f'{2 * _GRACE:.0f} s; stopping anyway\n')
-        return True
+    if not done and (since if stale is None else stale) > 2 * _GRACE:
+        short = ', '.join(f'{t} {monitor.recorded.get(t, 0)}/{n}' for t, n in wanted.items()
+                          if t in recorded and monitor.recorded.get(t, 0) < n)
+        raise RunFailure(f'the record is incomplete: the recorder stood still for '
+                         f'{2 * _GRACE:.0f} s with {short} (it keeps what it got)')
     return done
 
 
