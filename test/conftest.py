@@ -226,6 +226,12 @@ class Probe(RunMonitor):
         with self.lock:
             return dict(self.diagnostics.get(node, {}))
 
+    def level_of(self, node):
+        """Level of the latest /diagnostics status of ``node`` (0 OK .. 2 ERROR), or None."""
+        with self.lock:
+            level = self.diagnostics_levels.get(node)
+        return None if level is None else level[0]
+
     def diagnostics_stamp(self, node):
         """Header stamp (ns) of the latest /diagnostics of ``node``, or None."""
         with self.lock:

@@ -202,6 +202,26 @@ print(group.exit_codes['sleeper'])
 """
 
 
+IGNORED_IN_A_THREAD = """
+import signal, sys, threading, time
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+from rlses_ros.tools.procs import NodeGroup, ros_env
+codes = {}
+def work():                       # (only the main thread can swap handlers before a fork)
+    with NodeGroup(ros_env(), log_dir=sys.argv[1], timeout=5.0) as group:
+        sleeper = group.start('sleeper', ['sleep', '600'])
+        deadline = time.monotonic() + 60
+        while not open(f'/proc/{sleeper.pid}/cmdline', 'rb').read().startswith(b'sleep'):
+            assert time.monotonic() < deadline, 'sleep never started'
+            time.sleep(0.01)      # (polls a condition: the exec of sleep)
+    codes.update(group.exit_codes)
+thread = threading.Thread(target=work)
+thread.start()
+thread.join()
+print(codes['sleeper'])
+"""
+
+
 def test_processes_start_with_default_signals_when_sigint_is_ignored(tmp_path):
     """A process started while SIGINT is ignored still ends on the SIGINT of stop_all."""
     done = subprocess.run([sys.executable, '-c', IGNORED, str(tmp_path)],
@@ -209,3 +229,11 @@ def test_processes_start_with_default_signals_when_sigint_is_ignored(tmp_path):
     assert done.returncode == 0, done.stderr
     assert int(done.stdout) == -signal.SIGINT
     assert Path(tmp_path, 'sleeper.log').exists()
+
+
+def test_processes_started_from_a_thread_get_default_signals_too(tmp_path):
+    """From a thread the handler swap is impossible: tools/child.py resets them before exec."""
+    done = subprocess.run([sys.executable, '-c', IGNORED_IN_A_THREAD, str(tmp_path)],
+                          capture_output=True, text=True, timeout=TIMEOUT)
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout) == -signal.SIGINT

@@ -128,8 +128,16 @@ def test_stamps_far_ahead_are_dropped_before_they_are_buffered(nodes, probe, tmp
 
 
 # -- (3) a loop that cannot freeze silently ----------------------------------------------------
-def test_a_stalled_loop_ends_the_run_naming_the_stalled_node(nodes, probe, spawn_piped,
-                                                             ros_env, tmp_path):
+@pytest.mark.parametrize('stopped', [('rls_estimator',),
+                                     ('rls_estimator', 'es_controller', 'static_map_plant')])
+def test_a_stalled_loop_ends_the_run_naming_the_stalled_node(stopped, nodes, probe,
+                                                             spawn_piped, ros_env, tmp_path):
+    """
+    Stop the estimator: the run ends with exit 1 naming it.
+
+    Alone, the other nodes' stall detectors report it (or the run's own watch does, first);
+    with every node stopped nothing reports, and the run's watch (no new step) alone ends it.
+    """
     path = write_scenario(tmp_path / 'endless.yaml', quadratic_scenario(
         duration=0.0, common={'stall_timeout': 2.0}))
     theta_hat = probe.listen('/st/theta_hat')
@@ -137,15 +145,51 @@ def test_a_stalled_loop_ends_the_run_naming_the_stalled_node(nodes, probe, spawn
         'run', path, '--namespace', '/st', '--quiet', '--no-record',
         '--domain-id', ros_env['ROS_DOMAIN_ID']])
     probe.wait_for(lambda: theta_hat.count() > 50, 'the loop running')
-    estimator = [pid for pid in descendants(run.pid)
-                 if 'rls_estimator' in Path(f'/proc/{pid}/cmdline').read_text()]
-    assert len(estimator) == 1
-    os.kill(estimator[0], signal.SIGSTOP)         # (SIGKILL at the end still ends it)
+    pids = {name: [pid for pid in descendants(run.pid)
+                   if name in Path(f'/proc/{pid}/cmdline').read_text()] for name in stopped}
+    assert all(len(p) == 1 for p in pids.values()), pids
+    for (pid,) in pids.values():
+        os.kill(pid, signal.SIGSTOP)              # (SIGKILL at the end still ends it)
     out, err = run.communicate(timeout=TIMEOUT)
     lines = err.decode().strip().splitlines()
     assert run.returncode == 1 and len(lines) == 1, err
-    assert 'estimator is stalled' in lines[0], lines
-    assert 'reports ERROR: stalled' in lines[0] or 'no new step' in lines[0], lines
+    assert 'is stalled' in lines[0], lines
+    if len(stopped) == 1:
+        assert 'estimator is stalled' in lines[0], lines
+        assert 'reports ERROR: stalled' in lines[0] or 'no new step' in lines[0], lines
+    else:
+        assert 'no new step' in lines[0], lines
+
+
+def test_every_loop_node_reports_its_own_stall_and_its_recovery(nodes, probe, tmp_path):
+    """
+    The stall detector of each node, without ``rlses run``: stop the estimator.
+
+    The controller (waiting for a gradient) and the plant (waiting for theta) each report
+    ERROR ``stalled`` on /diagnostics, naming what they wait for; once the estimator goes
+    on, both report the loop moving again (the stall counted, no longer current).
+    """
+    from conftest import start_loop
+    path = write_scenario(tmp_path / 'endless.yaml', quadratic_scenario(
+        duration=0.0, common={'stall_timeout': 1.0}))
+    state = probe.listen('plant_state')
+    procs, _ = start_loop(nodes, probe, path)
+    probe.wait_for(lambda: state.count() > 50, 'the loop running')
+    procs['estimator'].send_signal(signal.SIGSTOP)
+    try:
+        controller = probe.wait_diag('controller', lambda d: 'stalled' in d, 'a stall')
+        plant = probe.wait_diag('plant', lambda d: 'stalled' in d, 'a stall')
+        assert 'waiting for the gradient of t =' in controller['stalled'], controller
+        assert 'waiting for theta of t =' in plant['stalled'], plant
+        assert probe.level_of('controller') == 2 and probe.level_of('plant') == 2
+    finally:
+        procs['estimator'].send_signal(signal.SIGCONT)
+    steps = state.count()
+    probe.wait_for(lambda: state.count() > steps + 50, 'the loop moving again')
+    for node in ('controller', 'plant'):
+        diag = probe.wait_diag(node, lambda d: 'stalled' not in d, 'the stall over')
+        assert diag['stall_count'] == '1', (node, diag)
+        assert probe.level_of(node) < 2, node
 
 
 def test_the_estimator_holds_its_last_output_on_a_dropped_input(nodes, probe, tmp_path):
