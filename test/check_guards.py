@@ -76,7 +76,7 @@ CASES = [
     ('no second step 0 after a restart', 'rlses_ros/nodes/controller.py',
      '        if self.integrated or self.step:\n',
      '        if False:\n',
-     'test/test_hardening.py'
+     'test/test_outsiders.py'
      '::test_a_restarted_controller_whose_readers_match_late_sends_no_second_step_0'),
     ('controller resumes', 'rlses_ros/nodes/controller.py',
      '            self.resume(ns)\n',

@@ -258,3 +258,43 @@ def test_a_controller_restarted_after_the_history_resumes_at_the_loops_step(
     resumed = int(diag['resumed_at_step'])       # the oldest gradient kept (about 2000 back)
     assert kill_at - 2000 <= resumed <= kill_at - 1000, resumed
     assert all(math.isfinite(v[0]) for v in state.values())
+
+
+def test_a_restarted_controller_whose_readers_match_late_sends_no_second_step_0(
+        nodes, probe, tmp_path):
+    """
+    The history of ``gradient`` reaches a restarted controller before its readers match.
+
+    Its step 0 (held by ``wait_for_subscribers``) must then not go out: it would carry the
+    theta_hat of the step it caught up to, stamped 0 (seen once under load).  The probe
+    adds the missing reader only once the controller has integrated the history.
+    """
+    from test_hardening import assert_consistent, Relay
+    from conftest import start_loop
+    sections = quadratic_scenario(noise_sigma=0.01, seed=5, duration=8.0)
+    path = write_scenario(tmp_path / 'restart.yaml', sections)
+    relay = Relay(probe, 'theta', 100)
+    procs, cmds = start_loop(nodes, probe, path, remaps={'plant': ['theta:=theta_relay']})
+    probe.wait_for(lambda: relay.held, 'theta of step 100 held')
+    procs['controller'].send_signal(signal.SIGKILL)
+    procs['controller'].wait(timeout=TIMEOUT)
+    first = len(relay.stream.messages)
+    late = list(cmds['controller'])             # its readers now + one more (the probe's)
+    params = late.index('--params-file', late.index('--params-file') + 1) + 1
+    text = Path(late[params]).read_text()
+    assert 'wait_for_subscribers: 2' in text, text
+    Path(late[params]).write_text(text.replace('wait_for_subscribers: 2',
+                                               'wait_for_subscribers: 3'))
+    probe.processes = [procs['plant'], procs['estimator'], nodes.start('controller_2', late)]
+    probe.wait_diag('controller', lambda d: d.get('started') == 'false' and   # (the new one)
+                    int(d.get('step', 0)) >= 99, 'the history taken, step 0 still held')
+    extra = probe.listen('theta')                              # the second reader of theta
+    probe.wait_diag('controller', lambda d: d.get('started') == 'true', 'step 0 settled')
+    relay.release()
+    state = probe.listen('plant_state')
+    probe.wait_for(lambda: state.final is not None, 'the run to its end')
+    again = [(ns, v) for ns, v, _ in relay.stream.messages[first:] if ns == 0]
+    assert all(v == relay.stream.by_stamp[0] for _, v in again), again
+    assert_consistent(relay.stream, extra)
+    np.testing.assert_allclose(np.array(relay.stream.values()), simulate(path).theta,
+                               rtol=0, atol=1e-9)
