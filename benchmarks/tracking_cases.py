@@ -118,6 +118,9 @@ CASES = [
         'plant.map=paper_vector', 'plant.tau=0.15'], theta0=[0.1, 0.1], held_out=True,
         note='paper vector map behind tau 0.15'),
     case('H_lag_tau_0.5', 'dynamic', 'lag', ['plant.tau=0.5'], duration=30.0, held_out=True),
+    case('H_lag_tau_0.03', 'dynamic', 'lag', ['plant.tau=0.03'], held_out=True),
+    case('H_lag_tau_0.35', 'dynamic', 'lag', ['plant.tau=0.35'], held_out=True),
+    case('H_lag_tau_0.7', 'dynamic', 'lag', ['plant.tau=0.7'], duration=30.0, held_out=True),
     case('H_lag_quad_tau_0.2', 'dynamic', 'lag', QUAD + [
         'plant.u_star=[0.4]', 'plant.curvature=[50.0]', 'plant.y_star=1.0', 'plant.tau=0.2'],
         theta0=[0.0], held_out=True, note='quadratic c 50 behind tau 0.2'),

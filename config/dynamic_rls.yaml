@@ -13,6 +13,10 @@
 #   remember about a dither period (2.1 s), or the level absorbs the dither signal.
 # - trust_radius 2 dither amplitudes (default 4): the larger steps drive the lag into a
 #   limit cycle around the optimum.
+# Not met with these (or any) settings of this step law: settle <= 5 s for every tau in
+#   [0.02, 1] s not told. The step is taken from the lagged centre, so the error decays at
+#   most at 1/(2 tau) whatever the gain: tau >= 0.65 s cannot settle in 5 s even when told
+#   tau (the bound and the oracle runs: docs/paper_reproduction.md, "Tracking").
 # Measured: docs/paper_reproduction.md.
 /**:
   ros__parameters:
