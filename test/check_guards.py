@@ -10,6 +10,7 @@ collected by pytest (a few minutes a guard on two cores).
 """
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -104,6 +105,18 @@ def main(only):
     return missing
 
 
+def _kill_leftovers(tree):
+    """SIGKILL every process that runs the copy at ``tree`` (its PYTHONPATH says so)."""
+    mark = f'PYTHONPATH={tree}'.encode()
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            with open(f'/proc/{pid}/environ', 'rb') as f:
+                if mark in f.read().split(b'\0') and int(pid) != os.getpid():
+                    os.kill(int(pid), signal.SIGKILL)
+        except (OSError, ValueError):
+            pass
+
+
 def _check(case, only, tree, env, isolated):
     """Run one guard's test with the guard replaced; return 1 if it passed all the same."""
     name, path, old, new, test = case
@@ -122,6 +135,7 @@ def _check(case, only, tree, env, isolated):
     finally:
         with open(path, 'w', encoding='utf-8') as f:
             f.write(text)
+        _kill_leftovers(tree)           # a guard off may leave nodes behind (that is its test)
     lines = done.stdout.splitlines()
     verdict = 'FAILS (guard needed)' if done.returncode else 'PASSES without its guard!'
     summary = [line for line in lines if line.strip()][-1:]
