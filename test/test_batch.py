@@ -33,10 +33,10 @@ FIELDS = ('t', 'y', 'y_true', 'theta', 'theta_hat', 'gradient', 'stamps')
 #: the issue's bound; the cores are written so that a batch row is the single run exactly
 TOL = 1e-12
 #: the components each shipped scenario runs row by row in a batch (no stacked form): the
-#: tracking RLS (the default model of rls_estimator) and the Newton-based ES; every other
-#: shipped scenario stacks every core
-ROW_BY_ROW = {os.path.join('config', f'{study}_{kind}.yaml'): ('estimator',)
-              for study in ('scalar', 'vector', 'dynamic', 'abs') for kind in ('rls', 'newton')}
+#: Newton-based ES; every other shipped scenario (the tracking RLS, the default model of
+#: rls_estimator, too) stacks every core
+ROW_BY_ROW = {os.path.join('config', f'{study}_newton.yaml'): ('estimator',)
+              for study in ('scalar', 'vector', 'dynamic', 'abs')}
 
 
 def single_run(scenario, seed, duration):

@@ -83,6 +83,8 @@ from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive
 from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls_quadratic import HESSIANS, quadratic_layout
+from .rls_tracking_model import LocalQuadraticModel
+from .stacking import matvec, stack_like, vecdot
 
 __all__ = ['TrackingRLSEstimator', 'chi2_quantile', 'LEVEL_PRIOR']
 
@@ -96,7 +98,7 @@ def chi2_quantile(dof, z):
     return q * (1.0 - 2.0 / (9.0 * q) + z * np.sqrt(2.0 / (9.0 * q))) ** 3
 
 
-class TrackingRLSEstimator:
+class TrackingRLSEstimator(LocalQuadraticModel):
     """
     Local quadratic RLS models with a level of their own, change detection and lag models.
 
@@ -129,8 +131,10 @@ class TrackingRLSEstimator:
     lag_selection_memory, noise_memory : float
         Memories (s) of the lag selection score and of the noise estimate.
 
-    It has no stacked form (no ``stack``): the batch simulator runs it row by row
-    (:mod:`rlses_ros.core.batch`; ``row_by_row`` names it).
+    Stacked (:meth:`stack`, :mod:`rlses_ros.core.stacking`), every array below and every
+    parameter gains a leading batch axis, and ``selected``, ``restarts``, ``level_jumps``
+    become arrays per run: the change tests, level jumps, restarts and lag-model selections
+    of the runs act through masks on their own rows, in the code a single run runs.
 
     Attributes
     ----------
@@ -144,6 +148,9 @@ class TrackingRLSEstimator:
     """
 
     model = 'tracking'
+    #: per-run parameters (a batch stacks them; runs of one layout may differ in every one)
+    _PARAMS = ('lam', 'w', 'q_level', 'P0', 'trust_radius', 'gamma', 'w_threshold', 'z0',
+               'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n')
 
     def __init__(self, dimension, sample_time, *, forgetting=0.05, short_forgetting=2.0,
                  level_memory=0.2, gradient_prior=400.0, curvature_prior=0.16,
@@ -168,6 +175,7 @@ class TrackingRLSEstimator:
         self.diag = np.array([i == j for i, j in self.pairs])
         self.pi = np.array([i for i, _ in self.pairs], dtype=int)
         self.pj = np.array([j for _, j in self.pairs], dtype=int)
+        self._cols = 1 + n + np.arange(len(self.pairs))
         beta = check_positive('forgetting', forgetting)
         beta_s = check_positive('short_forgetting', short_forgetting)
         self.lam = np.exp(-np.array([beta, beta_s]) * T)             # lambda_b = e^{-beta_b T}
@@ -205,8 +213,25 @@ class TrackingRLSEstimator:
         self.lam_n = np.exp(-T / check_positive('noise_memory', noise_memory))
         self.rest_motion = 0.05           # dither amplitudes per step: theta_hat at rest
         self.jump_hold = 0.5 / T          # samples after a level jump before the next one
-        self._a = np.ones(n)
+        self._derive()
         self.reset()
+
+    def _derive(self):
+        """Set the parameters in the shapes the update broadcasts them in (batch: (B, 1..))."""
+        batched = hasattr(self, 'batch')
+        col = ((lambda v, k: np.reshape(v, np.shape(v) + (1,) * k)) if batched
+               else (lambda v, k: v))
+        self._rows = np.arange(self.batch) if batched else None
+        self._w_m, self._inv_w_m = col(self.w, 1), col(1.0 / self.w, 1)        # (.., M)
+        self._inv_w_bm, self._q_bm = col(1.0 / self.w, 2), col(self.q_level, 2)  # (.., 2, M)
+        self._p0_level_bm = col(self.P0[..., 0, 0], 2)
+        self._P0_short = (self.P0 / self.lam[..., 1, None, None])[..., None, :, :]
+        self._P0_bm = self.P0[..., None, None, :, :]
+        self._lam_b = self.lam[..., :, None, None, None]
+        self._gamma_m, self._thr_m = col(self.gamma, 1), col(self.w_threshold, 1)
+        self._lam_sel_m, self._lam_n_m = col(self.lam_sel, 1), col(self.lam_n, 1)
+        self._periods_n = col(2.0 * np.asarray(self.identify_periods, dtype=float), 1)
+        self._alpha_m, self._lagged_m = self.alpha[..., :, None], self.lagged[..., :, None]
 
     # -- state --------------------------------------------------------------------------------
     def reset(self):
@@ -228,6 +253,7 @@ class TrackingRLSEstimator:
         self.level_jumps = 0
         self.since_jump = np.full(m, np.inf)          # samples since the last level jump
         self.phi = np.zeros((m, p))
+        self._a = np.ones(n)
         self.first = True
 
     _STATE = ('x', 'P', 'lag_state', 'centre', 'count', 'noise_sums', 'e_prev', 'score',
@@ -251,70 +277,44 @@ class TrackingRLSEstimator:
         if not covariance:
             self.P = P
 
-    # -- the model -------------------------------------------------------------------------------
-    def regressor(self, delta):
-        """Return phi (M, p) = [1, delta, delta_i^2/2 - 1/4 | delta_i delta_j], dither units."""
-        quad = delta[:, self.pi] * delta[:, self.pj]
-        quad = np.where(self.diag, 0.5 * quad - 0.25, quad)
-        return np.concatenate([np.ones((delta.shape[0], 1)), delta, quad], axis=1)
+    def batch_key(self):
+        """Return the layout of this estimator (estimators of equal layout stack)."""
+        return ('TrackingRLSEstimator', self.n, self.sample_time, self.hessian, self.m,
+                self.first)
 
-    def shift_matrices(self, d):
-        r"""Return A (M, p, p), x' = A x for the centre moving by d (M, N), dither units."""
-        m, n, p = self.m, self.n, self.p
-        A = np.broadcast_to(np.eye(p), (m, p, p)).copy()
-        A[:, 0, 1:1 + n] = d                                         # c' += g'd
-        cols = 1 + n + np.arange(len(self.pairs))
-        di, dj = d[:, self.pi], d[:, self.pj]
-        A[:, 0, cols] = np.where(self.diag, 0.5 * di * dj, di * dj)  # c' += d'Hd/2
-        rows = np.arange(m)[:, None]
-        A[rows, 1 + self.pi, cols] = dj                              # g_i' += H_ij d_j
-        A[rows, 1 + self.pj, cols] = np.where(self.diag, dj, di)     # g_j' += H_ji d_i
-        return A
+    @classmethod
+    def stack(cls, estimators):
+        """Return one estimator of B runs (equal :meth:`batch_key`): every row its own."""
+        out = stack_like(estimators, arrays=cls._PARAMS + cls._STATE + ('_a',),
+                         shared=('n', 'sample_time', 'hessian', 'm', 'first'))
+        out.lagged = out.lagged.astype(bool)
+        for name in ('selected', 'restarts', 'level_jumps'):
+            out.__dict__[name] = np.array([getattr(e, name) for e in estimators], dtype=int)
+        out._derive()
+        return out
 
-    def unpack(self, x):
-        """Return (g, H) of coefficients x (..., p), dither units."""
-        n = self.n
-        H = np.zeros(x.shape[:-1] + (n, n))
-        H[..., self.pi, self.pj] = x[..., 1 + n:]
-        H[..., self.pj, self.pi] = x[..., 1 + n:]
-        return x[..., 1:1 + n], H
+    def _pick(self, a):
+        """Return the entries (..., M, ...) -> (...) of the publishing lag model of each run."""
+        return a[self.selected] if self._rows is None else a[self._rows, self.selected]
 
     def noise(self):
-        """Return sigma^2 estimates (M,): (e_k - e_{k-1})^2 / 2 averaged (inf: too few)."""
-        total, weight = self.noise_sums
+        """Return sigma^2 estimates (..., M): (e_k - e_{k-1})^2 / 2 averaged (inf: too few)."""
+        total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
         with np.errstate(divide='ignore', invalid='ignore'):
             return np.where(weight > 3.0, total / weight, np.inf)
-
-    def newton(self, g, H, se=0.0):
-        """
-        Safeguarded Newton step (dither units): uphill, at most trust_radius long.
-
-        Along each eigenvector v of H the step is (v'g) / max(-lam, |g|/R): the Newton step
-        where the curvature is clearly negative, a step of R in the gradient's direction
-        where it is not.  With ``step_significance`` z0 > 0 the latter is taken only while
-        the gradient is more than z0 standard errors ``se`` from 0.
-        """
-        gn = float(np.linalg.norm(g))
-        if gn == 0.0 or not np.all(np.isfinite(H)):
-            return np.zeros(self.n)
-        lam, V = np.linalg.eigh(H)
-        floor = gn / self.trust_radius
-        mag = np.maximum(-lam, floor)                                # -lam, floored
-        step = (V.T @ g) / mag
-        if self.z0 > 0 and not gn > self.z0 * se:
-            step = np.where(-lam >= floor, step, 0.0)                # not on noise alone
-        return V @ step
 
     # -- interface ------------------------------------------------------------------------------
     @property
     def gradient(self):
         """Return the gradient estimate g (theta units) of the publishing model."""
-        return self.unpack(self.x[0, self.selected])[0] / self._a
+        return self.unpack(self._pick(self.x[..., 0, :, :]))[0] / self._a
 
     @property
     def curvature(self):
         """Return the Hessian estimate H (theta units) of the publishing model."""
-        return self.unpack(self.x[0, self.selected])[1] / np.outer(self._a, self._a)
+        a = self._a
+        H = self.unpack(self._pick(self.x[..., 0, :, :]))[1]
+        return H / (a[..., :, None] * a[..., None, :])
 
     @property
     def output(self):
@@ -324,12 +324,13 @@ class TrackingRLSEstimator:
     @property
     def covariance(self):
         """Return P of the publishing long model."""
-        return self.P[0, self.selected]
+        return self._pick(self.P[..., 0, :, :, :])
 
     @property
     def lag(self):
         """Return the time constant (s) of the publishing lag model."""
-        return float(self.lags[self.selected])
+        lag = self._pick(self.lags)
+        return float(lag) if np.ndim(lag) == 0 else lag
 
     def finite(self):
         """Return True if the coefficients and covariances are finite."""
@@ -337,118 +338,143 @@ class TrackingRLSEstimator:
 
     def update(self, t, y, theta, dither):
         """Process step k: y_k, theta_k and its dither sample; return the output (theta units)."""
-        n, m = self.n, self.m
-        theta = np.asarray(theta, dtype=float).reshape(n)
+        theta = np.asarray(theta, dtype=float).reshape(np.shape(self.step))
         a = np.asarray(dither.amplitude, dtype=float)
         if np.any(a <= 0):
             raise ParameterRangeError('dither_amplitude: every entry must be > 0 with model: '
                                       "'tracking' (the dither excites the local model)")
         self._a = a
+        y = np.asarray(y, dtype=float)
+        y_m, y_bm = y[..., None], y[..., None, None]                  # against (.., M), (.., 2, M)
         sign = np.sign(dither.unit)
         flips = (sign != 0) & (self.last_sign != 0) & (sign != self.last_sign)
-        self.half_periods += flips                                    # zero crossings
+        self.half_periods += flips[..., None, :]                      # zero crossings
         self.last_sign = np.where(sign != 0, sign, self.last_sign)
         s = dither.value
-        theta_hat = theta - s
         if self.first:
-            self.lag_state[0] = theta_hat                             # lag filters at rest
-        lagged = self.lagged[:, None]
-        xnow = np.where(lagged, self.lag_state[0], theta)             # lag[theta]_k
-        snow = np.where(lagged, self.lag_state[1], s)                 # lag[S]_k
-        self.lag_state[0] += self.alpha[:, None] * (theta - self.lag_state[0])
-        self.lag_state[1] += self.alpha[:, None] * (s - self.lag_state[1])
+            self.lag_state[..., 0, :, :] = (theta - s)[..., None, :]  # lag filters at rest
+        lagged, alpha, lx, ls = self._lagged_m, self._alpha_m, *np.moveaxis(self.lag_state, -3, 0)
+        th, s_m = theta[..., None, :], s[..., None, :]
+        xnow = np.where(lagged, lx, th)                               # lag[theta]_k
+        snow = np.where(lagged, ls, s_m)                              # lag[S]_k
+        lx += alpha * (th - lx)                                       # (views of lag_state)
+        ls += alpha * (s_m - ls)
         centre = xnow - snow                                          # lag[theta_hat]_k
-        moved = np.zeros(m)
+        a_m = a[..., None, :]
+        moved = np.zeros(self.score.shape)
         if not self.first:
-            d = (centre - self.centre) / a                            # move, dither units
-            moved = np.linalg.norm(d, axis=1)
-            if np.any(moved > 0):
-                A = self.shift_matrices(d)
-                self.x = np.einsum('mij,bmj->bmi', A, self.x)         # h <- A h
-                self.P = A @ self.P @ np.swapaxes(A, -1, -2)          # P <- A P A'
-                if self.gamma > 0:
-                    self.P *= np.exp(self.gamma * moved)[None, :, None, None]
+            d = (centre - self.centre) / a_m                          # move, dither units
+            moved = np.sqrt(vecdot(d, d))
+            shift = moved > 0
+            if np.any(shift):
+                A = self.shift_matrices(d)[..., None, :, :, :]        # (.., 1, M, p, p)
+                x = matvec(A, self.x)                                 # h <- A h
+                P = np.matmul(np.matmul(A, self.P), np.swapaxes(A, -1, -2))   # P <- A P A'
+                P = P * np.exp(self._gamma_m * moved)[..., None, :, None, None]
+                self.x = np.where(shift[..., None, :, None], x, self.x)   # models that stayed
+                self.P = np.where(shift[..., None, :, None, None], P, self.P)   # keep theirs
         self.centre = centre
-        self.phi = phi = self.regressor(snow / a)
+        self.phi = phi = self.regressor(snow / a_m)
         if self.first:
-            self.x[..., 0] = y                                        # level prior: y_0
+            self.x[..., 0] = y_bm                                     # level prior: y_0
             self.first = False
-        Pb = self.P / self.lam[:, None, None, None]                   # P / lambda
-        Pb[..., 0, 0] += self.q_level                                 # level random walk
-        e = y - np.einsum('bmi,mi->bm', self.x, phi)                  # e = y - phi'h
+        Pb = self.P / self._lam_b                                     # P / lambda
+        Pb[..., 0, 0] += self._q_bm                                   # level random walk
+        phi_b = phi[..., None, :, :]
+        e = y_bm - vecdot(self.x, phi_b)                              # e = y - phi'h
         sig_prev = self.noise()
-        s_l = 1.0 / self.w + np.einsum('mi,mij,mj->m', phi, Pb[0], phi)
+        Pphi = matvec(Pb, phi_b)
+        s_l = self._inv_w_m + vecdot(Pphi[..., 0, :, :], phi)
         jump = (np.isfinite(sig_prev) & (moved <= self.rest_motion) & (self.count > self.p + 1)
                 & (self.since_jump > self.jump_hold)
-                & (e[0] ** 2 > 25.0 * sig_prev * self.w * s_l))
+                & (e[..., 0, :] ** 2 > 25.0 * sig_prev * self._w_m * s_l))
         self.since_jump = np.where(jump, 0.0, self.since_jump + 1.0)
         if np.any(jump):                                              # |e| > 5 sigma: let the
-            Pb[:, jump, 0, 0] += self.P0[0, 0]                        # level jump at once, and
-            Pb[1, jump] = self.P0 / self.lam[1]                       # the short twin refit
-            self.x[1, jump] = self.x[0, jump]                         # from here on
-            self.level_jumps += int(np.sum(jump))
-        Pphi = np.einsum('bmij,mj->bmi', Pb, phi)
-        K = Pphi / (1.0 / self.w + np.einsum('bmi,mi->bm', Pphi, phi))[..., None]
+            Pb[..., 0, 0] = np.where(jump[..., None, :], Pb[..., 0, 0] + self._p0_level_bm,
+                                     Pb[..., 0, 0])                   # level jump at once, and
+            Pb[..., 1, :, :, :] = np.where(jump[..., None, None], self._P0_short,
+                                           Pb[..., 1, :, :, :])       # the short twin refit
+            self.x[..., 1, :, :] = np.where(jump[..., None], self.x[..., 0, :, :],
+                                            self.x[..., 1, :, :])     # from here on
+            self.level_jumps = _int(self.level_jumps + np.sum(jump, axis=-1))
+            Pphi = matvec(Pb, phi_b)
+        K = Pphi / (self._inv_w_bm + vecdot(Pphi, phi_b))[..., None]
         self.x = self.x + K * e[..., None]                            # h += K e
         P = Pb - K[..., :, None] * Pphi[..., None, :]                 # P -= K phi'P
         self.P = 0.5 * (P + np.swapaxes(P, -1, -2))
-        self.count += 1.0
-        self._noise(e[0])
-        self.score = self.lam_sel * self.score + e[0] * e[0]
-        floor = (1e-6 * (1.0 + abs(y))) ** 2                         # resolution of the fit
+        self.count = self.count + 1.0
+        self._noise(e[..., 0, :], sig_prev)
+        self.score = self._lam_sel_m * self.score + e[..., 0, :] * e[..., 0, :]
+        floor = (1e-6 * (1.0 + np.abs(y_m))) ** 2                     # resolution of the fit
         sig2 = np.maximum(self.noise(), floor)
-        self._detect(y, sig2, moved)
-        self.selected = k = int(np.argmin(self.score))
-        self.step = self._step(k, sig2[k]) * a                        # theta units
+        self._detect(y_bm, sig2, moved)
+        self.selected = _int(np.argmin(self.score, axis=-1))
+        self.step = self._step(sig2) * a                              # theta units
         return self.step.copy()
 
-    def _noise(self, e):
-        """Update the difference-based noise estimate with the long models' errors e (M,)."""
+    def _noise(self, e, prev):
+        """Update the difference-based noise estimate with the long models' errors e (.., M)."""
         ready = (self.count > self.p + 1) & np.isfinite(self.e_prev)
         d2 = 0.5 * (e - np.where(ready, self.e_prev, 0.0)) ** 2      # (e_k - e_{k-1})^2 / 2
-        prev = self.noise()
         d2 = np.where(np.isfinite(prev), np.minimum(d2, 25.0 * prev), d2)   # robust
-        total, weight = self.noise_sums
-        self.noise_sums = np.where(ready, [self.lam_n * total + d2, self.lam_n * weight + 1.0],
-                                   self.noise_sums)
+        total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
+        new = np.stack([self._lam_n_m * total + d2, self._lam_n_m * weight + 1.0], axis=-2)
+        self.noise_sums = np.where(ready[..., None, :], new, self.noise_sums)
         self.e_prev = e.copy()
 
-    def _detect(self, y, sig2, moved):
+    def _detect(self, y_bm, sig2, moved):
         """Wald test of the twins' gradients while theta_hat rests; restart on a change."""
         n = self.n
-        for k in range(self.m):
-            if (not np.isfinite(sig2[k]) or moved[k] > self.rest_motion
-                    or self.count[k] <= self.p + 1):
-                continue
-            delta = self.x[1, k, 1:1 + n] - self.x[0, k, 1:1 + n]
-            C = sig2[k] * self.w * self.P[1, k, 1:1 + n, 1:1 + n]
-            try:
-                W = float(delta @ np.linalg.solve(C, delta))
-            except np.linalg.LinAlgError:
-                continue
-            if W > self.w_threshold:
-                self.restarts += 1
-                self.x[:, k] = 0.0                                   # a fresh start here:
-                self.x[:, k, 0] = y                                  # level prior y_k
-                self.P[:, k] = self.P0
-                self.count[k] = 0.0
-                self.half_periods[k] = 0.0
+        test = np.isfinite(sig2) & (moved <= self.rest_motion) & (self.count > self.p + 1)
+        if not np.any(test):
+            return
+        delta = self.x[..., 1, :, 1:1 + n] - self.x[..., 0, :, 1:1 + n]
+        C = (sig2 * self._w_m)[..., None, None] * self.P[..., 1, :, 1:1 + n, 1:1 + n]
+        C = np.where(test[..., None, None], C, np.eye(n))             # (models not tested)
+        try:
+            solved = np.linalg.solve(C, delta[..., None])[..., 0]
+        except np.linalg.LinAlgError:                                 # one by one: a singular
+            solved = np.zeros(delta.shape)                            # C is not tested
+            for i in zip(*np.nonzero(test)):
+                try:
+                    solved[i] = np.linalg.solve(C[i], delta[i][:, None])[:, 0]
+                except np.linalg.LinAlgError:
+                    test[i] = False
+        change = test & (vecdot(delta, solved) > self._thr_m)
+        if np.any(change):
+            self.restarts = _int(self.restarts + np.sum(change, axis=-1))
+            fresh = np.zeros(self.x.shape)                            # a fresh start here:
+            fresh[..., 0] = y_bm                                      # level prior y_k
+            self.x = np.where(change[..., None, :, None], fresh, self.x)
+            self.P = np.where(change[..., None, :, None, None], self._P0_bm, self.P)
+            self.count = np.where(change, 0.0, self.count)
+            self.half_periods = np.where(change[..., None], 0.0, self.half_periods)
 
-    def _step(self, k, sig2):
-        """Return the step (dither units) of lag model k (nothing before it is identified)."""
-        if np.any(self.half_periods[k] < 2 * self.identify_periods):
-            return np.zeros(self.n)                                   # not a dither period yet
-        g, H = self.unpack(self.x[0, k])
+    def _step(self, sig2):
+        """Return the step (dither units) of the publishing lag models (0 before identified)."""
+        n = self.n
+        idle = np.any(self._pick(self.half_periods) < self._periods_n, axis=-1)
+        g, H = self.unpack(self._pick(self.x[..., 0, :, :]))
         se = 0.0
-        if self.z0 > 0:
-            if not np.isfinite(sig2):
-                return np.zeros(self.n)
-            gn = float(np.linalg.norm(g))
-            u = g / gn if gn > 0 else np.zeros(self.n)
-            se = float(np.sqrt(max(sig2 * self.w * (
-                u @ self.P[0, k, 1:1 + self.n, 1:1 + self.n] @ u), 0.0)))
-        return self.newton(g, H, se)
+        if np.any(self.z0 > 0):
+            s2 = self._pick(sig2)
+            known = np.isfinite(s2)
+            idle = idle | ((self.z0 > 0) & ~known)
+            s2 = np.where(known, s2, 0.0)                             # (idle there)
+            gn = np.sqrt(vecdot(g, g))[..., None]
+            with np.errstate(divide='ignore', invalid='ignore'):
+                u = np.where(gn > 0, g / gn, 0.0)
+            Pgg = self._pick(self.P[..., 0, :, :, :])[..., 1:1 + n, 1:1 + n]
+            se = np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(Pgg, u)), 0.0))
+        if np.ndim(idle) == 0:
+            return np.zeros(n) if idle else self.newton(g, H, se)     # not a dither period yet
+        return np.where(idle[..., None], 0.0, self.newton(g, H, se))
 
     def __repr__(self):
-        return (f'TrackingRLSEstimator(n={self.n}, lags={self.lags.tolist()}, '
+        return (f'TrackingRLSEstimator(n={self.n}, lags={np.asarray(self.lags).tolist()}, '
                 f'selected={self.selected}, restarts={self.restarts})')
+
+
+def _int(value):
+    """Return a 0-d count or index as int (one run), an array unchanged (a batch)."""
+    return int(value) if np.ndim(value) == 0 else value
