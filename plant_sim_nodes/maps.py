@@ -213,14 +213,28 @@ def _user_map(name, function):
                     lambda u, t, p: function(u, t), optimum, check)
 
 
+_entries = {}
+
+
+def _map_entries():
+    """Return {name: entry point} of the maps, read once per process (as the registry does)."""
+    if MAP_GROUP not in _entries:
+        found = {}
+        for entry in importlib.metadata.entry_points(group=MAP_GROUP):
+            found.setdefault(entry.name, entry)
+        _entries[MAP_GROUP] = found      # (each lookup reads every installed package's
+    return _entries[MAP_GROUP]           # metadata: as long as a short offline run)
+
+
 def available_maps():
     """Return the names of every registered map (entry point group ``rlses_ros.maps``)."""
-    return tuple(sorted({e.name for e in importlib.metadata.entry_points(group=MAP_GROUP)}))
+    return tuple(sorted(_map_entries()))
 
 
 def load_map(name):
     """Return the MapModel registered as ``name``; an unknown name lists the known ones."""
-    for entry in importlib.metadata.entry_points(group=MAP_GROUP, name=name):
+    entry = _map_entries().get(name)
+    if entry is not None:
         value = entry.load()
         if isinstance(value, MapModel):
             return value

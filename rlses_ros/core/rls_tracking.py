@@ -232,6 +232,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self._lam_sel_m, self._lam_n_m = col(self.lam_sel, 1), col(self.lam_n, 1)
         self._periods_n = col(2.0 * np.asarray(self.identify_periods, dtype=float), 1)
         self._alpha_m, self._lagged_m = self.alpha[..., :, None], self.lagged[..., :, None]
+        self._significance = bool(np.any(self.z0 > 0))
 
     # -- state --------------------------------------------------------------------------------
     def reset(self):
@@ -300,8 +301,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     def noise(self):
         """Return sigma^2 estimates (..., M): (e_k - e_{k-1})^2 / 2 averaged (inf: too few)."""
         total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
-        with np.errstate(divide='ignore', invalid='ignore'):
-            return np.where(weight > 3.0, total / weight, np.inf)
+        return np.divide(total, weight, out=np.full(total.shape, np.inf), where=weight > 3.0)
 
     # -- interface ------------------------------------------------------------------------------
     @property
@@ -340,7 +340,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         """Process step k: y_k, theta_k and its dither sample; return the output (theta units)."""
         theta = np.asarray(theta, dtype=float).reshape(np.shape(self.step))
         a = np.asarray(dither.amplitude, dtype=float)
-        if np.any(a <= 0):
+        if (a <= 0).any():
             raise ParameterRangeError('dither_amplitude: every entry must be > 0 with model: '
                                       "'tracking' (the dither excites the local model)")
         self._a = a
@@ -353,7 +353,8 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         s = dither.value
         if self.first:
             self.lag_state[..., 0, :, :] = (theta - s)[..., None, :]  # lag filters at rest
-        lagged, alpha, lx, ls = self._lagged_m, self._alpha_m, *np.moveaxis(self.lag_state, -3, 0)
+        lagged, alpha = self._lagged_m, self._alpha_m
+        lx, ls = self.lag_state[..., 0, :, :], self.lag_state[..., 1, :, :]
         th, s_m = theta[..., None, :], s[..., None, :]
         xnow = np.where(lagged, lx, th)                               # lag[theta]_k
         snow = np.where(lagged, ls, s_m)                              # lag[S]_k
@@ -366,7 +367,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
             d = (centre - self.centre) / a_m                          # move, dither units
             moved = np.sqrt(vecdot(d, d))
             shift = moved > 0
-            if np.any(shift):
+            if shift.any():
                 A = self.shift_matrices(d)[..., None, :, :, :]        # (.., 1, M, p, p)
                 x = matvec(A, self.x)                                 # h <- A h
                 P = np.matmul(np.matmul(A, self.P), np.swapaxes(A, -1, -2))   # P <- A P A'
@@ -389,7 +390,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
                 & (self.since_jump > self.jump_hold)
                 & (e[..., 0, :] ** 2 > 25.0 * sig_prev * self._w_m * s_l))
         self.since_jump = np.where(jump, 0.0, self.since_jump + 1.0)
-        if np.any(jump):                                              # |e| > 5 sigma: let the
+        if jump.any():                                                # |e| > 5 sigma: let the
             Pb[..., 0, 0] = np.where(jump[..., None, :], Pb[..., 0, 0] + self._p0_level_bm,
                                      Pb[..., 0, 0])                   # level jump at once, and
             Pb[..., 1, :, :, :] = np.where(jump[..., None, None], self._P0_short,
@@ -426,7 +427,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         """Wald test of the twins' gradients while theta_hat rests; restart on a change."""
         n = self.n
         test = np.isfinite(sig2) & (moved <= self.rest_motion) & (self.count > self.p + 1)
-        if not np.any(test):
+        if not test.any():
             return
         delta = self.x[..., 1, :, 1:1 + n] - self.x[..., 0, :, 1:1 + n]
         C = (sig2 * self._w_m)[..., None, None] * self.P[..., 1, :, 1:1 + n, 1:1 + n]
@@ -441,7 +442,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
                 except np.linalg.LinAlgError:
                     test[i] = False
         change = test & (vecdot(delta, solved) > self._thr_m)
-        if np.any(change):
+        if change.any():
             self.restarts = _int(self.restarts + np.sum(change, axis=-1))
             fresh = np.zeros(self.x.shape)                            # a fresh start here:
             fresh[..., 0] = y_bm                                      # level prior y_k
@@ -453,10 +454,10 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     def _step(self, sig2):
         """Return the step (dither units) of the publishing lag models (0 before identified)."""
         n = self.n
-        idle = np.any(self._pick(self.half_periods) < self._periods_n, axis=-1)
+        idle = (self._pick(self.half_periods) < self._periods_n).any(axis=-1)
         g, H = self.unpack(self._pick(self.x[..., 0, :, :]))
         se = 0.0
-        if np.any(self.z0 > 0):
+        if self._significance:
             s2 = self._pick(sig2)
             known = np.isfinite(s2)
             idle = idle | ((self.z0 > 0) & ~known)

@@ -20,7 +20,8 @@ class LocalQuadraticModel:
     The model's algebra, a mixin of :class:`~rlses_ros.core.rls_tracking.TrackingRLSEstimator`.
 
     It uses ``n``, ``p``, the curvature pairs ``pi``, ``pj``, ``diag`` and their coefficient
-    columns ``_cols``, ``trust_radius`` and ``step_significance`` ``z0``.
+    columns ``_cols``, ``trust_radius``, ``step_significance`` ``z0`` and ``_significance``
+    (whether z0 > 0 in any run).
     """
 
     def regressor(self, delta):
@@ -59,18 +60,19 @@ class LocalQuadraticModel:
         the gradient is more than z0 standard errors ``se`` from 0.
         """
         gn = np.sqrt(vecdot(g, g))
-        idle = (gn == 0.0) | ~np.all(np.isfinite(H), axis=(-2, -1))
+        idle = (gn == 0.0) | ~np.isfinite(H).all(axis=(-2, -1))
         if np.ndim(idle) == 0:
             if idle:
                 return np.zeros(self.n)
-        elif np.any(idle):
+        elif idle.any():
             H = np.where(idle[..., None, None], 0.0, H)              # (rows left at rest)
         lam, V = np.linalg.eigh(H)
         floor = (gn / self.trust_radius)[..., None]
         mag = np.maximum(-lam, floor)                                # -lam, floored
         step = matvec(np.swapaxes(V, -1, -2), g) / mag
-        weak = (self.z0 > 0) & ~(gn > self.z0 * se)
-        if np.any(weak):
-            step = np.where(weak[..., None] & ~(-lam >= floor), 0.0, step)  # not on noise
+        if self._significance:
+            weak = (self.z0 > 0) & ~(gn > self.z0 * se)
+            if np.any(weak):                                         # not on noise alone
+                step = np.where(weak[..., None] & ~(-lam >= floor), 0.0, step)
         step = matvec(V, step)
         return step if np.ndim(idle) == 0 else np.where(idle[..., None], 0.0, step)
