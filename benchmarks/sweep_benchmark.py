@@ -5,7 +5,7 @@ Throughput of the sweep engines against a bare loop, measured side by side in on
 Usage::
 
     .venv/bin/python benchmarks/sweep_benchmark.py [--runs 96] [--duration 5]
-        [--scenario config/scalar_rls.yaml] [--rounds 3] [--chunk 16]
+        [--scenario config/scalar_rls.yaml] [--rounds 3] [--chunk N]
         [--address HOST:PORT | --no-ray] [--json out.json]
 
 The same runs (``--runs`` seeds of the scenario, ``--duration`` s each) go through:
@@ -17,8 +17,11 @@ The same runs (``--runs`` seeds of the scenario, ``--duration`` s each) go throu
 - ``local 1`` / ``local 2``: the local engine with 1 and 2 worker processes;
 - ``ray``: the Ray engine on a private 2-CPU cluster on loopback (or ``--address``).
 
-Each engine is started and warmed up (one task) before it is timed, so the numbers are
-steady-state throughput; the start-up is printed apart.  ``cores busy`` is the CPU time
+Each engine is started (every local worker started and warmed up, :meth:`LocalEngine.start`)
+and runs two warm-up tasks before it is timed, so the numbers are steady-state throughput;
+the start-up is printed apart.  The tasks are the sweep's own (``--chunk`` 0, the default:
+:func:`~rlses_ros.tools.sweep_plan.chunk_size` of the runs and the engine's workers;
+``tasks here`` runs those of 1 worker).  ``cores busy`` is the CPU time
 of the runs (measured in the workers) over the wall time: the cores the engine kept busy
 (2 workers on a machine that gives them two cores: about 2).  A control measures what the
 machine gives right now: six tasks that only spin for 0.3 s of CPU on 1 and on 2 workers
@@ -44,7 +47,7 @@ from rlses_ros.analysis.metrics import compute_metrics  # noqa: E402
 from rlses_ros.core.scenario import load_scenario  # noqa: E402
 from rlses_ros.core.simulator import simulate  # noqa: E402
 from rlses_ros.tools.engines import LocalEngine, RayEngine  # noqa: E402
-from rlses_ros.tools.sweep import iter_outcomes, make_tasks  # noqa: E402
+from rlses_ros.tools.sweep import iter_outcomes, make_tasks, warm_up  # noqa: E402
 from rlses_ros.tools.sweep_task import Job, run_task  # noqa: E402
 from tables import text_table  # noqa: E402,I100
 
@@ -109,7 +112,8 @@ def main(argv=None):
     ap.add_argument('--runs', type=int, default=96, help='runs per measurement (default 96)')
     ap.add_argument('--duration', type=float, default=5.0, help='s per run (default 5)')
     ap.add_argument('--rounds', type=int, default=3, help='interleaved rounds (default 3)')
-    ap.add_argument('--chunk', type=int, default=16, help='runs per task (default 16)')
+    ap.add_argument('--chunk', type=int, default=0,
+                    help="runs per task (default 0: the sweep's choice for the workers)")
     ap.add_argument('--address', default=None, help='Ray cluster (default: a private one)')
     ap.add_argument('--no-ray', action='store_true', help='leave the Ray engine out')
     ap.add_argument('--json', default='', help='write the numbers to this JSON file')
@@ -117,7 +121,7 @@ def main(argv=None):
     with open(args.scenario, encoding='utf-8') as f:
         text = f.read()
     jobs = jobs_of(text, args.runs, args.duration)
-    tasks = make_tasks(jobs, size=args.chunk)
+    tasks = {w: make_tasks(jobs, size=args.chunk or None, workers=w) for w in (1, 2)}
     warm = make_tasks(jobs_of(text, 2, args.duration), size=1)
     engines, startup = {}, {}
     for name, make in (('local 1', lambda: LocalEngine(1)), ('local 2', lambda: LocalEngine(2)),
@@ -125,7 +129,10 @@ def main(argv=None):
         if name == 'ray' and args.no_ray:
             continue
         engine = make()
-        startup[name] = timed(through, engine, warm)[0]       # start, spawn, import, warm up
+        t0 = time.perf_counter()
+        engine.start(warm_up(jobs))                             # spawn, import, warm up
+        through(engine, warm)
+        startup[name] = time.perf_counter() - t0
         engines[name] = engine
     walls = {name: [] for name in ['bare loop', 'tasks here'] + list(engines)}
     busy = {name: [] for name in walls}                 # CPU seconds of the runs / wall
@@ -138,12 +145,12 @@ def main(argv=None):
             c0 = time.process_time()
             walls['bare loop'].append(timed(bare, text, args.runs, args.duration)[0])
             busy['bare loop'].append((time.process_time() - c0) / walls['bare loop'][-1])
-            wall, outcomes = timed(here, tasks)
+            wall, outcomes = timed(here, tasks[1])
             walls['tasks here'].append(wall)
             busy['tasks here'].append(sum(o.cpu for o in outcomes) / wall)
             reference = {o.key: o.metrics for o in outcomes}
             for name, engine in engines.items():
-                wall, outcomes = timed(through, engine, tasks)
+                wall, outcomes = timed(through, engine, tasks[1 if name == 'local 1' else 2])
                 walls[name].append(wall)
                 busy[name].append(sum(o.cpu for o in outcomes) / wall)
                 assert {o.key: o.metrics for o in outcomes} == reference, name
@@ -162,7 +169,8 @@ def main(argv=None):
     overhead = (median['local 1'] - median['tasks here']) / args.runs
     batched = median['tasks here'] / args.runs
     print(f'{args.runs} runs of {os.path.relpath(args.scenario, ROOT)}, {args.duration:g} s each, '
-          f'tasks of {args.chunk} runs, {args.rounds} interleaved rounds, '
+          f'tasks of {len(tasks[1][0].jobs)} runs (1 worker) / {len(tasks[2][0].jobs)} (2), '
+          f'{args.rounds} interleaved rounds, '
           f'{os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.1f}')
     print(text_table(header, rows))
     ceiling = statistics.median(burns['local 1']) / statistics.median(burns['local 2'])

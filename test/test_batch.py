@@ -19,7 +19,9 @@ from plant_sim_nodes.maps import StaticMapPlant
 import pytest
 from rlses_ros.core.batch import row_by_row, simulate_batch
 from rlses_ros.core.controller import ESController
+from rlses_ros.core.dither import DitherSample
 from rlses_ros.core.rls import RecursiveLeastSquares
+from rlses_ros.core.rls_tracking import TrackingRLSEstimator
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.simulator import simulate
 from rlses_ros.core.stacking import matvec, vecdot
@@ -233,3 +235,90 @@ def test_plants_that_change_batch_row_by_row_parameters_bit_for_bit():
     lam = [np.asarray(run.plant['lambda_star']) for run in batch[10:]]
     assert np.ptp(lam[0]) == 0.0 and lam[1][-1] > lam[1][0] and lam[2][-1] < lam[2][0]
     assert lam[3][-1] == 0.2
+
+
+#: tracking estimators of one layout (N = 1, three lag models) that differ in every
+#: parameter, and the plant each one sees: (input lag, optimum after 2 s, output step at 4 s)
+TRACKING_ROWS = [
+    ({}, (0.0, 0.45, 0.0)),
+    ({'forgetting': 0.2, 'change_threshold': 0.0}, (0.0, 0.45, 0.0)),
+    ({'step_significance': 2.0, 'identify_periods': 1, 'curvature_prior': 1e6},
+     (0.1, 0.3, 1.0)),
+    ({'distance_forgetting': 0.0, 'level_memory': 1.0, 'short_forgetting': 1.0},
+     (0.3, 0.4, -2.0)),
+    ({'change_threshold': 3.0, 'trust_radius': 2.0}, (0.1, 0.2, 0.5)),
+]
+
+
+def test_stacked_tracking_rows_detect_jump_restart_and_select_on_their_own():
+    """Each row of a stacked tracking RLS is its single estimator, step by step, bit for bit."""
+    T, lags = 0.01, [0.0, 0.1, 0.3]
+
+    def make(i):
+        return TrackingRLSEstimator(1, T, input_lags=lags, **TRACKING_ROWS[i][0])
+
+    B = len(TRACKING_ROWS)
+    singles = [make(i) for i in range(B)]
+    stack = TrackingRLSEstimator.stack([make(i) for i in range(B)])
+    rng = np.random.default_rng(5)
+    theta_hat, seen = np.full(B, 0.25), np.full(B, 0.25)
+    a = np.full((B, 1), 0.02)
+    for k in range(700):
+        t = k * T
+        unit = np.sin(2 * np.pi * 7.0 * t + np.arange(B))[:, None]
+        theta = theta_hat[:, None] + a * unit
+        y = np.empty(B)
+        for i, (_, (tau, star, offset)) in enumerate(TRACKING_ROWS):
+            u_star = star if t >= 2.0 else 0.3
+            y[i] = (1.0 + (offset if t >= 4.0 else 0.0) - 50.0 * (seen[i] - u_star) ** 2
+                    + 0.002 * rng.standard_normal())
+            seen[i] = theta[i, 0] if tau == 0 else seen[i] - np.expm1(-T / tau) * (
+                theta[i, 0] - seen[i])
+        out = stack.update(t, y, theta, DitherSample(unit, a))
+        for i, est in enumerate(singles):
+            single = est.update(t, float(y[i]), theta[i], DitherSample(unit[i], a[i]))
+            assert out[i].tolist() == single.tolist(), (k, i)
+        theta_hat = theta_hat + T * 10.0 * out[:, 0]
+    for i, est in enumerate(singles):
+        assert stack.x[i].tolist() == est.x.tolist() and stack.P[i].tolist() == est.P.tolist()
+        assert stack.gradient[i].tolist() == est.gradient.tolist()
+        assert stack.lag[i] == est.lag
+    assert stack.restarts.tolist() == [e.restarts for e in singles]
+    assert stack.level_jumps.tolist() == [e.level_jumps for e in singles]
+    assert stack.selected.tolist() == [e.selected for e in singles]
+    # the masks acted per row: a change test off (row 1) restarts nothing where others do,
+    # level jumps everywhere (the output steps), the lag models chosen differ by plant
+    assert stack.restarts[1] == 0 and stack.restarts.max() > 0
+    assert stack.level_jumps.min() > 0
+    assert len(set(stack.selected.tolist())) > 1
+
+
+def test_tracking_scenarios_with_changing_plants_batch_bit_for_bit():
+    """The shipped *_rls scenarios (tracking RLS) with optimum shifts, offsets, a road change."""
+    def rls(name):
+        return load_scenario(os.path.join(ROOT, 'config', f'{name}_rls.yaml'))
+
+    step = [('plant', 'optimum_shift_kind', 'step'), ('plant', 'optimum_shift_time', 1.0)]
+    items = [(rls('scalar').with_overrides(step + [('plant', 'optimum_shift', [0.1])]), 1, 3.0),
+             (rls('scalar').with_overrides([('plant', 'output_offset', 1.0),
+                                            ('plant', 'output_offset_time', 1.0)]), 2, 3.0),
+             (rls('scalar').with_overrides([('plant', 'output_drift', 0.3)]), 3, 3.0),
+             (rls('scalar'), 4, 3.0),
+             (rls('vector').with_overrides(step + [('plant', 'optimum_shift', [0.05, -0.05])]),
+              1, 3.0),
+             (rls('vector'), 2, 3.0),
+             (rls('dynamic').with_overrides([('plant', 'optimum_shift_kind', 'ramp'),
+                                             ('plant', 'optimum_shift', [0.1]),
+                                             ('plant', 'optimum_shift_time', 0.5)]), 1, 3.0),
+             (rls('dynamic').with_overrides([('estimator', 'input_lags', [0.0, 0.1, 0.3])]),
+              2, 3.0),
+             (rls('abs').with_overrides([('plant', 'road_change_distance', 20.0),
+                                         ('plant', 'road_after', 'snow')]), 1, 5.0),
+             (rls('abs'), 2, 5.0)]
+    batch = simulate_batch(items, strict=True)
+    for item, run in zip(items, batch):
+        assert_same_run(run, single_run(*item))
+    # the plants did change: theta*(t), y*(t), the road
+    assert np.ptp(batch[0].plant['theta_star_0']) == pytest.approx(0.1)
+    assert batch[1].plant['y_star'][-1] - batch[1].plant['y_star'][0] == pytest.approx(1.0)
+    assert np.ptp(batch[8].plant['lambda_star']) > 0.0 == np.ptp(batch[9].plant['lambda_star'])

@@ -64,8 +64,8 @@ class LocalQuadraticModel:
         if np.ndim(idle) == 0:
             if idle:
                 return np.zeros(self.n)
-        elif idle.any():
-            H = np.where(idle[..., None, None], 0.0, H)              # (rows left at rest)
+        elif idle.any():                                             # (rows left at rest)
+            H = np.where(idle[..., None, None], -np.eye(self.n), H)
         lam, V = np.linalg.eigh(H)
         floor = (gn / self.trust_radius)[..., None]
         mag = np.maximum(-lam, floor)                                # -lam, floored

@@ -26,6 +26,7 @@ import multiprocessing
 import os
 import signal
 import socket
+import time
 
 from .child import arm_parent_death_signal
 from .sweep_plan import SweepError
@@ -35,12 +36,26 @@ __all__ = ['LocalEngine', 'RayEngine', 'make_engine', 'ENGINES', 'HEARTBEAT']
 ENGINES = ('local', 'ray')
 #: seconds after which imap yields None when no task has finished
 HEARTBEAT = 1.0
+#: seconds :meth:`LocalEngine.start` waits at most for its workers to be ready
+READY_TIMEOUT = 120.0
 
 
-def _worker_start():
-    """Start of a pool worker: Ctrl-C is the sweep's to handle; the worker dies with it."""
+def _worker_start(ready=None, warm=None):
+    """
+    Start of a pool worker: Ctrl-C is the sweep's to handle; the worker dies with it.
+
+    ``warm``: (func, arg), called once (the imports and first calls of a task, so that the
+    worker's first task costs what every other does); then ``ready`` is released.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     arm_parent_death_signal()       # a sweep killed with SIGKILL leaves no worker behind
+    if warm is not None:
+        try:
+            warm[0](warm[1])
+        except Exception:   # noqa: BLE001, S110 (a failed warm-up only leaves it cold)
+            pass
+    if ready is not None:
+        ready.release()
 
 
 def _call(item):
@@ -68,13 +83,29 @@ class LocalEngine:
         """Return the engine's description for sweep.yaml."""
         return {'engine': self.name, 'workers': self.workers}
 
+    def start(self, warm=None, timeout=READY_TIMEOUT):
+        """
+        Start the workers and return when every one is ready (started once, until close()).
+
+        Each worker runs ``warm`` = (func, arg) first (:func:`_worker_start`), all of them
+        at once: a worker that is still importing when the others take the first tasks
+        would finish its share late, and a sweep of few tasks per worker waits for it.
+        """
+        if self.pool is not None:
+            return
+        ctx = multiprocessing.get_context('spawn')
+        ready = ctx.Semaphore(0)
+        self.pool = ctx.Pool(self.workers, initializer=_worker_start, initargs=(ready, warm))
+        deadline = time.monotonic() + timeout
+        for _ in range(self.workers):
+            if not ready.acquire(timeout=max(0.0, deadline - time.monotonic())):
+                break                    # (a worker that hangs: the tasks go to the others)
+
     def imap(self, func, tasks):
         """Yield (index, result, error) of ``func(task)`` for every task, as they finish."""
         if not tasks:
             return
-        if self.pool is None:            # started once, kept until close()
-            ctx = multiprocessing.get_context('spawn')
-            self.pool = ctx.Pool(self.workers, initializer=_worker_start)
+        self.start()
         items = [(func, i, task) for i, task in enumerate(tasks)]
         results = self.pool.imap_unordered(_call, items, chunksize=1)
         for _ in range(len(tasks)):
@@ -132,8 +163,12 @@ class RayEngine:
             out['cluster_cpus'] = float(self.ray.cluster_resources().get('CPU', 0))
         return out
 
-    def start(self):
-        """Connect to the cluster (``address`` None: start a private one on loopback)."""
+    def start(self, warm=None):
+        """
+        Connect to the cluster (``address`` None: start a private one on loopback).
+
+        ``warm`` is not used: Ray starts and keeps its workers itself.
+        """
         if self.started:
             return
         if not self.address:

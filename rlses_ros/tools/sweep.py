@@ -34,8 +34,8 @@ from .sweep_output import (format_table, metric_columns, read_rows, summarise, w
 from .sweep_plan import chunks, parse_grid, parse_seeds, SweepDefinition, SweepError
 from .sweep_task import Job, Outcome, run_task, Task
 
-__all__ = ['sweep_main', 'execute', 'make_tasks', 'iter_outcomes', 'collect', 'Progress',
-           'SweepResult']
+__all__ = ['sweep_main', 'execute', 'make_tasks', 'warm_up', 'worker_count', 'iter_outcomes',
+           'collect', 'Progress', 'SweepResult']
 
 #: seconds between rewrites of results.csv while runs finish
 WRITE_INTERVAL = 1.0
@@ -87,18 +87,46 @@ class Progress:
 
 
 def make_tasks(jobs, nodes=False, record_dir=None, metrics=None, size=None, total=None,
-               index=None):
+               index=None, workers=None):
     """
     Cut jobs into :class:`~.sweep_task.Task` s (consecutive jobs; node runs one per task).
 
     ``index(job)``: the job's index in its definition (default: the ``key``), so the task
-    boundaries are those of the definition (:func:`~.sweep_plan.chunks`).
+    boundaries are those of the definition and ``workers`` (:func:`~.sweep_plan.chunks`).
     """
     index = index or (lambda job: job.key)
     if nodes:
         size = 1
     return [Task(tuple(part), nodes, record_dir, metrics)
-            for part in chunks(list(jobs), size, total, index)]
+            for part in chunks(list(jobs), size, total, index, workers)]
+
+
+def worker_count(engine):
+    """Return the number of tasks ``engine`` runs at once (Ray: the cluster's CPUs), or None."""
+    count = getattr(engine, 'workers', None)
+    if getattr(engine, 'name', '') == 'ray' and getattr(engine, 'started', False):
+        count = int(engine.ray.cluster_resources().get('CPU', 0)) or count
+    return count
+
+
+def warm_up(jobs, metrics=None):
+    """
+    Return (run_task, a task of the first job's first two steps): an engine's warm-up.
+
+    A worker that runs it has imported and called everything the sweep's tasks call (None
+    when there is no job, or its scenario does not build: the tasks will report it).
+    """
+    from rlses_ros.core.simulator import build_run
+    if not jobs:
+        return None
+    job = jobs[0]
+    try:
+        scenario = load_scenario(job.text, text=True).with_overrides(job.overrides)
+        _, params = build_run(scenario, job.seed, job.duration)
+    except Exception:   # noqa: BLE001 (the runs will report what is wrong)
+        return None
+    short = Job(job.key, job.text, job.overrides, job.seed, 2 * params['plant']['sample_time'])
+    return run_task, Task((short,), metrics=metrics)
 
 
 def iter_outcomes(engine, tasks):
@@ -122,7 +150,9 @@ def collect(engine, jobs, metrics=None, size=None, progress=False):
     The sweep machinery for scripts (the benchmarks): no files; ``progress``: a progress
     line on stderr.  The jobs' keys must be their positions 0..len-1.
     """
-    tasks = make_tasks(jobs, metrics=metrics, size=size)
+    if hasattr(engine, 'start'):
+        engine.start(warm_up(jobs, metrics))
+    tasks = make_tasks(jobs, metrics=metrics, size=size, workers=worker_count(engine))
     meter = Progress(len(jobs), label='runs') if progress else None
     out = [None] * len(jobs)
     for outcome in iter_outcomes(engine, tasks):
@@ -218,15 +248,16 @@ def execute(definition, engine, out_dir, *, records=False, rank=None, progress=T
     index_of = {run.key(): run for run in runs}
     todo = [run for run in runs if run.key() not in rows]
     sc = definition.scenario
-    if todo and hasattr(engine, 'start'):
-        engine.start()                                   # (Ray: connect, count the CPUs)
-    describe = _describe(definition, engine, len(runs))
-    _write_yaml(os.path.join(out_dir, 'sweep.yaml'), describe)
     record_dir = os.path.join(out_dir, 'records') if records else None
     sets = tuple(parse_set(s) for s in definition.sets)
     jobs = [Job(run.index, sc.text, sets + run.overrides, run.seed, definition.duration,
                 f'run{run.index:05d}_seed{run.seed}') for run in todo]
-    tasks = make_tasks(jobs, definition.nodes, record_dir, metrics, chunk, len(runs))
+    if todo and hasattr(engine, 'start'):                # (local: every worker started and
+        engine.start(None if definition.nodes else warm_up(jobs, metrics))   # warm; Ray:
+    describe = _describe(definition, engine, len(runs))  # connect, count the CPUs)
+    _write_yaml(os.path.join(out_dir, 'sweep.yaml'), describe)
+    tasks = make_tasks(jobs, definition.nodes, record_dir, metrics, chunk, len(runs),
+                       workers=worker_count(engine))
     results_csv = os.path.join(out_dir, 'results.csv')
     by_index = {run.index: run for run in runs}
 
@@ -377,7 +408,8 @@ def sweep_main(argv=None):
     ap.add_argument('--rank', metavar='METRIC', help='rank grid points by the median of this '
                     'metric (default slip_estimate_settle_time for ABS, else settle_time)')
     ap.add_argument('--chunk', type=int, help='runs per task at most (offline runs of a task '
-                    'are simulated as one batch; default 64, fewer for small sweeps)')
+                    'are simulated as one batch; default 64, fewer so that every worker gets 4 '
+                    'tasks)')
     ap.add_argument('-o', '--output', required=True, metavar='DIR',
                     help='folder for results.csv, summary.csv, sweep.yaml (resumed if it '
                     'holds this sweep)')

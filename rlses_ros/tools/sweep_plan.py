@@ -4,9 +4,9 @@ The definition of a sweep (pure): seeds, a grid of parameter values, the runs it
 A sweep is one scenario, fixed ``--set`` overrides, a duration, and the cartesian product
 of its grid (``--grid NODE.PARAM=[v1, v2, ...]``, repeatable) with its seeds.  Every run is
 fixed by the definition alone: its index (grid point major, seed minor), its seed and its
-overrides; so is the partition of the runs into tasks (:func:`chunks`).  Where a run
-executes (which process, which machine, next to which other runs) cannot change its
-numbers.
+overrides; the partition of the runs into tasks (:func:`chunks`) by the definition and
+the number of workers.  Where a run executes (which process, which machine, next to which
+other runs) cannot change its numbers.
 
 Cells: the value of a grid parameter in ``results.csv`` is :func:`cell` of it (a number as
 Python's shortest repr, a list as ``[a, b]``, a string bare), which is also how a resumed
@@ -22,10 +22,13 @@ from rlses_ros.core.errors import RlsesError
 from rlses_ros.core.scenario import parse_set
 
 __all__ = ['SweepError', 'RunSpec', 'SweepDefinition', 'parse_seeds', 'parse_grid', 'cell',
-           'chunks', 'DEFAULT_CHUNK']
+           'chunks', 'chunk_size', 'DEFAULT_CHUNK', 'TASKS_PER_WORKER']
 
 #: runs per task at most (a task is simulated as one batch)
 DEFAULT_CHUNK = 64
+#: tasks per worker at least (where the runs allow): the workers then finish together, the
+#: last task of one worker being a quarter of its share at most
+TASKS_PER_WORKER = 4
 #: the largest number of seeds one --seeds argument may name
 MAX_SEEDS = 1_000_000
 
@@ -202,19 +205,31 @@ class SweepDefinition:
                 'mode': 'nodes' if self.nodes else 'offline', 'grid': self.grid_names}
 
 
-def chunks(items, size=None, total=None, index=lambda item: item.index):
+def chunk_size(total, workers=None):
+    """
+    Return the runs per task for ``total`` runs on ``workers`` (default 2) workers.
+
+    At most :data:`DEFAULT_CHUNK`, fewer so that there are :data:`TASKS_PER_WORKER` tasks
+    per worker: runs of one sweep cost about the same, so equal tasks, enough of them,
+    finish together on every worker (6 tasks on 2 workers, where one worker started a
+    task late, left the other idle for a third of the sweep).
+    """
+    return max(1, min(DEFAULT_CHUNK, -(-total // (TASKS_PER_WORKER * max(1, workers or 2)))))
+
+
+def chunks(items, size=None, total=None, index=lambda item: item.index, workers=None):
     """
     Split ``items`` (runs, in definition order) into tasks of consecutive runs.
 
-    The boundaries depend on the definition alone (``total`` runs, default ``len(items)``;
-    ``index(item)``: a run's index in the definition): tasks of ``size`` runs (default
-    :data:`DEFAULT_CHUNK`, fewer for small sweeps so that there are at least 8 tasks), cut
-    at multiples of ``size`` of the run index; so a resumed sweep keeps the boundaries of
-    the first.
+    The boundaries depend on the definition (``total`` runs, default ``len(items)``;
+    ``index(item)``: a run's index in the definition) and ``workers`` alone: tasks of
+    ``size`` runs (default :func:`chunk_size`), cut at multiples of ``size`` of the run
+    index; so a resumed sweep keeps the boundaries of the first (the results do not depend
+    on them: a batch equals its runs simulated alone).
     """
     total = len(items) if total is None else total
     if size is None:
-        size = max(1, min(DEFAULT_CHUNK, -(-total // 8)))
+        size = chunk_size(total, workers)
     out = {}
     for item in items:
         out.setdefault(index(item) // size, []).append(item)

@@ -92,8 +92,12 @@ def plain(metrics):
     return out
 
 
-def _scenario(job):
-    return load_scenario(job.text, text=True).with_overrides(job.overrides)
+def _scenario(job, parsed=None):
+    """Return the job's scenario (``parsed``: text -> Scenario, each text parsed once)."""
+    parsed = {} if parsed is None else parsed
+    if job.text not in parsed:
+        parsed[job.text] = load_scenario(job.text, text=True)
+    return parsed[job.text].with_overrides(job.overrides)
 
 
 def _evaluate(metrics, run):
@@ -104,10 +108,10 @@ def _evaluate(metrics, run):
 def _offline(task):
     """Simulate the task's runs together; return their outcomes in the task's order."""
     start = time.process_time()
-    built, out = [], {}
+    built, out, parsed = [], {}, {}
     for job in task.jobs:
         try:
-            built.append((job, _scenario(job)))
+            built.append((job, _scenario(job, parsed)))
         except Exception as exc:   # noqa: BLE001 (a bad run is reported in its row)
             out[job.key] = Outcome(job.key, error=error_text(exc))
     runs = simulate_batch([(sc, job.seed, job.duration) for job, sc in built])
