@@ -23,7 +23,12 @@ the start-up is printed apart.  The tasks are the sweep's own (``--chunk`` 0, th
 :func:`~rlses_ros.tools.sweep_plan.chunk_size` of the runs and the engine's workers;
 ``tasks here`` runs those of 1 worker).  ``cores busy`` is the CPU time
 of the runs (measured in the workers) over the wall time: the cores the engine kept busy
-(2 workers on a machine that gives them two cores: about 2).  A control measures what the
+(2 workers on a machine that gives them two cores: about 2); ``CPU ms/run`` that CPU time
+per run (equal for 1 and 2 workers when the tasks are: then 2 workers are twice as fast
+wherever the machine gives the sweep two cores).  On Linux with autogrouping
+(``/proc/sys/kernel/sched_autogroup_enabled``) the kernel shares the CPU between sessions,
+not processes: every worker of a sweep is in its session, so where other sessions keep the
+cores busy a second worker gets no more CPU than the first had (cores busy shows it).  A control measures what the
 machine gives right now: six tasks that only spin for 0.3 s of CPU on 1 and on 2 workers
 (on a quiet 2-core machine 2.0x; on a shared one less, and the sweep cannot beat it).
 The modes are interleaved ``--rounds`` times and the medians are compared, so that the
@@ -159,11 +164,15 @@ def main(argv=None):
             engine.close()
     median = {name: statistics.median(w) for name, w in walls.items()}
     rate = {name: args.runs / w for name, w in median.items()}
+    def cpu_of(name):                                   # CPU seconds of each round's runs
+        return [b * w for b, w in zip(busy[name], walls[name])]
+
     header = ['mode', 'runs/s (median)', 'vs bare loop', 'walls s', 'cores busy',
-              'start-up s']
+              'CPU ms/run', 'start-up s']
     rows = [[name, f'{rate[name]:.1f}', f'{rate[name] / rate["bare loop"]:.2f}x',
              ' '.join(f'{w:.2f}' for w in walls[name]),
              f'{statistics.median(busy[name]):.2f}',
+             f'{1000 * statistics.median(cpu_of(name)) / args.runs:.1f}',
              f'{startup[name]:.1f}' if name in startup else '-'] for name in walls]
     per_run = median['bare loop'] / args.runs
     overhead = (median['local 1'] - median['tasks here']) / args.runs

@@ -4,8 +4,8 @@ The batch simulator against the single-run simulator it must equal.
 Every shipped scenario (default design and the paper's scheme, every study), several seeds
 and per-run parameters in one batch: each run's arrays equal those of ``simulate`` of that
 run to 1e-12 (in practice bit for bit).  Which scenarios run a component row by row (the
-estimators without a stacked form: ``model: tracking``, ``newton_demod_estimator``) is
-pinned scenario by scenario, so no core loses its stacked form unnoticed.  Also: runs of
+estimator without a stacked form: ``newton_demod_estimator``) is pinned scenario by
+scenario, so no core loses its stacked form unnoticed.  Also: runs of
 different kinds in one call, a run that fails among good ones, a core that cannot be
 stacked (row by row in the same loop), plants that change (per-row shifts, offsets, roads)
 and the stacked cores' own contract (stacking a single core changes nothing).

@@ -408,8 +408,8 @@ def sweep_main(argv=None):
     ap.add_argument('--rank', metavar='METRIC', help='rank grid points by the median of this '
                     'metric (default slip_estimate_settle_time for ABS, else settle_time)')
     ap.add_argument('--chunk', type=int, help='runs per task at most (offline runs of a task '
-                    'are simulated as one batch; default 64, fewer so that every worker gets 4 '
-                    'tasks)')
+                    'are simulated as one batch; default 64, fewer so that every worker gets as '
+                    'many equal tasks as the others)')
     ap.add_argument('-o', '--output', required=True, metavar='DIR',
                     help='folder for results.csv, summary.csv, sweep.yaml (resumed if it '
                     'holds this sweep)')

@@ -22,13 +22,10 @@ from rlses_ros.core.errors import RlsesError
 from rlses_ros.core.scenario import parse_set
 
 __all__ = ['SweepError', 'RunSpec', 'SweepDefinition', 'parse_seeds', 'parse_grid', 'cell',
-           'chunks', 'chunk_size', 'DEFAULT_CHUNK', 'TASKS_PER_WORKER']
+           'chunks', 'chunk_size', 'DEFAULT_CHUNK']
 
 #: runs per task at most (a task is simulated as one batch)
 DEFAULT_CHUNK = 64
-#: tasks per worker at least (where the runs allow): the workers then finish together, the
-#: last task of one worker being a quarter of its share at most
-TASKS_PER_WORKER = 4
 #: the largest number of seeds one --seeds argument may name
 MAX_SEEDS = 1_000_000
 
@@ -209,12 +206,17 @@ def chunk_size(total, workers=None):
     """
     Return the runs per task for ``total`` runs on ``workers`` (default 2) workers.
 
-    At most :data:`DEFAULT_CHUNK`, fewer so that there are :data:`TASKS_PER_WORKER` tasks
-    per worker: runs of one sweep cost about the same, so equal tasks, enough of them,
-    finish together on every worker (6 tasks on 2 workers, where one worker started a
-    task late, left the other idle for a third of the sweep).
+    The fewest tasks of at most :data:`DEFAULT_CHUNK` runs whose number is a multiple of
+    the workers, all of one size (to a run): a task is one batch, and a batch's CPU time
+    per run falls with its size (its numpy calls per step are shared by its rows: tasks of
+    12 runs cost twice the CPU per run of tasks of 24), so tasks are as large as allowed;
+    and every worker gets as many tasks as every other, so that they finish together.
     """
-    return max(1, min(DEFAULT_CHUNK, -(-total // (TASKS_PER_WORKER * max(1, workers or 2)))))
+    if total < 1:
+        return 1
+    w = max(1, workers or 2)
+    tasks = w * -(-total // (w * DEFAULT_CHUNK))
+    return max(1, -(-total // tasks))
 
 
 def chunks(items, size=None, total=None, index=lambda item: item.index, workers=None):
