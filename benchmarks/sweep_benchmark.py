@@ -28,8 +28,8 @@ per run (equal for 1 and 2 workers when the tasks are: then 2 workers are twice 
 wherever the machine gives the sweep two cores).  On Linux with autogrouping
 (``/proc/sys/kernel/sched_autogroup_enabled``) the kernel shares the CPU between sessions,
 not processes: every worker of a sweep is in its session, so where other sessions keep the
-cores busy a second worker gets no more CPU than the first had (cores busy shows it).  A control measures what the
-machine gives right now: six tasks that only spin for 0.3 s of CPU on 1 and on 2 workers
+cores busy a second worker gets no more CPU than the first had (cores busy shows it).  A
+control measures what the machine gives right now: six tasks that only spin for 0.3 s of CPU on 1 and on 2 workers
 (on a quiet 2-core machine 2.0x; on a shared one less, and the sweep cannot beat it).
 The modes are interleaved ``--rounds`` times and the medians are compared, so that the
 load of a shared machine falls on all of them alike.  Printed: runs/s of each, the
@@ -164,6 +164,7 @@ def main(argv=None):
             engine.close()
     median = {name: statistics.median(w) for name, w in walls.items()}
     rate = {name: args.runs / w for name, w in median.items()}
+
     def cpu_of(name):                                   # CPU seconds of each round's runs
         return [b * w for b, w in zip(busy[name], walls[name])]
 
