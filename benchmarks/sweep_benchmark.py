@@ -29,8 +29,9 @@ wherever the machine gives the sweep two cores).  On Linux with autogrouping
 (``/proc/sys/kernel/sched_autogroup_enabled``) the kernel shares the CPU between sessions,
 not processes: every worker of a sweep is in its session, so where other sessions keep the
 cores busy a second worker gets no more CPU than the first had (cores busy shows it).  A
-control measures what the machine gives right now: six tasks that only spin for 0.3 s of CPU on 1 and on 2 workers
-(on a quiet 2-core machine 2.0x; on a shared one less, and the sweep cannot beat it).
+control measures what the machine gives right now: six tasks that only spin for 0.3 s of
+CPU on 1 and on 2 workers (on a quiet 2-core machine 2.0x; on a shared one less, and the
+sweep cannot beat it).
 The modes are interleaved ``--rounds`` times and the medians are compared, so that the
 load of a shared machine falls on all of them alike.  Printed: runs/s of each, the
 speed-up of 2 workers over 1, and the engine overhead per run, (local 1 - tasks here) /
