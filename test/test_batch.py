@@ -3,9 +3,9 @@ The batch simulator against the single-run simulator it must equal.
 
 Every shipped scenario (default design and the paper's scheme, every study), several seeds
 and per-run parameters in one batch: each run's arrays equal those of ``simulate`` of that
-run to 1e-12 (in practice bit for bit).  Which scenarios run a component row by row (the
-estimator without a stacked form: ``newton_demod_estimator``) is pinned scenario by
-scenario, so no core loses its stacked form unnoticed.  Also: runs of
+run to 1e-12 (in practice bit for bit).  Which scenarios run a component row by row (none
+of the shipped ones now: every core they use stacks) is pinned scenario by scenario, so no
+core loses its stacked form unnoticed.  Also: runs of
 different kinds in one call, a run that fails among good ones, a core that cannot be
 stacked (row by row in the same loop), plants that change (per-row shifts, offsets, roads)
 and the stacked cores' own contract (stacking a single core changes nothing).
@@ -19,7 +19,8 @@ from plant_sim_nodes.maps import StaticMapPlant
 import pytest
 from rlses_ros.core.batch import row_by_row, simulate_batch
 from rlses_ros.core.controller import ESController
-from rlses_ros.core.dither import DitherSample
+from rlses_ros.core.dither import Dither, DitherSample
+from rlses_ros.core.newton_demod import NewtonDemodulationEstimator
 from rlses_ros.core.rls import RecursiveLeastSquares
 from rlses_ros.core.rls_tracking import TrackingRLSEstimator
 from rlses_ros.core.scenario import load_scenario
@@ -34,11 +35,10 @@ SCENARIOS = sorted(p for p in glob.glob(os.path.join(ROOT, 'config', '*.yaml'))
 FIELDS = ('t', 'y', 'y_true', 'theta', 'theta_hat', 'gradient', 'stamps')
 #: the issue's bound; the cores are written so that a batch row is the single run exactly
 TOL = 1e-12
-#: the components each shipped scenario runs row by row in a batch (no stacked form): the
-#: Newton-based ES; every other shipped scenario (the tracking RLS, the default model of
-#: rls_estimator, too) stacks every core
-ROW_BY_ROW = {os.path.join('config', f'{study}_newton.yaml'): ('estimator',)
-              for study in ('scalar', 'vector', 'dynamic', 'abs')}
+#: the components each shipped scenario runs row by row in a batch (no stacked form): none;
+#: every shipped scenario (the tracking RLS, the default model of rls_estimator, and the
+#: Newton-based ES too) stacks every core
+ROW_BY_ROW = {}
 
 
 def single_run(scenario, seed, duration):
@@ -322,3 +322,35 @@ def test_tracking_scenarios_with_changing_plants_batch_bit_for_bit():
     assert np.ptp(batch[0].plant['theta_star_0']) == pytest.approx(0.1)
     assert batch[1].plant['y_star'][-1] - batch[1].plant['y_star'][0] == pytest.approx(1.0)
     assert np.ptp(batch[8].plant['lambda_star']) > 0.0 == np.ptp(batch[9].plant['lambda_star'])
+
+
+def test_stacked_newton_rows_project_and_filter_on_their_own():
+    """Each row of a stacked Newton-ES is its single estimator: bounds, filters, projections."""
+    T = 0.01
+    rows = [{}, {'inverse_hessian_bounds': [0.05, 0.06]}, {'riccati_frequency': 5.0},
+            {'initial_inverse_hessian': [-0.5, -0.02], 'highpass_frequency': 0.5}]
+    layouts = [{}, {'lowpass_frequency': 3.0, 'hessian_lowpass_frequency': 1.0}]
+    for layout in layouts:
+        def make(i):
+            return NewtonDemodulationEstimator(2, T, **rows[i], **layout)
+
+        singles = [make(i) for i in range(len(rows))]
+        stack = NewtonDemodulationEstimator.stack([make(i) for i in range(len(rows))])
+        dither = Dither(2, [0.05, 0.05], [7.0, 11.0])
+        rng = np.random.default_rng(2)
+        for k in range(400):
+            t = k * T
+            sample = dither.sample(t)
+            theta = np.array([0.1, -0.1]) + sample.value
+            y = 1.0 - (theta[0] - 0.3) ** 2 - 2.0 * theta[1] ** 2 + 0.01 * rng.standard_normal(
+                len(rows))
+            unit = np.broadcast_to(sample.unit, (len(rows), 2))
+            amp = np.broadcast_to(sample.amplitude, (len(rows), 2))
+            out = stack.update(t, y, np.broadcast_to(theta, (len(rows), 2)),
+                               DitherSample(unit, amp))
+            for i, est in enumerate(singles):
+                assert out[i].tolist() == est.update(t, float(y[i]), theta, sample).tolist()
+        for i, est in enumerate(singles):
+            assert stack.gamma[i].tolist() == est.gamma.tolist()
+        assert stack.projections.tolist() == [e.projections for e in singles]
+        assert stack.projections[1] > 0 and stack.projections.min() < stack.projections[1]

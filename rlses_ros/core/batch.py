@@ -8,8 +8,8 @@ sample time and dimension share one loop over the steps; inside it every compone
 estimator, controller) of runs of one layout (equal ``batch_key()``) is one core object
 stacked along a leading axis (:mod:`rlses_ros.core.stacking`), so each step costs a few
 numpy calls for the whole batch instead of a few per run.  A core without ``stack`` (a
-plug-in plant, a map that takes no batch, ``newton_demod_estimator``) runs row by row
-inside the same loop; :func:`row_by_row` says which components of a scenario do.  The loop
+plug-in plant, a map that takes no batch) runs row by row inside the same loop;
+:func:`row_by_row` says which components of a scenario do.  The loop
 is the simulator's, step for step:
 
 1. theta_k = theta_hat_k + S(t_k) (controller), y_k and the truth of step k (plant);

@@ -52,6 +52,7 @@ from .dither import expand
 from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive, HighPass, LowPass
 from .params import ParamSpec
+from .stacking import matvec, plain, stack_like, stacked
 
 __all__ = ['NewtonDemodulationEstimator', 'PARAMS', 'build', 'demodulation_matrices']
 
@@ -84,10 +85,13 @@ def demodulation_matrices(unit, amplitude):
         The dither's unit signal u_i = sin(w_i t + phi_i) and amplitudes a_i.
 
     """
+    unit, amplitude = np.asarray(unit, dtype=float), np.asarray(amplitude, dtype=float)
     m = 2.0 * unit / amplitude                                       # M_i = (2/a_i) u_i
     inv = 1.0 / amplitude
-    n = 4.0 * np.outer(unit * inv, unit * inv)                       # N_ij = 4 u_i u_j/(a_i a_j)
-    np.fill_diagonal(n, 16.0 * inv * inv * (unit * unit - 0.5))      # N_ii = 16(u_i^2 - 1/2)/a_i^2
+    ui = unit * inv
+    n = 4.0 * (ui[..., :, None] * ui[..., None, :])                  # N_ij = 4 u_i u_j/(a_i a_j)
+    d = np.arange(unit.shape[-1])
+    n[..., d, d] = 16.0 * inv * inv * (unit * unit - 0.5)            # N_ii = 16(u_i^2 - 1/2)/a_i^2
     return m, n
 
 
@@ -112,8 +116,8 @@ class NewtonDemodulationEstimator:
     inverse_hessian_bounds : list
         [gamma_min, gamma_max], 0 < gamma_min < gamma_max.
 
-    It has no stacked form (no ``stack``): the batch simulator runs it row by row
-    (:mod:`rlses_ros.core.batch`; ``row_by_row`` names it).
+    Stacked (:meth:`stack`), every state gains a leading batch axis and ``projections``
+    becomes a count per run; the projection and a singular Riccati step act per row.
 
     Attributes
     ----------
@@ -151,6 +155,7 @@ class NewtonDemodulationEstimator:
                 '[gamma_min, gamma_max] with 0 < gamma_min < gamma_max')
         self.gamma_min, self.gamma_max = float(bounds[0]), float(bounds[1])
         self.gamma0 = np.diag(np.clip(g0, -self.gamma_max, -self.gamma_min))
+        self._lam, self._bounds = self.lam, (self.gamma_min, self.gamma_max)
         self.reset()
 
     def reset(self):
@@ -208,23 +213,24 @@ class NewtonDemodulationEstimator:
 
     def _riccati(self, h):
         """Gamma_{k+1} = Gamma (lam I + (1 - lam) H Gamma)^-1, eigenvalues projected."""
-        n = self.n
-        a = self.lam * np.eye(n) + (1.0 - self.lam) * (h @ self.gamma)
-        try:
-            gamma = np.linalg.solve(a.T, self.gamma.T).T               # Gamma a^-1
-        except np.linalg.LinAlgError:
-            gamma = np.full((n, n), np.inf)                          # singular: project below
-        gamma = 0.5 * (gamma + gamma.T)                              # keep Gamma symmetric
-        if np.all(np.isfinite(gamma)):
-            lam, vec = np.linalg.eigh(gamma)
-            if np.all(lam <= -self.gamma_min) and np.all(lam >= -self.gamma_max):
-                return gamma
-            lam = np.where(lam > 0, -self.gamma_min, lam)            # wrong sign: cautious end
-            lam = np.clip(lam, -self.gamma_max, -self.gamma_min)
-            self.projections += 1
-            return (vec * lam) @ vec.T
-        self.projections += 1
-        return -self.gamma_min * np.eye(n)
+        eye, lam_r, (g_min, g_max) = np.eye(self.n), self._lam, self._bounds
+        a = lam_r * eye + (1.0 - lam_r) * np.matmul(h, self.gamma)
+        gamma = np.swapaxes(_solve(np.swapaxes(a, -1, -2), np.swapaxes(self.gamma, -1, -2)),
+                            -1, -2)                                  # Gamma a^-1 (inf: singular)
+        gamma = 0.5 * (gamma + np.swapaxes(gamma, -1, -2))           # keep Gamma symmetric
+        finite = np.isfinite(gamma).all(axis=(-2, -1))
+        lam, vec = np.linalg.eigh(np.where(finite[..., None, None], gamma, -eye))
+        ok = finite & ((lam <= -g_min) & (lam >= -g_max)).all(axis=-1)
+        if np.all(ok):
+            return gamma
+        lam = np.where(lam > 0, -g_min, lam)                         # wrong sign: cautious end
+        lam = np.clip(lam, -g_max, -g_min)
+        projected = np.matmul(vec * lam[..., None, :], np.swapaxes(vec, -1, -2))
+        fallback = -np.asarray(g_min)[..., None] * eye
+        self.projections = self.projections + (int(not ok) if np.ndim(ok) == 0
+                                               else (~ok).astype(np.int64))
+        return np.where(ok[..., None, None], gamma,
+                        np.where(finite[..., None, None], projected, fallback))
 
     def update(self, t, y, theta, dither):
         """Process y_k with the dither of theta_k; return the Newton step -Gamma_{k+1} G_k."""
@@ -235,15 +241,34 @@ class NewtonDemodulationEstimator:
         if not self._started:
             self.highpass.reset(y)          # eta(0) = y(0): no start-up transient
             self._started = True
-        hp = float(self.highpass.update(y))                          # y_hp = y - eta
+        hp = np.asarray(plain(self.highpass.update(y)))              # y_hp = y - eta
         m, nmat = demodulation_matrices(dither.unit, a)
-        g = m * hp                                                   # M y_hp
-        h = nmat * hp                                                # N y_hp
+        g = m * hp[..., None]                                        # M y_hp
+        h = nmat * hp[..., None, None]                               # N y_hp
         self.g = g if self.g_filter is None else self.g_filter.update(g).copy()
         self.h = h if self.h_filter is None else self.h_filter.update(h).copy()
         self.gamma = self._riccati(self.h)
-        self.step = -self.gamma @ self.g                             # -Gamma G (Newton step)
+        self.step = matvec(-self.gamma, self.g)                      # -Gamma G (Newton step)
         return self.step.copy()
+
+    def batch_key(self):
+        """Return the layout of this estimator (estimators of equal layout stack)."""
+        return ('NewtonDemodulationEstimator', self.n, self.sample_time,
+                self.g_filter is None, self.h_filter is None, self._started)
+
+    @classmethod
+    def stack(cls, estimators):
+        """Return one estimator of B runs: :mod:`rlses_ros.core.stacking`."""
+        first = estimators[0]
+        children = ('highpass',) + tuple(name for name in ('g_filter', 'h_filter')
+                                         if getattr(first, name) is not None)
+        out = stack_like(estimators, arrays=('g', 'h', 'gamma', 'gamma0', 'step', 'lam'),
+                         shared=('n', 'sample_time', '_started'), children=children)
+        out._lam = stacked([e.lam for e in estimators], 2)
+        out._bounds = (stacked([e.gamma_min for e in estimators], 1),
+                       stacked([e.gamma_max for e in estimators], 1))
+        out.projections = np.array([e.projections for e in estimators], dtype=np.int64)
+        return out
 
     def __repr__(self):
         return (f'NewtonDemodulationEstimator(n={self.n}, gradient={self.g}, '
@@ -259,3 +284,17 @@ def build(p):
         riccati_frequency=p['riccati_frequency'],
         initial_inverse_hessian=p['initial_inverse_hessian'],
         inverse_hessian_bounds=p['inverse_hessian_bounds'])
+
+
+def _solve(a, b):
+    """Return a^-1 b for matrices (..., n, n), inf in a row whose a is singular."""
+    try:
+        return np.linalg.solve(a, b)
+    except np.linalg.LinAlgError:
+        out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+        for i in np.ndindex(out.shape[:-2]):
+            try:
+                out[i] = np.linalg.solve(a[i], b[i])
+            except np.linalg.LinAlgError:
+                out[i] = np.inf
+        return out
