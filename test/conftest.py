@@ -36,6 +36,8 @@ import yaml
 
 #: bound of every wait for something a healthy node does within a second or two
 TIMEOUT = 60.0
+#: a service request not answered within this many s is sent again (see Probe._call)
+RESEND = 5.0
 #: sample time of the test scenarios (s) and of a step in ns
 T = 0.01
 STEP_NS = 10_000_000
@@ -267,9 +269,21 @@ class Probe(RunMonitor):
         try:
             self.wait_for(lambda: client.service_is_ready(), f'service /{node}/{service}',
                           timeout)
-            future = client.call_async(request)
-            self.wait_for(future.done, f'answer of /{node}/{service}', timeout)
-            return future.result()
+            # A request can go unanswered for good when the server takes it before it has
+            # matched this client's reply reader ("failed to send response (timeout)" in
+            # rmw_fastrtps): ask again every RESEND s, within the same overall timeout.
+            deadline = time.monotonic() + timeout
+            while True:
+                future = client.call_async(request)
+                resend = min(deadline, time.monotonic() + RESEND)
+                self.wait_for(lambda: future.done() or time.monotonic() > resend,
+                              f'answer of /{node}/{service}', timeout)
+                if future.done():
+                    return future.result()
+                client.remove_pending_request(future)
+                if time.monotonic() > deadline:
+                    pytest.fail(f'timed out after {timeout:.0f} s waiting for answer of '
+                                f'/{node}/{service}\n{logs(self.log_dir)}')
         finally:
             self.node.destroy_client(client)
 
