@@ -4,7 +4,7 @@ Throughput of the sweep engines against a bare loop, measured side by side in on
 
 Usage::
 
-    .venv/bin/python benchmarks/sweep_benchmark.py [--runs 96] [--duration 5]
+    .venv/bin/python benchmarks/sweep_benchmark.py [--runs 512] [--duration 5]
         [--scenario config/scalar_rls.yaml] [--rounds 3] [--chunk N]
         [--address HOST:PORT | --no-ray] [--json out.json]
 
@@ -115,7 +115,8 @@ def main(argv=None):
     """Run the benchmark (see the module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     ap.add_argument('--scenario', default=os.path.join(ROOT, 'config', 'scalar_rls.yaml'))
-    ap.add_argument('--runs', type=int, default=96, help='runs per measurement (default 96)')
+    ap.add_argument('--runs', type=int, default=512,
+                    help='runs per measurement (default 512: about 2 s of batched work a worker)')
     ap.add_argument('--duration', type=float, default=5.0, help='s per run (default 5)')
     ap.add_argument('--rounds', type=int, default=3, help='interleaved rounds (default 3)')
     ap.add_argument('--chunk', type=int, default=0,
