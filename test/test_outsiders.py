@@ -161,6 +161,25 @@ def test_a_stalled_loop_ends_the_run_naming_the_stalled_node(stopped, nodes, pro
         assert 'no new step' in lines[0], lines
 
 
+def test_a_recorder_that_stands_still_fails_the_run_instead_of_a_short_record(
+        nodes, probe, spawn_piped, ros_env, tmp_path):
+    """Stop the recorder mid-run: the run ends with exit 1 naming what the record lacks."""
+    path = write_scenario(tmp_path / 'quad.yaml', quadratic_scenario(duration=10.0))
+    theta_hat = probe.listen('/rec/theta_hat')
+    run = spawn_piped('rlses', find_executable('rlses') + [
+        'run', path, '--namespace', '/rec', '--quiet', '-o', str(tmp_path / 'short.mcap'),
+        '--domain-id', ros_env['ROS_DOMAIN_ID']])
+    probe.wait_for(lambda: theta_hat.count() > 50, 'the loop running')
+    (recorder,) = [pid for pid in descendants(run.pid)
+                   if 'mcap_recorder' in Path(f'/proc/{pid}/cmdline').read_text()]
+    os.kill(recorder, signal.SIGSTOP)             # (the run's SIGKILL at the end still ends it)
+    out, err = run.communicate(timeout=TIMEOUT * 3)
+    lines = err.decode().strip().splitlines()
+    assert run.returncode == 1 and len(lines) == 1, err
+    assert 'the record is incomplete' in lines[0] and '/1000' in lines[0], lines
+    assert theta_hat.count() == 1000                        # the loop itself ran to its end
+
+
 def test_every_loop_node_reports_its_own_stall_and_its_recovery(nodes, probe, tmp_path):
     """
     The stall detector of each node, without ``rlses run``: stop the estimator.

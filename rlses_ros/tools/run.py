@@ -51,6 +51,8 @@ __all__ = ['run_main', 'run_scenario', 'RunResult', 'summarize', 'format_summary
 #: s to wait after the last step for the monitor's topics to be complete (a late DDS match
 #: gets them from the transient-local history)
 _GRACE = 10.0
+#: the topics of which a lockstep record holds one message a step
+_STEP_TOPICS = ('y', 'theta', 'theta_hat', 'dither', 'gradient', 'plant_state', 'clock')
 
 
 class RunResult:
@@ -232,8 +234,8 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
                 if final_seen is None and (monitor.final_stamp is not None or (
                         realtime and _diag(monitor, step_node, 'finished') == 'true')):
                     final_seen = now                   # (real time, volatile: may be missed)
-                with monitor.lock:
-                    counts = dict(monitor.recorded)
+                with monitor.lock:      # (the steps' topics: /diagnostics always grows)
+                    counts = {t: n for t, n in monitor.recorded.items() if t in _STEP_TOPICS}
                 if counts != recorder_counts:
                     recorder_counts, recorder_moved = counts, now
                 if final_seen is not None and _complete(
@@ -298,8 +300,7 @@ def _complete(monitor, realtime, recorded, since, own=False, stale=None):
     else:
         if since < _GRACE and not all(len(s) >= steps for s in monitor.live.values()):
             return False
-        wanted = dict.fromkeys(('y', 'theta', 'theta_hat', 'dither', 'gradient',
-                                'plant_state', 'clock'), steps)
+        wanted = dict.fromkeys(_STEP_TOPICS, steps)
     done = all(monitor.recorded.get(t, 0) >= n for t, n in wanted.items() if t in recorded)
     if not done and (since if stale is None else stale) > 2 * _GRACE:
         short = ', '.join(f'{t} {monitor.recorded.get(t, 0)}/{n}' for t, n in wanted.items()
