@@ -51,8 +51,7 @@ __all__ = ['run_main', 'run_scenario', 'RunResult', 'summarize', 'format_summary
 #: s to wait after the last step for the monitor's topics to be complete (a late DDS match
 #: gets them from the transient-local history)
 _GRACE = 10.0
-#: the topics of which a lockstep record holds one message a step
-_STEP_TOPICS = ('y', 'theta', 'theta_hat', 'dither', 'gradient', 'plant_state', 'clock')
+_STEP_TOPICS = ('y', 'theta', 'theta_hat', 'dither', 'gradient', 'plant_state', 'clock')  #: a step
 
 
 class RunResult:
