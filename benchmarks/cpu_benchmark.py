@@ -21,14 +21,12 @@ that the load of the machine falls on both alike, and prints both with their rat
 import argparse
 import json
 import os
-import random
 import statistics
 import sys
-import tempfile
 import threading
 import time
 
-from lockstep_benchmark import cpu_seconds, ESTIMATORS, NODES, SCENARIO
+from lockstep_benchmark import bench_env, cpu_seconds, ESTIMATORS, NODES, write_scenario
 import rclpy
 from rclpy.context import Context
 from rclpy.signals import SignalHandlerOptions
@@ -37,29 +35,14 @@ from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.nodes.main import make_executor
 from rlses_ros.nodes.qos import es_qos
 from rlses_ros.nodes.seal import frame_of
-from rlses_ros.tools.dds import discovery_env
 from rlses_ros.tools.plan import node_commands
-from rlses_ros.tools.procs import NodeGroup, ros_env
+from rlses_ros.tools.procs import NodeGroup
 from sensor_msgs.msg import JointState
-import yaml
-
-
-def _write_scenario(workdir, estimator, args, tag):
-    kind, params = ESTIMATORS[estimator]
-    sections = dict(SCENARIO)
-    sections['/**'] = dict(SCENARIO['/**'], rate=args.rate)
-    sections['plant'] = dict(SCENARIO['plant'], duration=args.duration)
-    sections['rlses_run'] = {'plant': 'static_map_plant', 'estimator': kind}
-    sections['estimator'] = params
-    path = os.path.join(workdir, f'cpu_{tag}_{estimator}.yaml')
-    with open(path, 'w', encoding='utf-8') as f:
-        yaml.safe_dump({k: {'ros__parameters': v} for k, v in sections.items()}, f)
-    return path
 
 
 def realtime_cpu(env, estimator, args, workdir, tag):
     """Run one real-time loop; return {'cpu_percent': {node: %}, 'rate_hz': achieved}."""
-    path = _write_scenario(workdir, estimator, args, tag)
+    path = write_scenario(workdir, estimator, f'cpu_{tag}', args.duration, rate=args.rate)
     cmds, _, _ = node_commands(load_scenario(path), 'realtime', workdir=workdir)
     context = Context()
     rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']),
@@ -114,14 +97,7 @@ def main(argv=None):
                     help='source tree whose package the nodes import for the baseline runs')
     ap.add_argument('--json', action='store_true', help='print the numbers as JSON')
     args = ap.parse_args(argv)
-    workdir = tempfile.mkdtemp(prefix='rlses_cpu_')
-    env = ros_env(domain_id=int(os.environ.get('ROS_DOMAIN_ID') or random.randint(101, 200)),
-                  log_dir=os.path.join(workdir, 'ros_log'))
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    discovery_env(env, workdir)
-    for key in ('ROS_DOMAIN_ID', 'ROS_LOG_DIR', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                'FASTRTPS_DEFAULT_PROFILES_FILE'):
-        os.environ[key] = env[key]
+    workdir, env = bench_env('rlses_cpu_')
     variants = {'this tree': env}
     if args.baseline:
         base = dict(env, PYTHONPATH=os.path.abspath(args.baseline))

@@ -157,14 +157,35 @@ def _stamp_step(msg):
     return (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // 10_000_000
 
 
-def _write_scenario(workdir, executor_name, estimator, steps):
+def bench_env(prefix, extra=()):
+    """
+    Return (workdir, env): a new folder and a localhost-only ROS environment for the loops.
+
+    The domain is ``ROS_DOMAIN_ID`` or a random one; ``extra`` (key, value) pairs go into the
+    environment before the Fast DDS profile is written; this process joins the same domain.
+    """
+    workdir = tempfile.mkdtemp(prefix=prefix)
+    env = ros_env(domain_id=int(os.environ.get('ROS_DOMAIN_ID') or random.randint(101, 200)),
+                  log_dir=os.path.join(workdir, 'ros_log'))
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.update(extra)
+    discovery_env(env, workdir)
+    for key in ('ROS_DOMAIN_ID', 'ROS_LOG_DIR', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                'FASTRTPS_DEFAULT_PROFILES_FILE'):
+        if key in env:
+            os.environ[key] = env[key]
+    return workdir, env
+
+
+def write_scenario(workdir, estimator, name, duration, **common):
+    """Write the scalar loop with ``estimator`` (``common``: into ``/**``); return its path."""
     kind, params = ESTIMATORS[estimator]
     sections = dict(SCENARIO)
-    sections['/**'] = dict(SCENARIO['/**'], executor=executor_name)
-    sections['plant'] = dict(SCENARIO['plant'], duration=steps * 0.01)
+    sections['/**'] = dict(SCENARIO['/**'], **common)
+    sections['plant'] = dict(SCENARIO['plant'], duration=duration)
     sections['rlses_run'] = {'plant': 'static_map_plant', 'estimator': kind}
     sections['estimator'] = params
-    path = os.path.join(workdir, f'bench_{executor_name}_{estimator}.yaml')
+    path = os.path.join(workdir, f'{name}_{estimator}.yaml')
     with open(path, 'w', encoding='utf-8') as f:
         yaml.safe_dump({k: {'ros__parameters': v} for k, v in sections.items()}, f)
     return path
@@ -177,7 +198,8 @@ def lockstep(env, executor_name, estimator, args, workdir):
     {'steps_per_s', 'cpu_us_per_step': {node: us}, 'hops_us': {hop: median us}}
     (``hops_us`` with ``--hops``).
     """
-    path = _write_scenario(workdir, executor_name, estimator, args.steps)
+    path = write_scenario(workdir, estimator, f'bench_{executor_name}', args.steps * 0.01,
+                          executor=executor_name)
     cmds, _, _ = node_commands(load_scenario(path), 'lockstep', workdir=workdir)
     context = Context()
     rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']),
@@ -329,16 +351,7 @@ def main(argv=None):
         return 0
     if args.baseline:
         args.baseline = os.path.abspath(args.baseline)
-    workdir = tempfile.mkdtemp(prefix='rlses_bench_')
-    env = ros_env(domain_id=int(os.environ.get('ROS_DOMAIN_ID') or random.randint(101, 200)),
-                  log_dir=os.path.join(workdir, 'ros_log'))
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env.update(item.split('=', 1) for item in args.set)
-    discovery_env(env, workdir)
-    for key in ('ROS_DOMAIN_ID', 'ROS_LOG_DIR', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                'FASTRTPS_DEFAULT_PROFILES_FILE'):
-        if key in env:
-            os.environ[key] = env[key]
+    workdir, env = bench_env('rlses_bench_', (item.split('=', 1) for item in args.set))
     if args.profile:
         os.makedirs(args.profile, exist_ok=True)
         args.repeat = 1

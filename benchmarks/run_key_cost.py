@@ -15,16 +15,12 @@ check in this process.
 
 import argparse
 import os
-import random
 import statistics
 import sys
-import tempfile
 import timeit
 
 import lockstep_benchmark as bench
 from rlses_ros.nodes.seal import KEY_VARIABLE, new_key, RunSeal
-from rlses_ros.tools.dds import discovery_env
-from rlses_ros.tools.procs import ros_env
 
 
 def tag_cost():
@@ -45,14 +41,8 @@ def main(argv=None):
     ap.add_argument('--skip', type=int, default=300)
     ap.add_argument('--repeat', type=int, default=3)
     args = ap.parse_args(argv)
-    workdir = tempfile.mkdtemp(prefix='rlses_keycost_')
-    env = ros_env(domain_id=int(os.environ.get('ROS_DOMAIN_ID') or random.randint(101, 200)),
-                  log_dir=os.path.join(workdir, 'ros_log'))
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    discovery_env(env, workdir)
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_LOG_DIR',
-                                           'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                           'FASTRTPS_DEFAULT_PROFILES_FILE')})
+    workdir, env = bench.bench_env('rlses_keycost_')
+    loop = argparse.Namespace(steps=args.steps, skip=args.skip, hops=False, profile=None)
     rates = {'without key': [], 'with key': []}
     for _ in range(args.repeat):
         for name in rates:
@@ -60,8 +50,8 @@ def main(argv=None):
             variant.pop(KEY_VARIABLE, None)
             if name == 'with key':
                 variant[KEY_VARIABLE] = new_key()
-            rate, _ = bench.lockstep(variant, 'events', args.steps, args.skip, workdir)
-            rates[name].append(rate)
+            rates[name].append(bench.lockstep(variant, 'events', 'rls', loop,
+                                              workdir)['steps_per_s'])
     median = {name: statistics.median(values) for name, values in rates.items()}
     tag, check = tag_cost()
     print(f'run key cost: {args.steps} lockstep steps (first {args.skip} not timed), '
