@@ -39,7 +39,7 @@ from rlses_ros.nodes.base import ESNode
 from rlses_ros.nodes.main import run_node
 from rlses_ros.nodes.messages import (decode_joint_state, encode_clock, JointStatePublisher,
                                       MalformedMessage, read_vector)
-from rlses_ros.nodes.qos import clock_qos, latched_qos
+from rlses_ros.nodes.qos import latched_qos
 from rlses_ros.nodes.stall import StallWatchdog
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -61,7 +61,7 @@ class PlantNode(ESNode):
             raise DimensionError(f'{self.get_name()}.theta0: has {len(self.p["theta0"])} '
                                  f'entries: must have {self.n} (the dimension of the map)')
         self.fields = ('y_true',) + tuple(self.model.state_fields)
-        self.clock_pub = self.create_publisher(Clock, '/clock', clock_qos())
+        self.clock_pub = self.create_publisher(Clock, '/clock', self.qos)   # (lockstep only)
         self.y_pub = JointStatePublisher(self, 'y', ('y',), self.qos)
         self.state_pub = JointStatePublisher(self, 'plant_state', self.fields, self.qos)
         self.info_pub = self.create_publisher(String, 'plant_info', latched_qos())

@@ -14,12 +14,17 @@ and freeze the loop for good.  A reader that keeps all refuses samples once its 
 limits are reached (the writer sends them again when there is room), so a flood slows the
 loop but takes nothing from it.  History depth is not part of the QoS that must match, so
 every writer stays as it is.
+
+The plant's lockstep ``/clock`` is such a topic too, so that the recorder gets every step's
+clock however loaded the machine is (read best effort, two runs at once on two cores lost
+138 of 200); best-effort readers (the time source of ``use_sim_time`` nodes) match it all
+the same.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ['LOCKSTEP_DEPTH', 'REALTIME_DEPTH', 'es_qos', 'reader_qos', 'latched_qos',
-           'clock_qos', 'clock_reader_qos', 'qos_to_yaml']
+           'qos_to_yaml']
 
 #: history depth of the lockstep topics (steps kept for late joiners)
 LOCKSTEP_DEPTH = 2000
@@ -50,37 +55,6 @@ def reader_qos(mode='lockstep'):
     if mode == 'lockstep':
         qos.history = HistoryPolicy.KEEP_ALL
     return qos
-
-
-def clock_qos():
-    """
-    Return the QoS of a lockstep ``/clock`` writer (the plant, the player).
-
-    Reliable, so that a reader that asks for every step (the recorder) gets every step
-    however loaded the machine is (a best-effort sample that finds the reader's queue full
-    is lost: two runs at once on two cores lost 138 of 200 that way), volatile with the
-    depth of the lockstep topics, and still matched by best-effort readers (the time
-    source of ``use_sim_time`` nodes).
-    """
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LOCKSTEP_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
-def clock_reader_qos(mode='lockstep'):
-    """
-    Return the QoS of a subscription that records ``/clock``.
-
-    Lockstep: reliable, volatile, keep all: every step of the run's own (reliable) clock,
-    like the other lockstep readers.  Real time: best effort, so that it matches any
-    ``/clock`` of your system (a simulator's clock may be best effort).
-    """
-    if mode == 'lockstep':
-        return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=LOCKSTEP_DEPTH,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-    return QoSProfile(depth=REALTIME_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
 
 
 def latched_qos():

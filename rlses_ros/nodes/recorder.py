@@ -71,7 +71,7 @@ from std_msgs.msg import String
 from .base import declare_validated
 from .main import run_node
 from .messages import decode_joint_state
-from .qos import clock_reader_qos, latched_qos, qos_to_yaml, reader_qos
+from .qos import latched_qos, qos_to_yaml, reader_qos, REALTIME_DEPTH
 from .seal import frame_of, RUN_TOPICS, RunSeal
 from .tables import DEFAULT_TOPICS, RECORDER_PARAMS
 
@@ -120,17 +120,18 @@ def topic_qos(key: str, mode: str) -> QoSProfile:
     Returns
     -------
     QoSProfile
-        ``plant_info``: latched; ``clock``: :func:`~rlses_ros.nodes.qos.clock_reader_qos`
-        (lockstep: reliable, every step; real time: best effort, matches any publisher);
-        ``diagnostics``: reliable, volatile; others: :func:`reader_qos` (lockstep: keep
-        all, so that a flood cannot push a sample of the run out).
+        ``plant_info``: latched; ``clock`` in real time: best effort (matches any
+        publisher, e.g. your simulator's); ``diagnostics``: reliable, volatile; others, and
+        the plant's lockstep ``clock``: :func:`reader_qos` (lockstep: keep all, so that a
+        flood cannot push a sample of the run out, and every step is recorded).
 
     """
     last = key.rsplit('/', 1)[-1]
     if last == 'plant_info':
         return latched_qos()
-    if last == 'clock':
-        return clock_reader_qos(mode)
+    if last == 'clock' and mode == 'realtime':     # (lockstep: the plant's, like the others)
+        return QoSProfile(depth=REALTIME_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
     if last == 'diagnostics':
         return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
