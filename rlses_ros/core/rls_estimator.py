@@ -63,6 +63,9 @@ PARAMS = [
     ParamSpec('step_significance', 0.0, "model 'tracking': a step of unknown curvature is "
               'taken only while the gradient is this many standard errors from 0 (0: off)',
               low=0.0),
+    ParamSpec('start_significance', 3.5, "model 'tracking': kappa of the start-up rule: until "
+              'the data carry 5 % of the curvature information, the step is shrunk by '
+              'min(1, (|g| / (kappa se))^4), se the standard error of g (0: off)', low=0.0),
     ParamSpec('identify_periods', 0, "model 'tracking': dither periods of data before the "
               'first step, and after a detected change (0: none)', 'int', low=0, high=100),
     ParamSpec('input_lags', [0.0], "model 'tracking': time constants (s) of the bank of lag "
@@ -99,6 +102,7 @@ def build(p):
             trust_radius=p['trust_radius'], distance_forgetting=p['distance_forgetting'],
             change_threshold=p['change_threshold'],
             step_significance=p['step_significance'],
+            start_significance=p['start_significance'],
             identify_periods=p['identify_periods'], input_lags=p['input_lags'],
             lag_selection_memory=p['lag_selection_memory'], noise_memory=p['noise_memory'])
     return QuadraticRLSEstimator(

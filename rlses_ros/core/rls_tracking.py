@@ -35,10 +35,10 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    :math:`\chi^2_N` quantile of z-score ``change_threshold`` the plant has changed and both
    twins start afresh at the current point (level prior y_k, P = P0), so the old data stop
    pulling theta_hat back to the old optimum.
-4. Optional (off by default, they cost the approach speed: measured in the docs):
-   ``identify_periods`` dither periods of data before the first step, and
-   ``step_significance`` z0: a step of unknown curvature only while the gradient is more
-   than z0 standard errors from 0.
+4. No start-up kick (``start_significance`` kappa): until the data carry some curvature
+   information (:meth:`start_rule`) the step is shrunk by :math:`\min(1, (|g|/(\kappa se))^4)`.
+   Optional (off, they cost the approach): ``identify_periods`` dither periods of data before
+   the first step; ``step_significance`` z0: a step of unknown curvature only while |g| > z0 se.
 5. Dynamic plants: a bank of lag models (``input_lags``: y regressed on theta seen through
    :math:`1/(\tau_m s + 1)`, exact for a first-order input lag); the one with the smallest
    exponentially weighted squared prediction error (memory ``lag_selection_memory``)
@@ -122,8 +122,9 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         gamma per dither amplitude theta_hat moves.
     change_threshold : float
         z-score of the change test (0: no change detection).
-    step_significance : float
-        z0: a step of unknown curvature only while the gradient is this significant (0: off).
+    step_significance, start_significance : float
+        z0: a step of unknown curvature only while the gradient is this significant (0: off);
+        kappa of the start-up rule (0: off).
     identify_periods : int
         Dither periods of data before the first step and after a detected change.
     input_lags : list
@@ -150,13 +151,14 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     model = 'tracking'
     #: per-run parameters (a batch stacks them; runs of one layout may differ in every one)
     _PARAMS = ('lam', 'w', 'q_level', 'P0', 'trust_radius', 'gamma', 'w_threshold', 'z0',
-               'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n')
+               'kappa', 'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n')
 
     def __init__(self, dimension, sample_time, *, forgetting=0.05, short_forgetting=2.0,
                  level_memory=0.2, gradient_prior=400.0, curvature_prior=0.16,
                  hessian='full', trust_radius=4.0, distance_forgetting=0.3,
-                 change_threshold=5.0, step_significance=0.0, identify_periods=0,
-                 input_lags=(0.0,), lag_selection_memory=2.0, noise_memory=5.0):
+                 change_threshold=5.0, step_significance=0.0, start_significance=3.5,
+                 identify_periods=0, input_lags=(0.0,), lag_selection_memory=2.0,
+                 noise_memory=5.0):
         self.n = n = int(dimension)
         if self.n < 1:
             raise DimensionError('theta0: is empty: must have at least 1 entry')
@@ -197,7 +199,10 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.change_threshold = float(change_threshold)
         self.w_threshold = chi2_quantile(n, self.change_threshold) if self.change_threshold \
             else np.inf
-        self.z0 = float(step_significance)
+        self.z0, self.kappa = float(step_significance), float(start_significance)
+        if not np.isfinite(self.kappa) or self.kappa < 0:
+            raise ParameterRangeError(f'start_significance: {start_significance!r} is out '
+                                      'of range: must be >= 0')
         self.identify_periods = int(identify_periods)
         lags = np.atleast_1d(np.asarray(input_lags, dtype=float))
         if lags.size < 1 or np.any(lags < 0) or not np.all(np.isfinite(lags)):
@@ -233,6 +238,9 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self._periods_n = col(2.0 * np.asarray(self.identify_periods, dtype=float), 1)
         self._alpha_m, self._lagged_m = self.alpha[..., :, None], self.lagged[..., :, None]
         self._significance = bool(np.any(self.z0 > 0))
+        self._start = bool(np.any(self.kappa > 0))
+        self._lam_2m = self.lam[..., :, None]                         # (.., 2, 1)
+        self._p0_curv = np.diagonal(self.P0, axis1=-2, axis2=-1)[..., 1 + self.n:]
 
     # -- state --------------------------------------------------------------------------------
     def reset(self):
@@ -253,12 +261,14 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.restarts = 0
         self.level_jumps = 0
         self.since_jump = np.full(m, np.inf)          # samples since the last level jump
+        self.prior_share = np.ones((2, m))            # the share of P0's weight left
+        self.early = np.zeros((2, m))                 # sum of (e_k - e_k-1)^2 / 2, number
         self.phi = np.zeros((m, p))
         self._a = np.ones(n)
         self.first = True
 
     _STATE = ('x', 'P', 'lag_state', 'centre', 'count', 'noise_sums', 'e_prev', 'score',
-              'half_periods', 'last_sign', 'since_jump', 'step', 'phi')
+              'half_periods', 'last_sign', 'since_jump', 'step', 'phi', 'prior_share', 'early')
 
     def state(self):
         """Return every evolving array (copies), for a parameter change."""
@@ -375,6 +385,8 @@ class TrackingRLSEstimator(LocalQuadraticModel):
                 self.x = np.where(shift[..., None, :, None], x, self.x)   # models that stayed
                 self.P = np.where(shift[..., None, :, None, None], P, self.P)   # keep theirs
         self.centre = centre
+        self.prior_share = self.prior_share * self._lam_2m * np.exp(
+            -self._gamma_m * moved)[..., None, :]                     # forgotten like P0
         self.phi = phi = self.regressor(snow / a_m)
         if self.first:
             self.x[..., 0] = y_bm                                     # level prior: y_0
@@ -403,6 +415,10 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.x = self.x + K * e[..., None]                            # h += K e
         P = Pb - K[..., :, None] * Pphi[..., None, :]                 # P -= K phi'P
         self.P = 0.5 * (P + np.swapaxes(P, -1, -2))
+        if self._start:                                # the start-up noise estimate, from k = 2
+            two = self.count >= 2.0
+            d2 = np.where(two, 0.5 * (e[..., 0, :] - self.e_prev) ** 2, 0.0)
+            self.early = self.early + np.stack([d2, 1.0 * two], axis=-2)
         self.count = self.count + 1.0
         self._noise(e[..., 0, :], sig_prev)
         self.score = self._lam_sel_m * self.score + e[..., 0, :] * e[..., 0, :]
@@ -410,7 +426,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         sig2 = np.maximum(self.noise(), floor)
         self._detect(y_bm, sig2, moved)
         self.selected = _int(np.argmin(self.score, axis=-1))
-        self.step = self._step(sig2) * a                              # theta units
+        self.step = self._step(sig2, 1e-12 * floor) * a                # theta units
         return self.step.copy()
 
     def _noise(self, e, prev):
@@ -449,9 +465,11 @@ class TrackingRLSEstimator(LocalQuadraticModel):
             self.x = np.where(change[..., None, :, None], fresh, self.x)
             self.P = np.where(change[..., None, :, None, None], self._P0_bm, self.P)
             self.count = np.where(change, 0.0, self.count)
+            self.prior_share = np.where(change[..., None, :], 1.0, self.prior_share)
+            self.early = np.where(change[..., None, :], 0.0, self.early)
             self.half_periods = np.where(change[..., None], 0.0, self.half_periods)
 
-    def _step(self, sig2):
+    def _step(self, sig2, fine):
         """Return the step (dither units) of the publishing lag models (0 before identified)."""
         n = self.n
         idle = (self._pick(self.half_periods) < self._periods_n).any(axis=-1)
@@ -467,9 +485,10 @@ class TrackingRLSEstimator(LocalQuadraticModel):
                 u = np.where(gn > 0, g / gn, 0.0)
             Pgg = self._pick(self.P[..., 0, :, :, :])[..., 1:1 + n, 1:1 + n]
             se = np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(Pgg, u)), 0.0))
+        kappa, se_s = self.start_rule(g, fine) if self._start else (0.0, 0.0)
         if np.ndim(idle) == 0:
-            return np.zeros(n) if idle else self.newton(g, H, se)     # not a dither period yet
-        return np.where(idle[..., None], 0.0, self.newton(g, H, se))
+            return np.zeros(n) if idle else self.newton(g, H, se, kappa, se_s)
+        return np.where(idle[..., None], 0.0, self.newton(g, H, se, kappa, se_s))
 
     def __repr__(self):
         return (f'TrackingRLSEstimator(n={self.n}, lags={np.asarray(self.lags).tolist()}, '

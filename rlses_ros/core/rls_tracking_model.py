@@ -14,6 +14,12 @@ from .stacking import matvec, vecdot
 
 __all__ = ['LocalQuadraticModel']
 
+#: the curvature counts as identified once the data carry this share of its information
+IDENTIFIED_SHARE = 0.05
+#: kappa x this before the long noise estimate is ready (its few-sample stand-in, differences
+#: of the first prediction errors, is inflated on an approach by the still unfitted gradient)
+EARLY_KAPPA = 2.5 / 3.5
+
 
 class LocalQuadraticModel:
     """
@@ -50,7 +56,37 @@ class LocalQuadraticModel:
         H[..., self.pj, self.pi] = x[..., 1 + n:]
         return x[..., 1:1 + n], H
 
-    def newton(self, g, H, se=0.0):
+    def start_rule(self, g, fine):
+        r"""
+        Return (kappa, se) of the start-up rule of the publishing models (kappa 0: off).
+
+        The rule acts while the curvature is not identified: while the data carry less than
+        :data:`IDENTIFIED_SHARE` of the information on every curvature coefficient, the rest
+        being the prior's (``prior_share`` of P0 is left: P0 forgets like the data, by time
+        and by distance), i.e. until :math:`\rho P_{jj} \le (1 - s) P_{0,jj}`.  se is the
+        gradient's standard error along g, from the noise estimate (before it is ready: the
+        mean of :math:`(e_k - e_{k-1})^2/2` from k = 2 on, with kappa x :data:`EARLY_KAPPA`;
+        before k = 2: se = 0, no shrink) floored at ``fine``, the resolution of the fit.
+        """
+        n = self.n
+        raw = self._pick(self.noise())
+        ready = np.isfinite(raw)
+        tot, num = self._pick(self.early[..., 0, :]), self._pick(self.early[..., 1, :])
+        with np.errstate(divide='ignore', invalid='ignore'):
+            early = np.where(num > 0, tot / num, 0.0)
+        s2 = np.maximum(np.where(ready, raw, early), self._pick(fine))
+        gn = np.sqrt(vecdot(g, g))[..., None]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            u = np.where(gn > 0, g / gn, 0.0)
+        P = self._pick(self.P[..., 0, :, :, :])
+        se = np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(P[..., 1:1 + n, 1:1 + n], u)),
+                                0.0))
+        share = self._pick(self.prior_share[..., 0, :])[..., None]
+        curv = np.diagonal(P, axis1=-2, axis2=-1)[..., 1 + n:]
+        known = np.all(share * curv <= (1.0 - IDENTIFIED_SHARE) * self._p0_curv, axis=-1)
+        return np.where(known, 0.0, self.kappa * np.where(ready, 1.0, EARLY_KAPPA)), se
+
+    def newton(self, g, H, se=0.0, kappa=0.0, se_start=0.0):
         """
         Safeguarded Newton step (dither units): uphill, at most trust_radius long.
 
@@ -74,5 +110,9 @@ class LocalQuadraticModel:
             weak = (self.z0 > 0) & ~(gn > self.z0 * se)
             if np.any(weak):                                         # not on noise alone
                 step = np.where(weak[..., None] & ~(-lam >= floor), 0.0, step)
+        if self._start and np.any(kappa > 0):                        # start-up: shrink
+            with np.errstate(divide='ignore', invalid='ignore'):
+                z = np.where(kappa * se_start > 0, gn / (kappa * se_start), np.inf)
+            step = step * np.where(kappa > 0, np.minimum(1.0, z ** 4), 1.0)[..., None]
         step = matvec(V, step)
         return step if np.ndim(idle) == 0 else np.where(idle[..., None], 0.0, step)
