@@ -216,13 +216,35 @@ def test_default_start_at_the_optimum_kick_is_bounded(name):
     Pin the known limitation of the defaults: a bounded start-up kick.
 
     The path-learnt curvature lets the first steps go up to R (docs/paper_reproduction.md,
-    "Tracking"): noise-free, the kick from theta* is 1.8-2.4 dither amplitudes (the issue's
-    1 is met only with the settings above) and theta_hat is back at theta* within 3 s.
+    "Tracking"): noise-free, the kick from theta* is 1.8-2.5 dither amplitudes (the issue's
+    1 is met only with the settings above; the start-up rule does not help without noise:
+    the curvature the prior holds at 0 leaks into g over the first part of a dither period,
+    and without noise that g is significant) and theta_hat is back at theta* within 3 s.
     """
     r, excursion = start_at_optimum(name)
     assert excursion < 2.6
     star = np.asarray(r.plant_info['theta_star'])
     assert np.max(np.abs(r.theta_hat[-1] - star)) < 2e-3
+
+
+@pytest.mark.parametrize('name', ['quadratic', 'paper_scalar'])
+def test_no_start_up_kick_on_noise_at_the_optimum(name):
+    """
+    Defaults, started at theta* with sigma 0.05: the start-up rule keeps theta_hat there.
+
+    Without it (start_significance 0) the first steps are R sign(g) on a gradient that is
+    noise: median kick 2.2 (quadratic) and 2.1 (paper map) dither amplitudes on these seeds,
+    every seed >= 1.6; with it 0.82 and 0.40 (docs/paper_reproduction.md, "Tracking").
+    """
+    path, map_args, star = AT_OPTIMUM[name]
+    kicks = []
+    for seed in range(1, 7):
+        r = simulate(path, seed=seed, duration=3.0,
+                     overrides=map_args + [f'/**.theta0={star}'])
+        kicks.append(compute_metrics(r)['max_excursion'] / 0.02)
+    assert np.median(kicks) <= 1.0                           # the issue's target
+    assert max(kicks) < 2.0
+    assert abs(r.theta_hat[-1, 0] - star[0]) < 0.02             # within one amplitude at 3 s
 
 
 def test_level_prior_does_not_bias_against_a_large_y_star():

@@ -74,7 +74,7 @@ class LocalQuadraticModel:
         tot, num = self._pick(self.early[..., 0, :]), self._pick(self.early[..., 1, :])
         with np.errstate(divide='ignore', invalid='ignore'):
             early = np.where(num > 0, tot / num, 0.0)
-        s2 = np.maximum(np.where(ready, raw, early), self._pick(fine))
+        s2 = np.maximum(np.where(ready, raw, early), fine[..., 0])          # (.., 1): y
         gn = np.sqrt(vecdot(g, g))[..., None]
         with np.errstate(divide='ignore', invalid='ignore'):
             u = np.where(gn > 0, g / gn, 0.0)
