@@ -17,7 +17,9 @@
 #   rls_estimator, the same on every static map): the level c has its own 0.2 s memory
 #   (output offsets and drifts), a short-memory twin (0.5 s) against which a change test
 #   runs at rest (a moved optimum restarts the fit), the level's prior mean is the first
-#   sample (large y*).
+#   sample (large y*); until the data carry 5 % of the curvature information the step is
+#   shrunk by min(1, (|g| / (3.5 se))^4) (start_significance: no start-up kick at theta* on
+#   a gradient that is noise; median kick 2.0 -> 0.66 dither amplitudes, 20 seeds).
 # - forgetting beta 0.05 1/s plus distance_forgetting 0.3 per dither amplitude theta_hat
 #   moves: memory is short while moving (the local model stays local) and long at rest
 #   (20 s: noise is averaged).
