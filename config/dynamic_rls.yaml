@@ -16,7 +16,12 @@
 # Not met with these (or any) settings of this step law: settle <= 5 s for every tau in
 #   [0.02, 1] s not told. The step is taken from the lagged centre, so the error decays at
 #   most at 1/(2 tau) whatever the gain: tau >= 0.65 s cannot settle in 5 s even when told
-#   tau (the bound and the oracle runs: docs/paper_reproduction.md, "Tracking").
+#   tau (the bound and the oracle runs: docs/paper_reproduction.md, "Tracking"). Nor with
+#   an online lag estimate: told 0.07 instead of 0.1 it never settles (the approach's
+#   data misplaced by the lag error bias the model's optimum for its long memory), and the
+#   dither's phase gives the lag that exactly only while theta_hat rests at the start
+#   (benchmarks/lag_bound.py); a phase-selected bank and a residual-gradient step were
+#   measured and not kept (same section).
 # Measured: docs/paper_reproduction.md.
 /**:
   ros__parameters:
