@@ -16,6 +16,9 @@
 # - gradient_prior 25, curvature_prior 6.25e-4 (dither units): the priors the design had in
 #   theta units (P0 = 1e6) at this dither amplitude; level_memory 1 s and short_forgetting
 #   1 1/s: about a dither period (0.9 s), or the level absorbs the dither signal.
+# start_significance 0: the start-up rule of the static maps is off here: a stop starts
+# far from lambda* and the rule cost the roads (tracking.py, 10 seeds: snow 1.0091 ->
+# 1.0202, snow -> wet within 1 s in 5 -> 1 of 10).
 # Measured: docs/paper_reproduction.md.
 /**:
   ros__parameters:
@@ -45,6 +48,7 @@ estimator:
     curvature_prior: 0.000625
     level_memory: 1.0
     short_forgetting: 1.0
+    start_significance: 0.0
 controller:
   ros__parameters:
     gain: 20.0

@@ -22,6 +22,9 @@
 #   dither's phase gives the lag that exactly only while theta_hat rests at the start
 #   (benchmarks/lag_bound.py); a phase-selected bank and a residual-gradient step were
 #   measured and not kept (same section).
+# start_significance 0: the start-up rule of the static maps (no kick at theta*) is off here: at
+# this slow dither it slowed the lag cases (tracking.py, 10 seeds: tau 0.1 1.08 -> 1.19 s,
+# worst 2.65 -> 16.2 s; tau 1 limit cycle worst 0.12 -> 24.6 a).
 # Measured: docs/paper_reproduction.md.
 /**:
   ros__parameters:
@@ -49,6 +52,7 @@ estimator:
     input_lags: [0.1]
     level_memory: 2.0
     short_forgetting: 0.5
+    start_significance: 0.0
 controller:
   ros__parameters:
     gain: 10.0

@@ -49,6 +49,7 @@
     <param name="sample_time" value="0.01"/>
     <param name="short_forgetting" value="1.0"/>
     <param name="start_gate" value="$(var estimator_start_gate)" value-sep=","/>
+    <param name="start_significance" value="0.0"/>
     <param name="theta0" value="[0.05]"/>
     <param name="trust_radius" value="2.0"/>
     <param name="use_sim_time" value="false"/>
