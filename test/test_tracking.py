@@ -179,6 +179,20 @@ def test_an_output_offset_or_drift_does_not_move_theta_hat():
         assert np.max(np.abs(r.theta_hat[late, 0] - 0.3)) < 0.02 * 0.3, extra
 
 
+def test_noise_free_misfit_is_no_level_jump_or_change():
+    """
+    Noise-free, the dynamic study's misfit is neither a level jump nor a change.
+
+    The lagged, non-quadratic fit misses y by a slow periodic error that the
+    difference-based noise estimate hardly sees; taken for a level jump and a change, the
+    restarts limit-cycled around theta* from 12.6 s.
+    """
+    r = simulate('config/dynamic_rls.yaml', seed=1, duration=20.0,
+                 overrides=['plant.noise_sigma=0.0'])
+    late = r.t >= 3.0
+    assert np.max(np.abs(r.theta_hat[late, 0] - 0.16688)) < 0.02 * 0.16688
+
+
 #: identification before the first step (the opt-in settings of docs/paper_reproduction.md)
 IDENTIFY = ['estimator.identify_periods=1', 'estimator.step_significance=2.0',
             'estimator.curvature_prior=1000000.0']

@@ -20,9 +20,9 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
 1. The level has its own memory: a random walk :math:`\bar c_{k+1} = \bar c_k + w_k`, so a
    drift of y is followed by :math:`\bar c` within ``level_memory`` seconds (Kalman gain of
    the level about T / level_memory) while g and H keep their long memory; a prediction
-   error above 5 sigma while theta_hat rests is taken for a step of the level (a *level
-   jump*: the level's variance is reset, the short twin refits from there; at most one
-   jump in 0.5 s), so a sensor offset is absorbed at once.
+   error above 5 sigma (and 5 times the recent errors' RMS) while theta_hat rests is taken
+   for a step of the level (a *level jump*: the level's variance is reset, the short twin
+   refits from there; at most one jump in 0.5 s), so a sensor offset is absorbed at once.
 2. A prior that does not bias against large y*: the level's prior mean is the first sample
    y_0 (variance :data:`LEVEL_PRIOR`); the gradient starts at 0 with ``gradient_prior``, the
    curvature with the small ``curvature_prior`` (dither units, so the behaviour does not
@@ -48,7 +48,10 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
 The noise level :math:`\hat\sigma^2` is a difference-based estimate,
 :math:`\hat\sigma^2 = \overline{(e_k - e_{k-1})^2}/2` of the a-priori prediction errors e of
 the long model (memory ``noise_memory``): white measurement noise counts fully, the slowly
-varying misfit of a quadratic on a map that is not quadratic hardly at all.
+varying misfit of a quadratic on a map that is not quadratic hardly at all. A level jump
+needs an error above 5 times both that and the root mean square of the recent errors e
+themselves (same memory), so a misfit that is slow but not small (noise-free, a lagged or
+non-quadratic map) is no jump.
 
 Per-step equations (model m of the lag bank, twin b = long / short; arrays of shape
 (2, M, ...)):
@@ -243,7 +246,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.lag_state = np.zeros((2, m, n))         # lagged theta, lagged dither
         self.centre = np.full((m, n), np.nan)
         self.count = np.zeros(m)                     # samples since the (re)start
-        self.noise_sums = np.zeros((2, m))           # sum of (e_k - e_{k-1})^2/2, weight
+        self.noise_sums = np.zeros((3, m))           # sums of (e_k - e_{k-1})^2/2, 1, e_k^2
         self.e_prev = np.full(m, np.nan)
         self.score = np.zeros(m)
         self.half_periods = np.zeros((m, n))          # dither sign changes since the start
@@ -301,6 +304,11 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     def noise(self):
         """Return sigma^2 estimates (..., M): (e_k - e_{k-1})^2 / 2 averaged (inf: too few)."""
         total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
+        return np.divide(total, weight, out=np.full(total.shape, np.inf), where=weight > 3.0)
+
+    def misfit(self):
+        """Return mean e_k^2 estimates (..., M) of the a-priori errors (inf: too few)."""
+        total, weight = self.noise_sums[..., 2, :], self.noise_sums[..., 1, :]
         return np.divide(total, weight, out=np.full(total.shape, np.inf), where=weight > 3.0)
 
     # -- interface ------------------------------------------------------------------------------
@@ -386,9 +394,9 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         sig_prev = self.noise()
         Pphi = matvec(Pb, phi_b)
         s_l = self._inv_w_m + vecdot(Pphi[..., 0, :, :], phi)
+        usual = np.maximum(sig_prev * self._w_m * s_l, self.misfit())   # e^2 to expect
         jump = (np.isfinite(sig_prev) & (moved <= self.rest_motion) & (self.count > self.p + 1)
-                & (self.since_jump > self.jump_hold)
-                & (e[..., 0, :] ** 2 > 25.0 * sig_prev * self._w_m * s_l))
+                & (self.since_jump > self.jump_hold) & (e[..., 0, :] ** 2 > 25.0 * usual))
         self.since_jump = np.where(jump, 0.0, self.since_jump + 1.0)
         if jump.any():                                                # |e| > 5 sigma: let the
             Pb[..., 0, 0] = np.where(jump[..., None, :], Pb[..., 0, 0] + self._p0_level_bm,
@@ -418,8 +426,10 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         ready = (self.count > self.p + 1) & np.isfinite(self.e_prev)
         d2 = 0.5 * (e - np.where(ready, self.e_prev, 0.0)) ** 2      # (e_k - e_{k-1})^2 / 2
         d2 = np.where(np.isfinite(prev), np.minimum(d2, 25.0 * prev), d2)   # robust
-        total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
-        new = np.stack([self._lam_n_m * total + d2, self._lam_n_m * weight + 1.0], axis=-2)
+        total, weight, e2 = (self.noise_sums[..., i, :] for i in range(3))
+        e2_k = np.where(np.isfinite(prev), np.minimum(e * e, 25.0 * self.misfit()), e * e)
+        new = np.stack([self._lam_n_m * total + d2, self._lam_n_m * weight + 1.0,
+                        self._lam_n_m * e2 + e2_k], axis=-2)
         self.noise_sums = np.where(ready[..., None, :], new, self.noise_sums)
         self.e_prev = e.copy()
 
