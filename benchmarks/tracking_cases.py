@@ -68,6 +68,21 @@ CASES = [
     case('abs_wet_to_dry', 'abs', 'road_change', [
         'plant.road=wet', 'plant.road_after=dry', 'plant.road_change_distance=20.0'],
         note='lambda* 0.131 -> 0.17 after 20 m'),
+    # ABS plants of the same kinds beyond the presets (issue 11 class checks, tuning set)
+    case('abs_wet_v0_20', 'abs', 'road', ['plant.road=wet', 'plant.v0=20.0'],
+         note='wet road from 20 m/s'),
+    case('abs_custom_peak', 'abs', 'road', [
+        'plant.road=dry', 'plant.mu_max=1.0', 'plant.lambda_star=0.22', 'plant.v0=35.0'],
+        note='mu_max 1.0 at lambda* 0.22 from 35 m/s'),
+    case('abs_dry_noisy', 'abs', 'road', ['plant.road=dry', 'plant.noise_sigma=0.2'],
+         note='dry road, twice the acceleration noise'),
+    case('abs_dry_to_custom', 'abs', 'road_change', [
+        'plant.road=dry', 'plant.mu_max_after=0.9', 'plant.lambda_star_after=0.1',
+        'plant.road_change_distance=20.0'], note='lambda* 0.17 -> 0.10 after 20 m'),
+    case('abs_custom_rise', 'abs', 'road_change', [
+        'plant.road=snow', 'plant.mu_max=0.5', 'plant.lambda_star=0.08',
+        'plant.mu_max_after=1.0', 'plant.lambda_star_after=0.2',
+        'plant.road_change_distance=30.0'], note='lambda* 0.08 -> 0.20 after 30 m'),
     # -- shape, size, level, start ------------------------------------------------------------
     case('flat_top', 'scalar', 'shape', [
         'plant.map=power', 'plant.exponent=4.0', 'plant.u_star=[1.0]',

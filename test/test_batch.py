@@ -247,6 +247,7 @@ TRACKING_ROWS = [
     ({'distance_forgetting': 0.0, 'level_memory': 1.0, 'short_forgetting': 1.0},
      (0.3, 0.4, -2.0)),
     ({'change_threshold': 3.0, 'trust_radius': 2.0}, (0.1, 0.2, 0.5)),
+    ({'jump_restart': True}, (0.0, 0.3, 1.0)),
 ]
 
 

@@ -10,10 +10,11 @@ from rlses_ros.analysis.metrics import (compute_metrics, max_excursion, optimum_
                                         resettle_time, settle_time, time_in_band,
                                         tracking_rmse)
 from rlses_ros.core.braking import G, ideal_distance
-from rlses_ros.core.dither import Dither
+from rlses_ros.core.dither import Dither, DitherSample
 from rlses_ros.core.errors import ParameterRangeError
 from rlses_ros.core.newton_demod import demodulation_matrices, NewtonDemodulationEstimator
 from rlses_ros.core.registry import executable
+from rlses_ros.core.rls_tracking import TrackingRLSEstimator
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.simulator import simulate
 
@@ -177,6 +178,34 @@ def test_an_output_offset_or_drift_does_not_move_theta_hat():
         r = quadratic_run(extra, duration=8.0, theta0=0.0, sigma=0.02, seed=3)
         late = r.t >= 4.0
         assert np.max(np.abs(r.theta_hat[late, 0] - 0.3)) < 0.02 * 0.3, extra
+
+
+@pytest.mark.parametrize('jump_restart', [False, True])
+def test_a_level_jump_restarts_the_fit_only_with_jump_restart(jump_restart):
+    """A step y + 1 at 2 s, theta_hat at rest at theta*: a level jump; a restart if asked."""
+    T, a = 0.01, 0.02
+    est = TrackingRLSEstimator(1, T, jump_restart=jump_restart)
+    rng = np.random.default_rng(7)
+    jumps_at = restarts_at = None
+    for k in range(300):
+        t = k * T
+        unit = np.sin(2 * np.pi * 7.0 * t)
+        theta = 0.3 + a * unit                         # theta_hat held at theta* = 0.3
+        y = (1.0 + (1.0 if t >= 2.0 else 0.0) - 50.0 * (theta - 0.3) ** 2
+             + 0.002 * rng.standard_normal())
+        est.update(t, y, [theta], DitherSample(np.array([unit]), np.array([a])))
+        if est.level_jumps and jumps_at is None:
+            jumps_at = t
+        if est.restarts and restarts_at is None:
+            restarts_at = t
+    assert jumps_at == pytest.approx(2.0)              # the step is a level jump at once
+    if jump_restart:
+        assert restarts_at == pytest.approx(2.0)       # ... and a fresh fit from there
+        # the level (the mean of y over the dither) is the new one at once: 2 - 50 a^2 / 2
+        assert est.x[0, 0, 0] == pytest.approx(2.0 - 25.0 * a * a, abs=0.003)
+    else:
+        assert restarts_at is None                     # the gradients agree: no change
+    assert abs(est.gradient[0]) < 0.5                  # at theta* either way (true 0)
 
 
 #: identification before the first step (the opt-in settings of docs/paper_reproduction.md)

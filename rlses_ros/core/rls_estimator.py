@@ -72,6 +72,8 @@ PARAMS = [
               'selection score', low=0.0, low_open=True),
     ParamSpec('noise_memory', 5.0, "model 'tracking': memory (s) of the noise estimate",
               low=0.0, low_open=True),
+    ParamSpec('jump_restart', False, "model 'tracking': a level jump restarts the fit like a "
+              'detected change (a plant whose whole map changes at once)', 'bool'),
 ]
 
 
@@ -100,7 +102,8 @@ def build(p):
             change_threshold=p['change_threshold'],
             step_significance=p['step_significance'],
             identify_periods=p['identify_periods'], input_lags=p['input_lags'],
-            lag_selection_memory=p['lag_selection_memory'], noise_memory=p['noise_memory'])
+            lag_selection_memory=p['lag_selection_memory'], noise_memory=p['noise_memory'],
+            jump_restart=p['jump_restart'])
     return QuadraticRLSEstimator(
         n, T, forgetting=p['forgetting'], initial_covariance=p['initial_covariance'],
         covariance_max=p['covariance_max'] or None,

@@ -34,7 +34,8 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    estimates, :math:`W = \Delta g^T (\hat\sigma^2 w P^{(s)}_{gg})^{-1}\Delta g`; above the
    :math:`\chi^2_N` quantile of z-score ``change_threshold`` the plant has changed and both
    twins start afresh at the current point (level prior y_k, P = P0), so the old data stop
-   pulling theta_hat back to the old optimum.
+   pulling theta_hat back to the old optimum.  With ``jump_restart`` a level jump (1.) is
+   taken for a change of the whole map and restarts them the same way at once.
 4. Optional (off by default, they cost the approach speed: measured in the docs):
    ``identify_periods`` dither periods of data before the first step, and
    ``step_significance`` z0: a step of unknown curvature only while the gradient is more
@@ -130,6 +131,9 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         Time constants (s) of the lag models (0: static map).
     lag_selection_memory, noise_memory : float
         Memories (s) of the lag selection score and of the noise estimate.
+    jump_restart : bool
+        A level jump restarts the fit like a detected change (for plants whose whole map
+        changes at once, e.g. the road under an ABS wheel); False: it moves the level only.
 
     Stacked (:meth:`stack`, :mod:`rlses_ros.core.stacking`), every array below and every
     parameter gains a leading batch axis, and ``selected``, ``restarts``, ``level_jumps``
@@ -150,13 +154,15 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     model = 'tracking'
     #: per-run parameters (a batch stacks them; runs of one layout may differ in every one)
     _PARAMS = ('lam', 'w', 'q_level', 'P0', 'trust_radius', 'gamma', 'w_threshold', 'z0',
-               'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n')
+               'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n',
+               'jump_restart')
 
     def __init__(self, dimension, sample_time, *, forgetting=0.05, short_forgetting=2.0,
                  level_memory=0.2, gradient_prior=400.0, curvature_prior=0.16,
                  hessian='full', trust_radius=4.0, distance_forgetting=0.3,
                  change_threshold=5.0, step_significance=0.0, identify_periods=0,
-                 input_lags=(0.0,), lag_selection_memory=2.0, noise_memory=5.0):
+                 input_lags=(0.0,), lag_selection_memory=2.0, noise_memory=5.0,
+                 jump_restart=False):
         self.n = n = int(dimension)
         if self.n < 1:
             raise DimensionError('theta0: is empty: must have at least 1 entry')
@@ -198,6 +204,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.w_threshold = chi2_quantile(n, self.change_threshold) if self.change_threshold \
             else np.inf
         self.z0 = float(step_significance)
+        self.jump_restart = bool(jump_restart)
         self.identify_periods = int(identify_periods)
         lags = np.atleast_1d(np.asarray(input_lags, dtype=float))
         if lags.size < 1 or np.any(lags < 0) or not np.all(np.isfinite(lags)):
@@ -233,6 +240,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self._periods_n = col(2.0 * np.asarray(self.identify_periods, dtype=float), 1)
         self._alpha_m, self._lagged_m = self.alpha[..., :, None], self.lagged[..., :, None]
         self._significance = bool(np.any(self.z0 > 0))
+        self._jump_restart_m = col(np.asarray(self.jump_restart, dtype=bool), 1)
 
     # -- state --------------------------------------------------------------------------------
     def reset(self):
@@ -408,7 +416,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.score = self._lam_sel_m * self.score + e[..., 0, :] * e[..., 0, :]
         floor = (1e-6 * (1.0 + np.abs(y_m))) ** 2                     # resolution of the fit
         sig2 = np.maximum(self.noise(), floor)
-        self._detect(y_bm, sig2, moved)
+        self._detect(y_bm, sig2, moved, jump & self._jump_restart_m)
         self.selected = _int(np.argmin(self.score, axis=-1))
         self.step = self._step(sig2) * a                              # theta units
         return self.step.copy()
@@ -423,11 +431,15 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.noise_sums = np.where(ready[..., None, :], new, self.noise_sums)
         self.e_prev = e.copy()
 
-    def _detect(self, y_bm, sig2, moved):
-        """Wald test of the twins' gradients while theta_hat rests; restart on a change."""
+    def _detect(self, y_bm, sig2, moved, jumped):
+        """Wald test of the twins' gradients while theta_hat rests; restart on a change.
+
+        ``jumped`` (.., M): level jumps taken for a change of the whole map (``jump_restart``).
+        """
         n = self.n
         test = np.isfinite(sig2) & (moved <= self.rest_motion) & (self.count > self.p + 1)
         if not test.any():
+            self._restart(y_bm, jumped)
             return
         delta = self.x[..., 1, :, 1:1 + n] - self.x[..., 0, :, 1:1 + n]
         C = (sig2 * self._w_m)[..., None, None] * self.P[..., 1, :, 1:1 + n, 1:1 + n]
@@ -441,7 +453,10 @@ class TrackingRLSEstimator(LocalQuadraticModel):
                     solved[i] = np.linalg.solve(C[i], delta[i][:, None])[:, 0]
                 except np.linalg.LinAlgError:
                     test[i] = False
-        change = test & (vecdot(delta, solved) > self._thr_m)
+        self._restart(y_bm, test & (vecdot(delta, solved) > self._thr_m) | jumped)
+
+    def _restart(self, y_bm, change):
+        """Start the models where ``change`` (.., M) afresh at the current point."""
         if change.any():
             self.restarts = _int(self.restarts + np.sum(change, axis=-1))
             fresh = np.zeros(self.x.shape)                            # a fresh start here:
