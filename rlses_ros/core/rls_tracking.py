@@ -432,7 +432,8 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.e_prev = e.copy()
 
     def _detect(self, y_bm, sig2, moved, jumped):
-        """Wald test of the twins' gradients while theta_hat rests; restart on a change.
+        """
+        Wald test of the twins' gradients while theta_hat rests; restart on a change.
 
         ``jumped`` (.., M): level jumps taken for a change of the whole map (``jump_restart``).
         """
