@@ -16,6 +16,11 @@
 # - gradient_prior 25, curvature_prior 6.25e-4 (dither units): the priors the design had in
 #   theta units (P0 = 1e6) at this dither amplitude; level_memory 1 s and short_forgetting
 #   1 1/s: about a dither period (0.9 s), or the level absorbs the dither signal.
+# - jump_restart false (the default): a restart at a level jump (a road change moves the whole
+#   map) shortens the road-change stops but lets the slip estimate re-enter its band within
+#   1 s in fewer seeds (docs/paper_reproduction.md, "Tracking"); trust radius 16 with
+#   input_lags [0.02] stops shorter on every road but doubles the slip estimate's settle time.
+#   The dry road's 1.03 is out of reach from theta0 0.05: benchmarks/abs_oracle.py.
 # Measured: docs/paper_reproduction.md.
 /**:
   ros__parameters:
