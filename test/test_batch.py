@@ -247,6 +247,7 @@ TRACKING_ROWS = [
     ({'distance_forgetting': 0.0, 'level_memory': 1.0, 'short_forgetting': 1.0},
      (0.3, 0.4, -2.0)),
     ({'change_threshold': 3.0, 'trust_radius': 2.0}, (0.1, 0.2, 0.5)),
+    ({'jump_restart': True}, (0.0, 0.3, 1.0)),
 ]
 
 
@@ -287,9 +288,11 @@ def test_stacked_tracking_rows_detect_jump_restart_and_select_on_their_own():
     assert stack.level_jumps.tolist() == [e.level_jumps for e in singles]
     assert stack.selected.tolist() == [e.selected for e in singles]
     # the masks acted per row: a change test off (row 1) restarts nothing where others do,
-    # level jumps everywhere (the output steps), the lag models chosen differ by plant
+    # level jumps where theta_hat comes to rest (row 4, change threshold 3 behind a lag,
+    # keeps restarting and moving, so its errors are too large for a jump), the lag models
+    # chosen differ by plant
     assert stack.restarts[1] == 0 and stack.restarts.max() > 0
-    assert stack.level_jumps.min() > 0
+    assert stack.level_jumps[[0, 1, 2, 3, 5]].min() > 0 and stack.restarts[4] > 10
     assert len(set(stack.selected.tolist())) > 1
 
 
