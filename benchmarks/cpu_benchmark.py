@@ -12,16 +12,19 @@ depend on the rate the plant achieved).
 ``--baseline DIR`` runs every case a second time with the nodes importing the package from
 the source tree DIR instead (``PYTHONPATH=DIR``, e.g. the main branch:
 ``git archive main | tar -x -C DIR``), alternating baseline and this tree trial by trial so
-that the load of the machine falls on both alike, and prints both with their ratio.
+that the load of the machine falls on both alike, and prints both with their ratio.  Each
+side runs with the Fast DDS profile of its own tree (``rlses_ros.tools.dds``), so a change
+of the DDS settings is measured like one of the code.
 
     .venv/bin/python benchmarks/cpu_benchmark.py [--baseline DIR] [--duration 10]
-        [--rate 100] [--repeat 2] [--estimators rls demod] [--json]
+        [--rate 100] [--repeat 2] [--estimators rls demod] [--floor] [--floor-best-effort] [--json]
 """
 
 import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import threading
 import time
@@ -29,6 +32,7 @@ import time
 from lockstep_benchmark import bench_env, cpu_seconds, ESTIMATORS, NODES, write_scenario
 import rclpy
 from rclpy.context import Context
+from rclpy.qos import ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.timebase import FINAL_FRAME
@@ -40,10 +44,37 @@ from rlses_ros.tools.procs import NodeGroup
 from sensor_msgs.msg import JointState
 
 
-def realtime_cpu(env, estimator, args, workdir, tag):
-    """Run one real-time loop; return {'cpu_percent': {node: %}, 'rate_hz': achieved}."""
+_PROFILE_OF_TREE = """
+from rlses_ros.tools.dds import DISCOVERY_PROFILE
+print(DISCOVERY_PROFILE, end='')
+"""
+
+
+FLOOR = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'cpu_floor.py')
+
+
+def with_profile(env, workdir, tag):
+    """Return ``env`` with the Fast DDS profile of the tree it imports from."""
+    xml = subprocess.run([sys.executable, '-c', _PROFILE_OF_TREE], env=env, check=True,
+                         cwd=workdir, capture_output=True, text=True).stdout
+    path = os.path.join(workdir, f'fastdds_profile_{tag}.xml')
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write(xml)
+    return dict(env, FASTRTPS_DEFAULT_PROFILES_FILE=path)
+
+
+def realtime_cpu(env, estimator, args, workdir, tag, floor=None):
+    """
+    Run one real-time loop; return {'cpu_percent': {node: %}, 'rate_hz': achieved}.
+
+    ``floor``: the processes of ``cpu_floor.py`` instead of the nodes ('reliable' or
+    'best_effort').
+    """
     path = write_scenario(workdir, estimator, f'cpu_{tag}', args.duration, rate=args.rate)
     cmds, _, _ = node_commands(load_scenario(path), 'realtime', workdir=workdir)
+    if floor:
+        cmds = {name: [sys.executable, FLOOR, name, str(args.rate), str(args.duration), floor]
+                for name in NODES}
     context = Context()
     rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']),
                signal_handler_options=SignalHandlerOptions.NO)
@@ -61,7 +92,10 @@ def realtime_cpu(env, estimator, args, workdir, tag):
             done.set()
 
     node = rclpy.create_node('cpu_observer', context=context)
-    node.create_subscription(JointState, 'plant_state', plant_state, es_qos('realtime'))
+    qos = es_qos('realtime')
+    if args.floor_best_effort:                          # (it must match best-effort writers)
+        qos.reliability = ReliabilityPolicy.BEST_EFFORT
+    node.create_subscription(JointState, 'plant_state', plant_state, qos)
     executor = make_executor('events', context=context)
     executor.add_node(node)
     try:
@@ -95,13 +129,23 @@ def main(argv=None):
                     choices=list(ESTIMATORS))
     ap.add_argument('--baseline', metavar='DIR',
                     help='source tree whose package the nodes import for the baseline runs')
+    ap.add_argument('--floor', action='store_true',
+                    help='also run the loop of cpu_floor.py (its messages, no ES work)')
+    ap.add_argument('--floor-best-effort', action='store_true',
+                    help='also run cpu_floor.py with best-effort QoS (this process then reads '
+                         'plant_state best effort in every variant)')
     ap.add_argument('--json', action='store_true', help='print the numbers as JSON')
     args = ap.parse_args(argv)
     workdir, env = bench_env('rlses_cpu_')
-    variants = {'this tree': env}
+    variants = {'this tree': with_profile(env, workdir, 'this')}
     if args.baseline:
         base = dict(env, PYTHONPATH=os.path.abspath(args.baseline))
-        variants = {'baseline': base, 'this tree': env}
+        variants = {'baseline': with_profile(base, workdir, 'base'),
+                    'this tree': variants['this tree']}
+    floors = {'floor': 'reliable'} if args.floor else {}
+    if args.floor_best_effort:
+        floors['floor best effort'] = 'best_effort'
+    variants.update({name: variants['this tree'] for name in floors})
     runs = {(v, e): [] for v in variants for e in args.estimators}
     for trial in range(args.repeat):
         order = list(variants.items())
@@ -109,8 +153,9 @@ def main(argv=None):
             order.reverse()
         for est in args.estimators:
             for variant, venv in order:
-                runs[variant, est].append(
-                    realtime_cpu(venv, est, args, workdir, f'{trial}_{variant[:4]}'))
+                tag = f"{trial}_{variant.replace(' ', '_')}"
+                runs[variant, est].append(realtime_cpu(venv, est, args, workdir, tag,
+                                                       floors.get(variant)))
     results = {}
     for (variant, est), trials in runs.items():
         results.setdefault(est, {})[variant] = {
@@ -133,13 +178,18 @@ def main(argv=None):
         for variant in variants:
             cpu = ', '.join(f'{n} {v:.1f}' for n, v in r[variant]['cpu_percent'].items())
             per_step = ', '.join(f'{v:.0f}' for v in r[variant]['cpu_us_per_step'].values())
-            print(f'  {est:6s} {variant:10s} CPU % of a core: {cpu} | us a plant step: '
+            print(f'  {est:6s} {variant:17s} CPU % of a core: {cpu} | us a plant step: '
                   f'{per_step} | plant at {r[variant]["rate_hz"]:.1f} Hz')
         if args.baseline:
             ratio = ', '.join(
                 f'{n} {r["this tree"]["cpu_percent"][n] / r["baseline"]["cpu_percent"][n]:.2f}'
                 for n in NODES)
             print(f'  {est:6s} ratio this tree / baseline: {ratio}')
+        for floor in floors:
+            ratio = ', '.join(
+                f'{n} {r[floor]["cpu_percent"][n] / r["this tree"]["cpu_percent"][n]:.2f}'
+                for n in NODES)
+            print(f'  {est:6s} ratio {floor} / this tree: {ratio}')
     print('  goal: at most 5 % of a core per node at 100 Hz')
     return 0
 
