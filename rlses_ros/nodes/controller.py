@@ -23,10 +23,13 @@ subscribers matched ``theta``) and publishes on its own only while no fresh grad
 before the first, and while the gradient is older than ``stale_timeout`` (theta_hat held,
 ``gradient_stale: true`` in /diagnostics; integration resumes with the next gradient, e.g.
 from a restarted estimator).  While the gradients come, the timer does not tick at ``rate``
-(a wake-up of the process per period for nothing): every fresh gradient restarts it with the
-period ``stale_timeout``, so it fires only once the gradient has turned stale, and from then
-on at ``rate`` again.  The dither runs on the plant's time line, like lockstep: the
-sample that answers the gradient of a plant step stamped s has the dither time
+(a wake-up of the process per period for nothing): it fires when the newest gradient turns
+stale, ``stale_timeout`` after it came, and from then on at ``rate`` again.  (The gradients
+do not restart it: a restart wakes the executor's timer thread, once per step; the timer
+set ``stale_timeout`` after the first fresh gradient finds, when it fires, the newer one
+and is set again to the time that one turns stale, so it fires about once per
+``stale_timeout`` while the gradients come.)  The dither runs on the plant's time line, like
+lockstep: the sample that answers the gradient of a plant step stamped s has the dither time
 s - s_0 + 1/``rate`` (s_0: the plant's first step), the time of the step it is for; until
 the first gradient the timer repeats the first sample (t = 0: the plant may start seconds
 after the controller), later its samples advance t by the clock.
@@ -56,6 +59,8 @@ __all__ = ['ControllerNode', 'integrate', 'main']
 
 #: real time: theta_hat samples kept to undo the ticks after the plant's last step
 _SENT = 64
+#: real time: shortest wait (ns) of the timer that watches for a stale gradient
+_MIN_WAIT_NS = 1_000_000
 
 
 def integrate(core, values, dt=None):
@@ -108,6 +113,7 @@ class ControllerNode(ESNode):
             self.sent = collections.deque(maxlen=_SENT)     # (stamp, theta_hat) published
             self.timer = self.create_timer(1.0 / self.p['rate'], self.timer_callback)
             self.timer_ns = self.timer.timer_period_ns
+            self.watching = False   # the timer waits for the newest gradient to turn stale
 
     def apply_parameters(self, changed):
         """Rebuild the core keeping theta_hat (clipped into new bounds) and its counters."""
@@ -238,7 +244,9 @@ class ControllerNode(ESNode):
             self.last_gradient_ns = ns
             self.note_freshness(True)
             self.watchdog.step()
-            self.timer_period(self.p['stale_timeout'])        # fires once it turns stale
+            if not self.watching:                             # fire once it turns stale
+                self.timer_period(self.p['stale_timeout'])
+                self.watching = True
         if frame == FINAL_FRAME:
             self.finish(ns)
             return
@@ -293,11 +301,13 @@ class ControllerNode(ESNode):
                 not self.gate.is_open()):
             return
         now = time.monotonic_ns()
-        fresh = (self.latest is not None and
-                 now - self.latest[1] <= self.p['stale_timeout'] * 1e9)
+        stale_ns = int(round(self.p['stale_timeout'] * 1e9))
+        fresh = self.latest is not None and now - self.latest[1] <= stale_ns
         self.note_freshness(fresh)
-        if fresh:
-            return                                   # the gradients drive the samples
+        if fresh:                      # the gradients drive the samples: fire when it is stale
+            self.timer_period(max(stale_ns - (now - self.latest[1]), _MIN_WAIT_NS) / 1e9)
+            return
+        self.watching = False
         self.timer_period(1.0 / self.p['rate'], restart=False)
         if self.latest is not None:
             self.counters['stale_gradient_ticks'] += 1

@@ -45,6 +45,8 @@ full, give up the stamp farthest ahead.  The stall detector reports a step that 
 come (:mod:`rlses_ros.nodes.stall`).
 """
 
+import math
+
 import numpy as np
 from rlses_ros.core.dither import DitherSample
 from rlses_ros.core.errors import DimensionError, ParameterRangeError
@@ -103,11 +105,11 @@ def read_dither(msg, n):
         return None, reason
     if len(msg.effort) != n or len(msg.velocity) != n:
         return None, 'wrong_length'
-    amplitude = np.array(msg.effort, dtype=float)
     t = msg.velocity[0]
-    if not (np.isfinite(amplitude).all() and np.isfinite(t)):
-        return None, 'non_finite'
-    if np.any(amplitude < 0):
+    if not (all(map(math.isfinite, msg.effort)) and math.isfinite(t)):   # (numpy is slower
+        return None, 'non_finite'                                          # for a few values)
+    amplitude = np.array(msg.effort, dtype=float)
+    if min(msg.effort) < 0:
         return None, 'negative_amplitude'
     return (float(t), DitherSample(unit, amplitude)), None
 
@@ -345,7 +347,7 @@ class EstimatorNode(ESNode):
         rls = getattr(self.core, 'rls', None)
         cov = rls.P if rls is not None else getattr(self.core, 'covariance', None)
         if cov is not None:
-            trace = float(np.trace(cov))
+            trace = float(cov.trace())
             if trace > self.trace_peak:
                 self.trace_peak = trace
 
