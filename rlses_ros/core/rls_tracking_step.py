@@ -1,0 +1,86 @@
+"""
+The step rule of the tracking RLS-ES: when a step is taken, and the start-up rule.
+
+A mixin of :class:`~rlses_ros.core.rls_tracking.TrackingRLSEstimator` (it uses its state and
+parameters); the step itself is :meth:`~rlses_ros.core.rls_tracking_model.
+LocalQuadraticModel.newton`.  Every method computes a batch's rows as it computes one run.
+"""
+
+import numpy as np
+
+from .stacking import matvec, vecdot
+
+__all__ = ['StepRule', 'IDENTIFIED_SHARE', 'EARLY_KAPPA']
+
+#: the curvature counts as identified once the data carry this share of its information
+IDENTIFIED_SHARE = 0.05
+#: kappa x this before the long noise estimate is ready (its few-sample stand-in, differences
+#: of the first prediction errors, is inflated on an approach by the still unfitted gradient)
+EARLY_KAPPA = 2.5 / 3.5
+
+
+class StepRule:
+    """When and how far the tracking RLS-ES steps (mixin)."""
+
+    def _forget_prior(self, moved):
+        """Let the share of P0 left forget like the data: by time and by distance moved."""
+        self.prior_share = self.prior_share * self._lam_2m * np.exp(
+            -self._gamma_m * moved)[..., None, :]
+
+    def _early_noise(self, e):
+        """Add (e_k - e_{k-1})^2 / 2 of the long models (.., M) from k = 2 (start-up rule)."""
+        if self._start:
+            two = self.count >= 2.0
+            d2 = np.where(two, 0.5 * (e - self.e_prev) ** 2, 0.0)
+            self.early = self.early + np.stack([d2, 1.0 * two], axis=-2)
+
+    def _step(self, sig2, fine):
+        """Return the step (dither units) of the publishing lag models (0 before identified)."""
+        n = self.n
+        idle = (self._pick(self.half_periods) < self._periods_n).any(axis=-1)
+        g, H = self.unpack(self._pick(self.x[..., 0, :, :]))
+        se = 0.0
+        if self._significance:
+            s2 = self._pick(sig2)
+            known = np.isfinite(s2)
+            idle = idle | ((self.z0 > 0) & ~known)
+            s2 = np.where(known, s2, 0.0)                             # (idle there)
+            gn = np.sqrt(vecdot(g, g))[..., None]
+            with np.errstate(divide='ignore', invalid='ignore'):
+                u = np.where(gn > 0, g / gn, 0.0)
+            Pgg = self._pick(self.P[..., 0, :, :, :])[..., 1:1 + n, 1:1 + n]
+            se = np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(Pgg, u)), 0.0))
+        kappa, se_s = self.start_rule(g, fine) if self._start else (0.0, 0.0)
+        if np.ndim(idle) == 0:
+            return np.zeros(n) if idle else self.newton(g, H, se, kappa, se_s)
+        return np.where(idle[..., None], 0.0, self.newton(g, H, se, kappa, se_s))
+
+    def start_rule(self, g, fine):
+        r"""
+        Return (kappa, se) of the start-up rule of the publishing models (kappa 0: off).
+
+        The rule acts while the curvature is not identified: while the data carry less than
+        :data:`IDENTIFIED_SHARE` of the information on every curvature coefficient, the rest
+        being the prior's (``prior_share`` of P0 is left: P0 forgets like the data, by time
+        and by distance), i.e. until :math:`\rho P_{jj} \le (1 - s) P_{0,jj}`.  se is the
+        gradient's standard error along g, from the noise estimate (before it is ready: the
+        mean of :math:`(e_k - e_{k-1})^2/2` from k = 2 on, with kappa x :data:`EARLY_KAPPA`;
+        before k = 2: se = 0, no shrink) floored at ``fine``, the resolution of the fit.
+        """
+        n = self.n
+        raw = self._pick(self.noise())
+        ready = np.isfinite(raw)
+        tot, num = self._pick(self.early[..., 0, :]), self._pick(self.early[..., 1, :])
+        with np.errstate(divide='ignore', invalid='ignore'):
+            early = np.where(num > 0, tot / num, 0.0)
+        s2 = np.maximum(np.where(ready, raw, early), fine[..., 0])          # (.., 1): y
+        gn = np.sqrt(vecdot(g, g))[..., None]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            u = np.where(gn > 0, g / gn, 0.0)
+        P = self._pick(self.P[..., 0, :, :, :])
+        se = np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(P[..., 1:1 + n, 1:1 + n], u)),
+                                0.0))
+        share = self._pick(self.prior_share[..., 0, :])[..., None]
+        curv = np.diagonal(P, axis1=-2, axis2=-1)[..., 1 + n:]
+        known = np.all(share * curv <= (1.0 - IDENTIFIED_SHARE) * self._p0_curv, axis=-1)
+        return np.where(known, 0.0, self.kappa * np.where(ready, 1.0, EARLY_KAPPA)), se
