@@ -46,7 +46,7 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    not single out the plant's lag at a slow dither: measured in the docs).
 
 The noise level :math:`\hat\sigma^2` is a difference-based estimate,
-:math:`\hat\sigma^2 = \overline{(e_k - e_{k-1})^2}/2` of the a-priori prediction errors e of
+:math:`\hat\sigma^2 = \overline{(e_k - e_{k-m})^2}/2` of the a-priori prediction errors e of
 the long model (memory ``noise_memory``): white measurement noise counts fully, the slowly
 varying misfit of a quadratic on a map that is not quadratic hardly at all.
 
@@ -90,6 +90,12 @@ __all__ = ['TrackingRLSEstimator', 'chi2_quantile', 'LEVEL_PRIOR']
 
 #: prior variance of the level (its prior mean is the first sample): vague
 LEVEL_PRIOR = 1e6
+#: theta_hat slower than this (dither amplitudes per second) is at rest for the change test
+#: and the level jumps (a speed, so that "at rest" does not depend on the sample rate)
+REST_SPEED = 5.0
+#: time (s) between the two prediction errors of the noise estimate's differences (at least
+#: one sample): the slowly varying misfit enters (e_k - e_{k-m})^2 as at 100 Hz, at any rate
+NOISE_LAG = 0.01
 
 
 def chi2_quantile(dof, z):
@@ -211,8 +217,9 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.lam_sel = np.exp(-T / check_positive('lag_selection_memory',
                                                   lag_selection_memory))
         self.lam_n = np.exp(-T / check_positive('noise_memory', noise_memory))
-        self.rest_motion = 0.05           # dither amplitudes per step: theta_hat at rest
+        self.rest_motion = REST_SPEED * T  # dither amplitudes per step: theta_hat at rest
         self.jump_hold = 0.5 / T          # samples after a level jump before the next one
+        self.noise_lag = max(1, int(round(NOISE_LAG / T)))   # m: e_k - e_{k-m}
         self._derive()
         self.reset()
 
@@ -243,8 +250,8 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.lag_state = np.zeros((2, m, n))         # lagged theta, lagged dither
         self.centre = np.full((m, n), np.nan)
         self.count = np.zeros(m)                     # samples since the (re)start
-        self.noise_sums = np.zeros((2, m))           # sum of (e_k - e_{k-1})^2/2, weight
-        self.e_prev = np.full(m, np.nan)
+        self.noise_sums = np.zeros((2, m))           # sum of (e_k - e_{k-m})^2/2, weight
+        self.e_prev = np.full((self.noise_lag, m), np.nan)   # e_{k-m} .. e_{k-1}
         self.score = np.zeros(m)
         self.half_periods = np.zeros((m, n))          # dither sign changes since the start
         self.last_sign = np.zeros(n)
@@ -299,7 +306,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         return a[self.selected] if self._rows is None else a[self._rows, self.selected]
 
     def noise(self):
-        """Return sigma^2 estimates (..., M): (e_k - e_{k-1})^2 / 2 averaged (inf: too few)."""
+        """Return sigma^2 estimates (..., M): (e_k - e_{k-m})^2 / 2 averaged (inf: too few)."""
         total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
         return np.divide(total, weight, out=np.full(total.shape, np.inf), where=weight > 3.0)
 
@@ -415,13 +422,14 @@ class TrackingRLSEstimator(LocalQuadraticModel):
 
     def _noise(self, e, prev):
         """Update the difference-based noise estimate with the long models' errors e (.., M)."""
-        ready = (self.count > self.p + 1) & np.isfinite(self.e_prev)
-        d2 = 0.5 * (e - np.where(ready, self.e_prev, 0.0)) ** 2      # (e_k - e_{k-1})^2 / 2
+        old = self.e_prev[..., 0, :]                                  # e_{k-m}
+        ready = (self.count > self.p + 1) & np.isfinite(old)
+        d2 = 0.5 * (e - np.where(ready, old, 0.0)) ** 2              # (e_k - e_{k-m})^2 / 2
         d2 = np.where(np.isfinite(prev), np.minimum(d2, 25.0 * prev), d2)   # robust
         total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
         new = np.stack([self._lam_n_m * total + d2, self._lam_n_m * weight + 1.0], axis=-2)
         self.noise_sums = np.where(ready[..., None, :], new, self.noise_sums)
-        self.e_prev = e.copy()
+        self.e_prev = np.concatenate([self.e_prev[..., 1:, :], e[..., None, :]], axis=-2)
 
     def _detect(self, y_bm, sig2, moved):
         """Wald test of the twins' gradients while theta_hat rests; restart on a change."""
