@@ -1,0 +1,55 @@
+"""The tracking RLS-ES's tests and noise level are functions of time, not of the step count."""
+
+import os
+
+import numpy as np
+import pytest
+
+from rlses_ros.core import simulator
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SCALAR = os.path.join(HERE, '..', 'config', 'scalar_rls.yaml')
+
+
+def _run(monkeypatch, sample_time, sigma):
+    """Run the scalar scenario offline for 3 s; return (run, the estimator it used)."""
+    built = {}
+    original = simulator.build_cores
+
+    def capture(*args, **kwargs):
+        cores = original(*args, **kwargs)
+        built['estimator'] = cores[1]
+        return cores
+
+    monkeypatch.setattr(simulator, 'build_cores', capture)
+    run = simulator.simulate(SCALAR, 3, 3.0, [f'/**.sample_time={sample_time}',
+                                              f'plant.noise_sigma={sigma}'])
+    return run, built['estimator']
+
+
+def test_noise_free_approach_at_400_hz_neither_restarts_nor_jumps(monkeypatch):
+    # A static noise-free map does not change: at 0.0025 s, with "at rest" counted per step
+    # (0.05 dither amplitudes a step = 20 amplitudes/s), theta_hat was "at rest" on its
+    # approach and the change test and a level jump fired on the misfit of the quadratic.
+    for dt in (0.0025, 0.01):
+        run, est = _run(monkeypatch, dt, 0.0)
+        assert (est.restarts, est.level_jumps) == (0, 0), dt
+        assert abs(run.theta_hat[-1][0] - 0.16688) < 0.02 * 0.16688, dt
+
+
+def test_noise_estimate_of_a_noise_free_misfit_does_not_scale_with_the_rate(monkeypatch):
+    # The misfit of a quadratic on the paper's map varies slowly; differences of consecutive
+    # errors saw it scaled by T^2 (0.0025 s: 1e-4 against 1.2e-3 at 0.01 s). Differences
+    # over a fixed time see the same misfit at every rate.
+    est = {dt: _run(monkeypatch, dt, 0.0)[1] for dt in (0.0025, 0.01)}
+    ratio = float(est[0.0025].noise()[0]) / float(est[0.01].noise()[0])
+    assert 0.5 < ratio < 2.0
+
+
+@pytest.mark.parametrize('dt', [0.0025, 0.005, 0.01])
+def test_noise_estimate_counts_white_noise_fully_at_every_rate(monkeypatch, dt):
+    # sigma 0.05: sigma^2 = 0.0025; the misfit of the quadratic adds at most about as much
+    # again (measured 0.0040 at 0.01 s); a factor 2 off either way is a wrong estimator.
+    est = _run(monkeypatch, dt, 0.05)[1]
+    assert 0.0025 <= float(est.noise()[0]) < 2.5 * 0.0025
+    assert np.isfinite(est.x).all()
