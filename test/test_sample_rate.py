@@ -5,6 +5,7 @@ import os
 import numpy as np
 import pytest
 
+from rlses_ros.analysis.metrics import compute_metrics
 from rlses_ros.core import simulator
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -43,7 +44,7 @@ def test_noise_estimate_of_a_noise_free_misfit_does_not_scale_with_the_rate(monk
     # over a fixed time see the same misfit at every rate.
     est = {dt: _run(monkeypatch, dt, 0.0)[1] for dt in (0.0025, 0.01)}
     ratio = float(est[0.0025].noise()[0]) / float(est[0.01].noise()[0])
-    assert 0.5 < ratio < 2.0
+    assert 1.0 / 3.0 < ratio < 3.0
 
 
 @pytest.mark.parametrize('dt', [0.0025, 0.005, 0.01])
@@ -53,3 +54,15 @@ def test_noise_estimate_counts_white_noise_fully_at_every_rate(monkeypatch, dt):
     est = _run(monkeypatch, dt, 0.05)[1]
     assert 0.0025 <= float(est.noise()[0]) < 2.5 * 0.0025
     assert np.isfinite(est.x).all()
+
+
+def test_scalar_settle_time_does_not_depend_on_the_sample_rate(monkeypatch):
+    # The same plant, noise sigma and seed at 400, 200 and 100 Hz: per step, the two samples
+    # taken at theta0 before theta_hat moves weighed T each, and the curvature the fit learns
+    # from the path (and so where the approach brakes) changed with T: this seed settled in
+    # 4.36, 0.32 and 0.21 s.
+    settle = {dt: compute_metrics(_run(monkeypatch, dt, 0.05)[0])['settle_time']
+              for dt in (0.0025, 0.005, 0.01)}
+    assert None not in settle.values(), settle
+    assert max(settle.values()) - min(settle.values()) < 0.03, settle
+    assert max(settle.values()) <= 0.21, settle

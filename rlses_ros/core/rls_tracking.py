@@ -96,6 +96,12 @@ REST_SPEED = 5.0
 #: time (s) between the two prediction errors of the noise estimate's differences (at least
 #: one sample): the slowly varying misfit enters (e_k - e_{k-m})^2 as at 100 Hz, at any rate
 NOISE_LAG = 0.01
+#: samples a fit takes at its start point before theta_hat moves (the first step is 0, the
+#: second acts one sample later); each carries the weight of at least START_TIME seconds of
+#: data, so the start point's pull on the curvature learnt from the path does not shrink
+#: with the sample time
+START_SAMPLES = 2
+START_TIME = 0.01
 
 
 def chi2_quantile(dof, z):
@@ -155,8 +161,8 @@ class TrackingRLSEstimator(LocalQuadraticModel):
 
     model = 'tracking'
     #: per-run parameters (a batch stacks them; runs of one layout may differ in every one)
-    _PARAMS = ('lam', 'w', 'q_level', 'P0', 'trust_radius', 'gamma', 'w_threshold', 'z0',
-               'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n')
+    _PARAMS = ('lam', 'w', 'w_start', 'q_level', 'P0', 'trust_radius', 'gamma', 'w_threshold',
+               'z0', 'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n')
 
     def __init__(self, dimension, sample_time, *, forgetting=0.05, short_forgetting=2.0,
                  level_memory=0.2, gradient_prior=400.0, curvature_prior=0.16,
@@ -186,6 +192,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         beta_s = check_positive('short_forgetting', short_forgetting)
         self.lam = np.exp(-np.array([beta, beta_s]) * T)             # lambda_b = e^{-beta_b T}
         self.w = -np.expm1(-beta * T) / beta                         # sample weight w
+        self.w_start = self.w * max(1.0, START_TIME / T)             # at the start point
         tau_c = float(level_memory)
         if not np.isfinite(tau_c) or tau_c < 0:
             raise ParameterRangeError(
@@ -230,7 +237,8 @@ class TrackingRLSEstimator(LocalQuadraticModel):
                else (lambda v, k: v))
         self._rows = np.arange(self.batch) if batched else None
         self._w_m, self._inv_w_m = col(self.w, 1), col(1.0 / self.w, 1)        # (.., M)
-        self._inv_w_bm, self._q_bm = col(1.0 / self.w, 2), col(self.q_level, 2)  # (.., 2, M)
+        self._inv_w_start_m = col(1.0 / self.w_start, 1)
+        self._q_bm = col(self.q_level, 2)                                        # (.., 2, M)
         self._p0_level_bm = col(self.P0[..., 0, 0], 2)
         self._P0_short = (self.P0 / self.lam[..., 1, None, None])[..., None, :, :]
         self._P0_bm = self.P0[..., None, None, :, :]
@@ -406,7 +414,9 @@ class TrackingRLSEstimator(LocalQuadraticModel):
                                             self.x[..., 1, :, :])     # from here on
             self.level_jumps = _int(self.level_jumps + np.sum(jump, axis=-1))
             Pphi = matvec(Pb, phi_b)
-        K = Pphi / (self._inv_w_bm + vecdot(Pphi, phi_b))[..., None]
+        inv_w = np.where(self.count < START_SAMPLES, self._inv_w_start_m,
+                         self._inv_w_m)[..., None, :]                 # 1/w (.., 1, M)
+        K = Pphi / (inv_w + vecdot(Pphi, phi_b))[..., None]
         self.x = self.x + K * e[..., None]                            # h += K e
         P = Pb - K[..., :, None] * Pphi[..., None, :]                 # P -= K phi'P
         self.P = 0.5 * (P + np.swapaxes(P, -1, -2))
