@@ -7,6 +7,8 @@ import pytest
 
 from rlses_ros.analysis.metrics import compute_metrics
 from rlses_ros.core import simulator
+from rlses_ros.core.dither import DitherSample
+from rlses_ros.core.rls_tracking import TrackingRLSEstimator
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SCALAR = os.path.join(HERE, '..', 'config', 'scalar_rls.yaml')
@@ -38,13 +40,25 @@ def test_noise_free_approach_at_400_hz_neither_restarts_nor_jumps(monkeypatch):
         assert abs(run.theta_hat[-1][0] - 0.16688) < 0.02 * 0.16688, dt
 
 
-def test_noise_estimate_of_a_noise_free_misfit_does_not_scale_with_the_rate(monkeypatch):
-    # The misfit of a quadratic on the paper's map varies slowly; differences of consecutive
-    # errors saw it scaled by T^2 (0.0025 s: 1e-4 against 1.2e-3 at 0.01 s). Differences
-    # over a fixed time see the same misfit at every rate.
-    est = {dt: _run(monkeypatch, dt, 0.0)[1] for dt in (0.0025, 0.01)}
-    ratio = float(est[0.0025].noise()[0]) / float(est[0.01].noise()[0])
-    assert 1.0 / 3.0 < ratio < 3.0
+def _slow_misfit_noise(sample_time):
+    """Return the noise estimate after 5 s at rest on a quadratic plus a slow 1.3 Hz wave."""
+    est = TrackingRLSEstimator(1, sample_time)
+    for k in range(int(round(5.0 / sample_time))):
+        t = k * sample_time
+        unit = np.sin(30.0 * t)
+        theta = 0.5 + 0.02 * unit
+        y = 2.0 - 50.0 * (theta - 0.5) ** 2 + 0.05 * np.sin(2.0 * np.pi * 1.3 * t)
+        est.update(t, y, np.array([theta]), DitherSample(np.array([unit]), np.array([0.02])))
+    return float(est.noise()[0])
+
+
+def test_noise_estimate_of_a_slow_misfit_does_not_scale_with_the_rate():
+    # No white noise, a slowly varying error: differences of consecutive errors saw it
+    # scaled by T^2 (0.0025 s: 6.9e-7 against 1.9e-5 at 0.01 s), so the change test and
+    # the level jumps were 27x more sensitive at 400 Hz. Differences over 0.01 s see the
+    # same misfit at every rate (measured 1.5e-5 and 1.9e-5).
+    ratio = _slow_misfit_noise(0.0025) / _slow_misfit_noise(0.01)
+    assert 0.5 < ratio < 2.0
 
 
 @pytest.mark.parametrize('dt', [0.0025, 0.005, 0.01])

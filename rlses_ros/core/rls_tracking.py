@@ -93,15 +93,13 @@ LEVEL_PRIOR = 1e6
 #: theta_hat slower than this (dither amplitudes per second) is at rest for the change test
 #: and the level jumps (a speed, so that "at rest" does not depend on the sample rate)
 REST_SPEED = 5.0
-#: time (s) between the two prediction errors of the noise estimate's differences (at least
-#: one sample): the slowly varying misfit enters (e_k - e_{k-m})^2 as at 100 Hz, at any rate
+#: time (s) spanned by the noise estimate's differences e_k - e_{k-m} (m >= 1): a slow misfit
+#: enters them as at 100 Hz at any rate
 NOISE_LAG = 0.01
-#: samples a fit takes at its start point before theta_hat moves (the first step is 0, the
-#: second acts one sample later); each carries the weight of at least START_TIME seconds of
-#: data, so the start point's pull on the curvature learnt from the path does not shrink
-#: with the sample time
-START_SAMPLES = 2
-START_TIME = 0.01
+#: samples a fit takes at its start point before theta_hat moves (the first step is 0); each
+#: weighs at least START_TIME s of data, so the start point's pull on the curvature learnt
+#: from the path does not shrink with T; the minimum data counts scale the same way
+START_SAMPLES, START_TIME = 2, 0.01
 
 
 def chi2_quantile(dof, z):
@@ -192,7 +190,10 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         beta_s = check_positive('short_forgetting', short_forgetting)
         self.lam = np.exp(-np.array([beta, beta_s]) * T)             # lambda_b = e^{-beta_b T}
         self.w = -np.expm1(-beta * T) / beta                         # sample weight w
-        self.w_start = self.w * max(1.0, START_TIME / T)             # at the start point
+        scale = max(1.0, START_TIME / T)  # samples per START_TIME
+        self.w_start = self.w * scale                                # at the start point
+        self.min_count = (p + 1) * scale  # samples of a fit before its noise level and tests
+        self.min_weight = 3.0 * scale     # weight of the noise estimate before it is used
         tau_c = float(level_memory)
         if not np.isfinite(tau_c) or tau_c < 0:
             raise ParameterRangeError(
@@ -221,8 +222,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.lagged = lags > 0
         safe = np.where(self.lagged, lags, 1.0)
         self.alpha = np.where(self.lagged, -np.expm1(-T / safe), 0.0)  # 1 - e^{-T/tau}
-        self.lam_sel = np.exp(-T / check_positive('lag_selection_memory',
-                                                  lag_selection_memory))
+        self.lam_sel = np.exp(-T / check_positive('lag_selection_memory', lag_selection_memory))
         self.lam_n = np.exp(-T / check_positive('noise_memory', noise_memory))
         self.rest_motion = REST_SPEED * T  # dither amplitudes per step: theta_hat at rest
         self.jump_hold = 0.5 / T          # samples after a level jump before the next one
@@ -316,7 +316,8 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     def noise(self):
         """Return sigma^2 estimates (..., M): (e_k - e_{k-m})^2 / 2 averaged (inf: too few)."""
         total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
-        return np.divide(total, weight, out=np.full(total.shape, np.inf), where=weight > 3.0)
+        return np.divide(total, weight, out=np.full(total.shape, np.inf),
+                         where=weight > self.min_weight)
 
     # -- interface ------------------------------------------------------------------------------
     @property
@@ -401,7 +402,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         sig_prev = self.noise()
         Pphi = matvec(Pb, phi_b)
         s_l = self._inv_w_m + vecdot(Pphi[..., 0, :, :], phi)
-        jump = (np.isfinite(sig_prev) & (moved <= self.rest_motion) & (self.count > self.p + 1)
+        jump = (np.isfinite(sig_prev) & (moved <= self.rest_motion) & (self.count > self.min_count)
                 & (self.since_jump > self.jump_hold)
                 & (e[..., 0, :] ** 2 > 25.0 * sig_prev * self._w_m * s_l))
         self.since_jump = np.where(jump, 0.0, self.since_jump + 1.0)
@@ -433,7 +434,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     def _noise(self, e, prev):
         """Update the difference-based noise estimate with the long models' errors e (.., M)."""
         old = self.e_prev[..., 0, :]                                  # e_{k-m}
-        ready = (self.count > self.p + 1) & np.isfinite(old)
+        ready = (self.count > self.min_count) & np.isfinite(old)
         d2 = 0.5 * (e - np.where(ready, old, 0.0)) ** 2              # (e_k - e_{k-m})^2 / 2
         d2 = np.where(np.isfinite(prev), np.minimum(d2, 25.0 * prev), d2)   # robust
         total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
@@ -444,7 +445,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     def _detect(self, y_bm, sig2, moved):
         """Wald test of the twins' gradients while theta_hat rests; restart on a change."""
         n = self.n
-        test = np.isfinite(sig2) & (moved <= self.rest_motion) & (self.count > self.p + 1)
+        test = np.isfinite(sig2) & (moved <= self.rest_motion) & (self.count > self.min_count)
         if not test.any():
             return
         delta = self.x[..., 1, :, 1:1 + n] - self.x[..., 0, :, 1:1 + n]
