@@ -20,9 +20,9 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
 1. The level has its own memory: a random walk :math:`\bar c_{k+1} = \bar c_k + w_k`, so a
    drift of y is followed by :math:`\bar c` within ``level_memory`` seconds (Kalman gain of
    the level about T / level_memory) while g and H keep their long memory; a prediction
-   error above 5 sigma while theta_hat rests is taken for a step of the level (a *level
-   jump*: the level's variance is reset, the short twin refits from there; at most one
-   jump in 0.5 s), so a sensor offset is absorbed at once.
+   error above 5 sigma (and 5 times the recent errors' RMS) while theta_hat rests is taken
+   for a step of the level (a *level jump*: the level's variance is reset, the short twin
+   refits from there; at most one jump in 0.5 s), so a sensor offset is absorbed at once.
 2. A prior that does not bias against large y*: the level's prior mean is the first sample
    y_0 (variance :data:`LEVEL_PRIOR`); the gradient starts at 0 with ``gradient_prior``, the
    curvature with the small ``curvature_prior`` (dither units, so the behaviour does not
@@ -34,7 +34,8 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    estimates, :math:`W = \Delta g^T (\hat\sigma^2 w P^{(s)}_{gg})^{-1}\Delta g`; above the
    :math:`\chi^2_N` quantile of z-score ``change_threshold`` the plant has changed and both
    twins start afresh at the current point (level prior y_k, P = P0), so the old data stop
-   pulling theta_hat back to the old optimum.
+   pulling theta_hat back to the old optimum.  With ``jump_restart`` a level jump (1.) is
+   taken for a change of the whole map and restarts them the same way at once.
 4. Optional (off by default, they cost the approach speed: measured in the docs):
    ``identify_periods`` dither periods of data before the first step, and
    ``step_significance`` z0: a step of unknown curvature only while the gradient is more
@@ -45,10 +46,8 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    publishes.  One lag, the designer's, is the shipped setting (the prediction error does
    not single out the plant's lag at a slow dither: measured in the docs).
 
-The noise level :math:`\hat\sigma^2` is a difference-based estimate,
-:math:`\hat\sigma^2 = \overline{(e_k - e_{k-m})^2}/2` of the a-priori prediction errors e of
-the long model (memory ``noise_memory``): white measurement noise counts fully, the slowly
-varying misfit of a quadratic on a map that is not quadratic hardly at all.
+The noise level is a difference-based estimate over a fixed time
+(:mod:`~rlses_ros.core.rls_tracking_noise`).
 
 Per-step equations (model m of the lag bank, twin b = long / short; arrays of shape
 (2, M, ...)):
@@ -84,6 +83,7 @@ from .filters import check_positive
 from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls_quadratic import HESSIANS, quadratic_layout
 from .rls_tracking_model import LocalQuadraticModel
+from .rls_tracking_noise import NoiseEstimate
 from .stacking import matvec, stack_like, vecdot
 
 __all__ = ['TrackingRLSEstimator', 'chi2_quantile', 'LEVEL_PRIOR']
@@ -108,7 +108,7 @@ def chi2_quantile(dof, z):
     return q * (1.0 - 2.0 / (9.0 * q) + z * np.sqrt(2.0 / (9.0 * q))) ** 3
 
 
-class TrackingRLSEstimator(LocalQuadraticModel):
+class TrackingRLSEstimator(NoiseEstimate, LocalQuadraticModel):
     """
     Local quadratic RLS models with a level of their own, change detection and lag models.
 
@@ -140,6 +140,9 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         Time constants (s) of the lag models (0: static map).
     lag_selection_memory, noise_memory : float
         Memories (s) of the lag selection score and of the noise estimate.
+    jump_restart : bool
+        A level jump restarts the fit like a detected change (for plants whose whole map
+        changes at once, e.g. the road under an ABS wheel); False: it moves the level only.
 
     Stacked (:meth:`stack`, :mod:`rlses_ros.core.stacking`), every array below and every
     parameter gains a leading batch axis, and ``selected``, ``restarts``, ``level_jumps``
@@ -160,13 +163,15 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     model = 'tracking'
     #: per-run parameters (a batch stacks them; runs of one layout may differ in every one)
     _PARAMS = ('lam', 'w', 'w_start', 'q_level', 'P0', 'trust_radius', 'gamma', 'w_threshold',
-               'z0', 'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n')
+               'z0', 'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n',
+               'jump_restart')
 
     def __init__(self, dimension, sample_time, *, forgetting=0.05, short_forgetting=2.0,
                  level_memory=0.2, gradient_prior=400.0, curvature_prior=0.16,
                  hessian='full', trust_radius=4.0, distance_forgetting=0.3,
                  change_threshold=5.0, step_significance=0.0, identify_periods=0,
-                 input_lags=(0.0,), lag_selection_memory=2.0, noise_memory=5.0):
+                 input_lags=(0.0,), lag_selection_memory=2.0, noise_memory=5.0,
+                 jump_restart=False):
         self.n = n = int(dimension)
         if self.n < 1:
             raise DimensionError('theta0: is empty: must have at least 1 entry')
@@ -212,6 +217,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.w_threshold = chi2_quantile(n, self.change_threshold) if self.change_threshold \
             else np.inf
         self.z0 = float(step_significance)
+        self.jump_restart = bool(jump_restart)
         self.identify_periods = int(identify_periods)
         lags = np.atleast_1d(np.asarray(input_lags, dtype=float))
         if lags.size < 1 or np.any(lags < 0) or not np.all(np.isfinite(lags)):
@@ -248,6 +254,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self._periods_n = col(2.0 * np.asarray(self.identify_periods, dtype=float), 1)
         self._alpha_m, self._lagged_m = self.alpha[..., :, None], self.lagged[..., :, None]
         self._significance = bool(np.any(self.z0 > 0))
+        self._jump_restart_m = col(np.asarray(self.jump_restart, dtype=bool), 1)
 
     # -- state --------------------------------------------------------------------------------
     def reset(self):
@@ -258,7 +265,7 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.lag_state = np.zeros((2, m, n))         # lagged theta, lagged dither
         self.centre = np.full((m, n), np.nan)
         self.count = np.zeros(m)                     # samples since the (re)start
-        self.noise_sums = np.zeros((2, m))           # sum of (e_k - e_{k-m})^2/2, weight
+        self.noise_sums = np.zeros((3, m))           # sums of (e_k - e_{k-m})^2/2, 1, e_k^2
         self.e_prev = np.full((self.noise_lag, m), np.nan)   # e_{k-m} .. e_{k-1}
         self.score = np.zeros(m)
         self.half_periods = np.zeros((m, n))          # dither sign changes since the start
@@ -312,12 +319,6 @@ class TrackingRLSEstimator(LocalQuadraticModel):
     def _pick(self, a):
         """Return the entries (..., M, ...) -> (...) of the publishing lag model of each run."""
         return a[self.selected] if self._rows is None else a[self._rows, self.selected]
-
-    def noise(self):
-        """Return sigma^2 estimates (..., M): (e_k - e_{k-m})^2 / 2 averaged (inf: too few)."""
-        total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
-        return np.divide(total, weight, out=np.full(total.shape, np.inf),
-                         where=weight > self.min_weight)
 
     # -- interface ------------------------------------------------------------------------------
     @property
@@ -402,9 +403,9 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         sig_prev = self.noise()
         Pphi = matvec(Pb, phi_b)
         s_l = self._inv_w_m + vecdot(Pphi[..., 0, :, :], phi)
+        usual = np.maximum(sig_prev * self._w_m * s_l, self.misfit())   # e^2 to expect
         jump = (np.isfinite(sig_prev) & (moved <= self.rest_motion) & (self.count > self.min_count)
-                & (self.since_jump > self.jump_hold)
-                & (e[..., 0, :] ** 2 > 25.0 * sig_prev * self._w_m * s_l))
+                & (self.since_jump > self.jump_hold) & (e[..., 0, :] ** 2 > 25.0 * usual))
         self.since_jump = np.where(jump, 0.0, self.since_jump + 1.0)
         if jump.any():                                                # |e| > 5 sigma: let the
             Pb[..., 0, 0] = np.where(jump[..., None, :], Pb[..., 0, 0] + self._p0_level_bm,
@@ -426,27 +427,21 @@ class TrackingRLSEstimator(LocalQuadraticModel):
         self.score = self._lam_sel_m * self.score + e[..., 0, :] * e[..., 0, :]
         floor = (1e-6 * (1.0 + np.abs(y_m))) ** 2                     # resolution of the fit
         sig2 = np.maximum(self.noise(), floor)
-        self._detect(y_bm, sig2, moved)
+        self._detect(y_bm, sig2, moved, jump & self._jump_restart_m)
         self.selected = _int(np.argmin(self.score, axis=-1))
         self.step = self._step(sig2) * a                              # theta units
         return self.step.copy()
 
-    def _noise(self, e, prev):
-        """Update the difference-based noise estimate with the long models' errors e (.., M)."""
-        old = self.e_prev[..., 0, :]                                  # e_{k-m}
-        ready = (self.count > self.min_count) & np.isfinite(old)
-        d2 = 0.5 * (e - np.where(ready, old, 0.0)) ** 2              # (e_k - e_{k-m})^2 / 2
-        d2 = np.where(np.isfinite(prev), np.minimum(d2, 25.0 * prev), d2)   # robust
-        total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
-        new = np.stack([self._lam_n_m * total + d2, self._lam_n_m * weight + 1.0], axis=-2)
-        self.noise_sums = np.where(ready[..., None, :], new, self.noise_sums)
-        self.e_prev = np.concatenate([self.e_prev[..., 1:, :], e[..., None, :]], axis=-2)
+    def _detect(self, y_bm, sig2, moved, jumped):
+        """
+        Wald test of the twins' gradients while theta_hat rests; restart on a change.
 
-    def _detect(self, y_bm, sig2, moved):
-        """Wald test of the twins' gradients while theta_hat rests; restart on a change."""
+        ``jumped`` (.., M): level jumps taken for a change of the whole map (``jump_restart``).
+        """
         n = self.n
         test = np.isfinite(sig2) & (moved <= self.rest_motion) & (self.count > self.min_count)
         if not test.any():
+            self._restart(y_bm, jumped)
             return
         delta = self.x[..., 1, :, 1:1 + n] - self.x[..., 0, :, 1:1 + n]
         C = (sig2 * self._w_m)[..., None, None] * self.P[..., 1, :, 1:1 + n, 1:1 + n]
@@ -460,7 +455,10 @@ class TrackingRLSEstimator(LocalQuadraticModel):
                     solved[i] = np.linalg.solve(C[i], delta[i][:, None])[:, 0]
                 except np.linalg.LinAlgError:
                     test[i] = False
-        change = test & (vecdot(delta, solved) > self._thr_m)
+        self._restart(y_bm, test & (vecdot(delta, solved) > self._thr_m) | jumped)
+
+    def _restart(self, y_bm, change):
+        """Start the models where ``change`` (.., M) afresh at the current point."""
         if change.any():
             self.restarts = _int(self.restarts + np.sum(change, axis=-1))
             fresh = np.zeros(self.x.shape)                            # a fresh start here:
