@@ -46,13 +46,8 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    publishes.  One lag, the designer's, is the shipped setting (the prediction error does
    not single out the plant's lag at a slow dither: measured in the docs).
 
-The noise level :math:`\hat\sigma^2` is a difference-based estimate,
-:math:`\hat\sigma^2 = \overline{(e_k - e_{k-1})^2}/2` of the a-priori prediction errors e of
-the long model (memory ``noise_memory``): white measurement noise counts fully, the slowly
-varying misfit of a quadratic on a map that is not quadratic hardly at all. A level jump
-needs an error above 5 times both that and the root mean square of the recent errors e
-themselves (same memory), so a misfit that is slow but not small (noise-free, a lagged or
-non-quadratic map) is no jump.
+The noise level is a difference-based estimate over a fixed time
+(:mod:`~rlses_ros.core.rls_tracking_noise`).
 
 Per-step equations (model m of the lag bank, twin b = long / short; arrays of shape
 (2, M, ...)):
@@ -88,6 +83,7 @@ from .filters import check_positive
 from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls_quadratic import HESSIANS, quadratic_layout
 from .rls_tracking_model import LocalQuadraticModel
+from .rls_tracking_noise import NoiseEstimate
 from .rls_tracking_step import StepRule
 from .stacking import matvec, stack_like, vecdot
 
@@ -95,6 +91,16 @@ __all__ = ['TrackingRLSEstimator', 'chi2_quantile', 'LEVEL_PRIOR']
 
 #: prior variance of the level (its prior mean is the first sample): vague
 LEVEL_PRIOR = 1e6
+#: theta_hat slower than this (dither amplitudes per second) is at rest for the change test
+#: and the level jumps (a speed, so that "at rest" does not depend on the sample rate)
+REST_SPEED = 5.0
+#: time (s) spanned by the noise estimate's differences e_k - e_{k-m} (m >= 1): a slow misfit
+#: enters them as at 100 Hz at any rate
+NOISE_LAG = 0.01
+#: samples a fit takes at its start point before theta_hat moves (the first step is 0); each
+#: weighs at least START_TIME s of data, so the start point's pull on the curvature learnt
+#: from the path does not shrink with T; the minimum data counts scale the same way
+START_SAMPLES, START_TIME = 2, 0.01
 
 
 def chi2_quantile(dof, z):
@@ -103,7 +109,7 @@ def chi2_quantile(dof, z):
     return q * (1.0 - 2.0 / (9.0 * q) + z * np.sqrt(2.0 / (9.0 * q))) ** 3
 
 
-class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
+class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
     """
     Local quadratic RLS models with a level of their own, change detection and lag models.
 
@@ -158,8 +164,8 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
 
     model = 'tracking'
     #: per-run parameters (a batch stacks them; runs of one layout may differ in every one)
-    _PARAMS = ('lam', 'w', 'q_level', 'P0', 'trust_radius', 'gamma', 'w_threshold', 'z0',
-               'kappa', 'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n',
+    _PARAMS = ('lam', 'w', 'w_start', 'q_level', 'P0', 'trust_radius', 'gamma', 'w_threshold',
+               'z0', 'kappa', 'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n',
                'jump_restart')
 
     def __init__(self, dimension, sample_time, *, forgetting=0.05, short_forgetting=2.0,
@@ -191,6 +197,10 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
         beta_s = check_positive('short_forgetting', short_forgetting)
         self.lam = np.exp(-np.array([beta, beta_s]) * T)             # lambda_b = e^{-beta_b T}
         self.w = -np.expm1(-beta * T) / beta                         # sample weight w
+        scale = max(1.0, START_TIME / T)  # samples per START_TIME
+        self.w_start = self.w * scale                                # at the start point
+        self.min_count = (p + 1) * scale  # samples of a fit before its noise level and tests
+        self.min_weight = 3.0 * scale     # weight of the noise estimate before it is used
         tau_c = float(level_memory)
         if not np.isfinite(tau_c) or tau_c < 0:
             raise ParameterRangeError(
@@ -223,11 +233,11 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
         self.lagged = lags > 0
         safe = np.where(self.lagged, lags, 1.0)
         self.alpha = np.where(self.lagged, -np.expm1(-T / safe), 0.0)  # 1 - e^{-T/tau}
-        self.lam_sel = np.exp(-T / check_positive('lag_selection_memory',
-                                                  lag_selection_memory))
+        self.lam_sel = np.exp(-T / check_positive('lag_selection_memory', lag_selection_memory))
         self.lam_n = np.exp(-T / check_positive('noise_memory', noise_memory))
-        self.rest_motion = 0.05           # dither amplitudes per step: theta_hat at rest
+        self.rest_motion = REST_SPEED * T  # dither amplitudes per step: theta_hat at rest
         self.jump_hold = 0.5 / T          # samples after a level jump before the next one
+        self.noise_lag = max(1, int(round(NOISE_LAG / T)))   # m: e_k - e_{k-m}
         self._derive()
         self.reset()
 
@@ -238,7 +248,8 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
                else (lambda v, k: v))
         self._rows = np.arange(self.batch) if batched else None
         self._w_m, self._inv_w_m = col(self.w, 1), col(1.0 / self.w, 1)        # (.., M)
-        self._inv_w_bm, self._q_bm = col(1.0 / self.w, 2), col(self.q_level, 2)  # (.., 2, M)
+        self._inv_w_start_m = col(1.0 / self.w_start, 1)
+        self._q_bm = col(self.q_level, 2)                                        # (.., 2, M)
         self._p0_level_bm = col(self.P0[..., 0, 0], 2)
         self._P0_short = (self.P0 / self.lam[..., 1, None, None])[..., None, :, :]
         self._P0_bm = self.P0[..., None, None, :, :]
@@ -262,8 +273,8 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
         self.lag_state = np.zeros((2, m, n))         # lagged theta, lagged dither
         self.centre = np.full((m, n), np.nan)
         self.count = np.zeros(m)                     # samples since the (re)start
-        self.noise_sums = np.zeros((3, m))           # sums of (e_k - e_{k-1})^2/2, 1, e_k^2
-        self.e_prev = np.full(m, np.nan)
+        self.noise_sums = np.zeros((3, m))           # sums of (e_k - e_{k-m})^2/2, 1, e_k^2
+        self.e_prev = np.full((self.noise_lag, m), np.nan)   # e_{k-m} .. e_{k-1}
         self.score = np.zeros(m)
         self.half_periods = np.zeros((m, n))          # dither sign changes since the start
         self.last_sign = np.zeros(n)
@@ -317,16 +328,6 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
     def _pick(self, a):
         """Return the entries (..., M, ...) -> (...) of the publishing lag model of each run."""
         return a[self.selected] if self._rows is None else a[self._rows, self.selected]
-
-    def noise(self):
-        """Return sigma^2 estimates (..., M): (e_k - e_{k-1})^2 / 2 averaged (inf: too few)."""
-        total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
-        return np.divide(total, weight, out=np.full(total.shape, np.inf), where=weight > 3.0)
-
-    def misfit(self):
-        """Return mean e_k^2 estimates (..., M) of the a-priori errors (inf: too few)."""
-        total, weight = self.noise_sums[..., 2, :], self.noise_sums[..., 1, :]
-        return np.divide(total, weight, out=np.full(total.shape, np.inf), where=weight > 3.0)
 
     # -- interface ------------------------------------------------------------------------------
     @property
@@ -413,7 +414,7 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
         Pphi = matvec(Pb, phi_b)
         s_l = self._inv_w_m + vecdot(Pphi[..., 0, :, :], phi)
         usual = np.maximum(sig_prev * self._w_m * s_l, self.misfit())   # e^2 to expect
-        jump = (np.isfinite(sig_prev) & (moved <= self.rest_motion) & (self.count > self.p + 1)
+        jump = (np.isfinite(sig_prev) & (moved <= self.rest_motion) & (self.count > self.min_count)
                 & (self.since_jump > self.jump_hold) & (e[..., 0, :] ** 2 > 25.0 * usual))
         self.since_jump = np.where(jump, 0.0, self.since_jump + 1.0)
         if jump.any():                                                # |e| > 5 sigma: let the
@@ -425,7 +426,9 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
                                             self.x[..., 1, :, :])     # from here on
             self.level_jumps = _int(self.level_jumps + np.sum(jump, axis=-1))
             Pphi = matvec(Pb, phi_b)
-        K = Pphi / (self._inv_w_bm + vecdot(Pphi, phi_b))[..., None]
+        inv_w = np.where(self.count < START_SAMPLES, self._inv_w_start_m,
+                         self._inv_w_m)[..., None, :]                 # 1/w (.., 1, M)
+        K = Pphi / (inv_w + vecdot(Pphi, phi_b))[..., None]
         self.x = self.x + K * e[..., None]                            # h += K e
         P = Pb - K[..., :, None] * Pphi[..., None, :]                 # P -= K phi'P
         self.P = 0.5 * (P + np.swapaxes(P, -1, -2))
@@ -440,18 +443,6 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
         self.step = self._step(sig2, 1e-12 * floor) * a                # theta units
         return self.step.copy()
 
-    def _noise(self, e, prev):
-        """Update the difference-based noise estimate with the long models' errors e (.., M)."""
-        ready = (self.count > self.p + 1) & np.isfinite(self.e_prev)
-        d2 = 0.5 * (e - np.where(ready, self.e_prev, 0.0)) ** 2      # (e_k - e_{k-1})^2 / 2
-        d2 = np.where(np.isfinite(prev), np.minimum(d2, 25.0 * prev), d2)   # robust
-        total, weight, e2 = (self.noise_sums[..., i, :] for i in range(3))
-        e2_k = np.where(np.isfinite(prev), np.minimum(e * e, 25.0 * self.misfit()), e * e)
-        new = np.stack([self._lam_n_m * total + d2, self._lam_n_m * weight + 1.0,
-                        self._lam_n_m * e2 + e2_k], axis=-2)
-        self.noise_sums = np.where(ready[..., None, :], new, self.noise_sums)
-        self.e_prev = e.copy()
-
     def _detect(self, y_bm, sig2, moved, jumped):
         """
         Wald test of the twins' gradients while theta_hat rests; restart on a change.
@@ -459,7 +450,7 @@ class TrackingRLSEstimator(StepRule, LocalQuadraticModel):
         ``jumped`` (.., M): level jumps taken for a change of the whole map (``jump_restart``).
         """
         n = self.n
-        test = np.isfinite(sig2) & (moved <= self.rest_motion) & (self.count > self.p + 1)
+        test = np.isfinite(sig2) & (moved <= self.rest_motion) & (self.count > self.min_count)
         if not test.any():
             self._restart(y_bm, jumped)
             return
