@@ -26,13 +26,15 @@ class NoiseEstimate:
 
     def noise(self):
         """Return sigma^2 estimates (..., M): (e_k - e_{k-m})^2 / 2 averaged (inf: too few)."""
-        total, weight = self.noise_sums[..., 0, :], self.noise_sums[..., 1, :]
-        return np.divide(total, weight, out=np.full(total.shape, np.inf),
-                         where=weight > self.min_weight)
+        return self._mean(0)
 
     def misfit(self):
         """Return mean e_k^2 estimates (..., M) of the a-priori errors (inf: too few)."""
-        total, weight = self.noise_sums[..., 2, :], self.noise_sums[..., 1, :]
+        return self._mean(2)
+
+    def _mean(self, row):
+        """Return the weighted mean of ``noise_sums`` row ``row`` (..., M) (inf: too few)."""
+        total, weight = self.noise_sums[..., row, :], self.noise_sums[..., 1, :]
         return np.divide(total, weight, out=np.full(total.shape, np.inf),
                          where=weight > self.min_weight)
 

@@ -45,16 +45,20 @@ class StepRule:
             s2 = self._pick(sig2)
             known = np.isfinite(s2)
             idle = idle | ((self.z0 > 0) & ~known)
-            s2 = np.where(known, s2, 0.0)                             # (idle there)
-            gn = np.sqrt(vecdot(g, g))[..., None]
-            with np.errstate(divide='ignore', invalid='ignore'):
-                u = np.where(gn > 0, g / gn, 0.0)
-            Pgg = self._pick(self.P[..., 0, :, :, :])[..., 1:1 + n, 1:1 + n]
-            se = np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(Pgg, u)), 0.0))
+            se = self._se_along(g, np.where(known, s2, 0.0))           # (idle there)
         kappa, se_s = self.start_rule(g, fine) if self._start else (0.0, 0.0)
         if np.ndim(idle) == 0:
             return np.zeros(n) if idle else self.newton(g, H, se, kappa, se_s)
         return np.where(idle[..., None], 0.0, self.newton(g, H, se, kappa, se_s))
+
+    def _se_along(self, g, s2):
+        """Return the standard error of g along its direction (..), noise level s2 of y."""
+        n = self.n
+        gn = np.sqrt(vecdot(g, g))[..., None]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            u = np.where(gn > 0, g / gn, 0.0)
+        Pgg = self._pick(self.P[..., 0, :, :, :])[..., 1:1 + n, 1:1 + n]
+        return np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(Pgg, u)), 0.0))
 
     def start_rule(self, g, fine):
         r"""
@@ -75,13 +79,8 @@ class StepRule:
         with np.errstate(divide='ignore', invalid='ignore'):
             early = np.where(num > 0, tot / num, 0.0)
         s2 = np.maximum(np.where(ready, raw, early), fine[..., 0])          # (.., 1): y
-        gn = np.sqrt(vecdot(g, g))[..., None]
-        with np.errstate(divide='ignore', invalid='ignore'):
-            u = np.where(gn > 0, g / gn, 0.0)
-        P = self._pick(self.P[..., 0, :, :, :])
-        se = np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(P[..., 1:1 + n, 1:1 + n], u)),
-                                0.0))
+        se = self._se_along(g, s2)
         share = self._pick(self.prior_share[..., 0, :])[..., None]
-        curv = np.diagonal(P, axis1=-2, axis2=-1)[..., 1 + n:]
+        curv = np.diagonal(self._pick(self.P[..., 0, :, :, :]), axis1=-2, axis2=-1)[..., 1 + n:]
         known = np.all(share * curv <= (1.0 - IDENTIFIED_SHARE) * self._p0_curv, axis=-1)
         return np.where(known, 0.0, self.kappa * np.where(ready, 1.0, EARLY_KAPPA)), se
