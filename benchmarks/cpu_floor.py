@@ -2,10 +2,11 @@
 The floor of ``cpu_benchmark.py``: the real-time loop's messages with no ES work at all.
 
 Three processes that exchange exactly what plant, estimator and controller exchange at each
-real-time step, with the same QoS, readers (polled ones included), executor and spin loop
-as the nodes, and nothing else: the plant's timer takes the thetas that came and publishes
-``y`` and ``plant_state``; the estimator answers each ``y`` with a ``gradient`` after taking
-``theta`` and ``dither``; the controller answers each gradient with ``theta``, ``dither``
+real-time step, with the same QoS, readers (polled ones included:
+``rlses_ros.nodes.base.polled_reader``), executor and spin loop as the nodes, and nothing
+else: the plant's timer takes the thetas that came and publishes ``y`` and ``plant_state``;
+the estimator answers each ``y`` with a ``gradient`` after taking ``theta`` and ``dither``;
+the controller answers each gradient with ``theta``, ``dither``
 and ``theta_hat`` (its timer publishes until the first gradient).  No parameters, no model,
 no estimate, no run tags, no /diagnostics, no stall timers (``best_effort``: the same
 with best-effort writers and readers instead of reliable ones).  What such a process takes is
@@ -23,6 +24,7 @@ import time
 import rclpy
 from rclpy.qos import ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rlses_ros.nodes.base import ESNode, polled_reader
 from rlses_ros.nodes.main import make_executor, SPIN_PERIOD
 from rlses_ros.nodes.messages import encode_joint_state
 from rlses_ros.nodes.qos import es_qos, reader_qos
@@ -31,23 +33,9 @@ from sensor_msgs.msg import JointState
 _NAMES = ('theta_0',)
 
 
-def _ignore(_):
-    """Ignore a message (a polled reader)."""
-
-
-def _polled(node, topic, qos):
-    """Return a reader the executor does not see (as ``ESNode.polled_subscription``)."""
-    sub = node.create_subscription(JointState, topic, _ignore, qos, raw=True)
-    node._subscriptions.remove(sub)
-    return sub
-
-
 def _take_all(sub):
     """Take every waiting message of a polled reader; return how many."""
-    count = 0
-    while sub.handle.take_message(sub.msg_type, True) is not None:
-        count += 1
-    return count
+    return sum(1 for _ in ESNode.take_all(sub))
 
 
 def _publish(pub, ns, frame=''):
@@ -62,7 +50,7 @@ def build(node, role, rate, duration, best_effort=False):
     if role == 'plant':
         y = node.create_publisher(JointState, 'y', qos)
         state = node.create_publisher(JointState, 'plant_state', qos)
-        theta = _polled(node, 'theta', rqos)
+        theta = polled_reader(node, 'theta', rqos)
         run = {'first': None, 'done': False}
 
         def tick():
@@ -80,7 +68,7 @@ def build(node, role, rate, duration, best_effort=False):
         return node.create_timer(1.0 / rate, tick)
     if role == 'estimator':
         gradient = node.create_publisher(JointState, 'gradient', qos)
-        inputs = [_polled(node, topic, rqos) for topic in ('theta', 'dither')]
+        inputs = [polled_reader(node, topic, rqos) for topic in ('theta', 'dither')]
 
         def on_y(data):
             for sub in inputs:

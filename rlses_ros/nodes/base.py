@@ -50,11 +50,18 @@ from .messages import plain, Sample, stamp_of
 from .qos import es_qos, reader_qos
 from .seal import RunSeal
 
-__all__ = ['ESNode', 'RunningStats', 'descriptor', 'declare_validated']
+__all__ = ['ESNode', 'RunningStats', 'descriptor', 'declare_validated', 'polled_reader']
 
 
 def _untaken(data):
     """Ignore a message (a polled subscription: the node takes its messages itself)."""
+
+
+def polled_reader(node, topic, qos):
+    """Return a raw JointState reader of ``topic`` on ``node`` that the executor never sees."""
+    sub = node.create_subscription(JointState, topic, _untaken, qos, raw=True)
+    node._subscriptions.remove(sub)               # (rclpy keeps no public accessor)
+    return sub
 
 
 class RunningStats:
@@ -250,8 +257,7 @@ class ESNode(Node):
         wakes once per step instead of once per message.  For everyone else it is a reader
         of the node like any other (graph, matching, QoS, start gates).
         """
-        sub = self.create_subscription(JointState, topic, _untaken, qos, raw=True)
-        self._subscriptions.remove(sub)           # (rclpy keeps no public accessor)
+        sub = polled_reader(self, topic, qos)
         self.polled.append(sub)
         return sub
 
