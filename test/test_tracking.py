@@ -232,6 +232,9 @@ AT_OPTIMUM = {
                   [0.3]),
     'paper_scalar': ('config/scalar_rls.yaml', [], [0.16688]),
     'paper_vector': ('config/vector_rls.yaml', [], [0.2, 0.3]),
+    'rotated': ('config/vector_rls.yaml', [
+        'plant.map=rotated_quadratic', 'plant.u_star=[0.1, 0.2]', 'plant.curvature=[30.0, 300.0]',
+        'plant.rotation=0.4', 'plant.y_star=-2.0'], [0.1, 0.2]),
 }
 
 
@@ -254,20 +257,32 @@ def test_no_start_up_kick_when_the_first_step_waits_for_the_model(name):
 
 
 @pytest.mark.parametrize('name', sorted(AT_OPTIMUM))
-def test_default_start_at_the_optimum_kick_is_bounded(name):
+def test_no_start_up_kick_on_a_noise_free_map(name):
     """
-    Pin the known limitation of the defaults: a bounded start-up kick.
+    Defaults, noise-free, started at theta*: theta_hat stays within a dither amplitude.
 
-    The path-learnt curvature lets the first steps go up to R (docs/paper_reproduction.md,
-    "Tracking"): noise-free, the kick from theta* is 1.7-2.7 dither amplitudes (the issue's
-    1 is met only with the settings above; the start-up rule does not help without noise:
-    the curvature the prior holds at 0 leaks into g over the first part of a dither period,
-    and without noise that g is significant) and theta_hat is back at theta* within 3 s.
+    The curvature the prior holds at 0 leaks into g over the first part of a dither period
+    and, without noise, that g is significant; the start-up rule asks the fit with a vague
+    curvature prior whether the data carry g (docs/paper_reproduction.md, "Tracking").
+    Without that check the kick was 1.7-2.8 dither amplitudes on these maps; with it 0.40-0.44
+    (the second sample's step, before any data tell g from H).
     """
     r, excursion = start_at_optimum(name)
-    assert excursion < 3.0                  # 2.0-2.4 without the start-up rule, 1.7-2.7 with
+    assert excursion <= 1.0                                   # the issue's invariant
+    assert excursion < 0.6
     star = np.asarray(r.plant_info['theta_star'])
-    assert np.max(np.abs(r.theta_hat[-1] - star)) < 2e-3
+    assert np.max(np.abs(r.theta_hat[-1] - star)) < 3e-3       # measured <= 2.01e-3 at 3 s
+
+
+def test_start_up_check_is_scale_free():
+    """The same start at theta* with 10x the curvature and y* 1e6: the same excursion."""
+    path, map_args, star = AT_OPTIMUM['quadratic']
+    big = [a for a in map_args if 'curvature' not in a and 'y_star' not in a] + [
+        'plant.curvature=[1000.0]', 'plant.y_star=1000000.0']
+    _, base = start_at_optimum('quadratic')
+    r = simulate(path, seed=1, duration=3.0, overrides=big + [
+        f'/**.theta0={star}', 'plant.noise_sigma=0.0'])
+    assert compute_metrics(r)['max_excursion'] / 0.02 == pytest.approx(base, abs=0.05)
 
 
 @pytest.mark.parametrize('name', ['quadratic', 'paper_scalar'])

@@ -284,12 +284,14 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
         self.level_jumps = 0
         self.since_jump = np.full(m, np.inf)          # samples since the last level jump
         self.prior_share, self.early = np.ones((2, m)), np.zeros((2, m))   # (StepRule)
+        self.origin = np.full((m, n), np.nan)        # the first fit's start (StepRule)
         self.phi = np.zeros((m, p))
         self._a = np.ones(n)
         self.first = True
 
     _STATE = ('x', 'P', 'lag_state', 'centre', 'count', 'noise_sums', 'e_prev', 'score',
-              'half_periods', 'last_sign', 'since_jump', 'step', 'phi', 'prior_share', 'early')
+              'half_periods', 'last_sign', 'since_jump', 'step', 'phi', 'prior_share', 'early',
+              'origin')
 
     def state(self):
         """Return every evolving array (copies), for a parameter change."""

@@ -10,7 +10,7 @@ import numpy as np
 
 from .stacking import matvec, vecdot
 
-__all__ = ['StepRule', 'IDENTIFIED_SHARE', 'EARLY_KAPPA']
+__all__ = ['StepRule', 'IDENTIFIED_SHARE', 'EARLY_KAPPA', 'VAGUE_CURVATURE', 'START_RADIUS']
 
 #: the curvature counts as identified once the data carry this share of its information
 IDENTIFIED_SHARE = 0.05
@@ -18,6 +18,12 @@ IDENTIFIED_SHARE = 0.05
 #: of the first prediction errors, is inflated on an approach by the still unfitted gradient;
 #: 2.5 / 3.5 cost the scalar study a sample on seed 3, test_sample_rate)
 EARLY_KAPPA = 0.5
+#: the support check's fit: its curvature prior is this many times the gradient prior (a
+#: curvature as unknown as the gradient and more; 1e4 x gave the same kicks)
+VAGUE_CURVATURE = 100.0
+#: dither amplitudes from the first fit's start point within which the rule stays on and
+#: checks the support (the data are the dither's; farther out the path's)
+START_RADIUS = 2.0
 
 
 class StepRule:
@@ -27,6 +33,7 @@ class StepRule:
         """Let the share of P0 left forget like the data: by time and by distance moved."""
         self.prior_share = self.prior_share * self._lam_2m * np.exp(
             -self._gamma_m * moved)[..., None, :]
+        self.origin = np.where(np.isfinite(self.origin), self.origin, self.centre)
 
     def _early_noise(self, e):
         """Add (e_k - e_{k-1})^2 / 2 of the long models (.., M) from k = 2 (start-up rule)."""
@@ -71,6 +78,18 @@ class StepRule:
         gradient's standard error along g, from the noise estimate (before it is ready: the
         mean of :math:`(e_k - e_{k-1})^2/2` from k = 2 on, with kappa x :data:`EARLY_KAPPA`;
         before k = 2: se = 0, no shrink) floored at ``fine``, the resolution of the fit.
+
+        Within :data:`START_RADIUS` of the first fit's start point (identified or not) the
+        rule also asks the data, not the prior, for the gradient: the curvature prior holds
+        H near 0, so over part of a dither period the curvature's signal enters g (the
+        start-up kick, with or without noise).  The fit with a vague curvature prior
+        (:meth:`_support`) gives g_v and its standard error se_v; the shrink is then
+        :math:`\min(1, (u^T g_v / (\kappa \max(se, se_v)))^4)`, u = g/|g| (0 where g_v does
+        not point along g; se_v once the noise estimate is ready), returned as the se that
+        gives this with |g|.  Scale-free: g_v and se_v scale with y, the vague prior is
+        relative to the noise like the fit's.  Not after a detected change (a changed
+        gradient is what the change test found) and not farther out (on an approach the
+        vague fit of a non-quadratic path is biased; the path identifies the curvature).
         """
         n = self.n
         raw = self._pick(self.noise())
@@ -81,6 +100,41 @@ class StepRule:
         s2 = np.maximum(np.where(ready, raw, early), fine[..., 0])          # (.., 1): y
         se = self._se_along(g, s2)
         share = self._pick(self.prior_share[..., 0, :])[..., None]
-        curv = np.diagonal(self._pick(self.P[..., 0, :, :, :]), axis1=-2, axis2=-1)[..., 1 + n:]
+        P = self._pick(self.P[..., 0, :, :, :])
+        curv = np.diagonal(P, axis1=-2, axis2=-1)[..., 1 + n:]
         known = np.all(share * curv <= (1.0 - IDENTIFIED_SHARE) * self._p0_curv, axis=-1)
-        return np.where(known, 0.0, self.kappa * np.where(ready, 1.0, EARLY_KAPPA)), se
+        d = (self._pick(self.origin) - self._pick(self.centre)) / self._a
+        near = (np.sqrt(vecdot(d, d)) <= START_RADIUS) & (np.asarray(self.restarts) == 0)
+        if np.any(near):
+            along, se_v = self._support(g, P, share, s2, d)
+            se_c = np.where(ready, np.maximum(se, se_v), se)
+            gn = np.sqrt(vecdot(g, g))
+            with np.errstate(divide='ignore', invalid='ignore'):
+                se = np.where(near, np.where(along > 0, se_c * gn / along, np.inf), se)
+        kappa = self.kappa * np.where(ready, 1.0, EARLY_KAPPA)
+        return np.where(known & ~near, 0.0, kappa), se
+
+    def _support(self, g, P, share, s2, d):
+        r"""
+        Return (u'g_v, se_v along u) of the fit with a vague curvature prior (..), u = g/|g|.
+
+        Exact from the fit itself: with :math:`\Lambda` the curvature prior's information
+        left (:math:`\rho / P_{0,jj}` less :math:`\rho` / (:data:`VAGUE_CURVATURE`
+        :math:`P_{0,g}`), carried from the start point to the centre by the re-centring A of
+        d, the move since then, like the data), :math:`x_v = (I - P\Lambda)^{-1} x` and
+        :math:`P_v = (I - P\Lambda)^{-1} P`.
+        """
+        n, p = self.n, self.p
+        P0 = np.diagonal(self.P0, axis1=-2, axis2=-1)
+        c = np.zeros(np.shape(P)[:-1])
+        c[..., 1 + n:] = share * (1.0 / self._p0_curv - 1.0 / (VAGUE_CURVATURE * P0[..., 1:2]))
+        A = self.shift_matrices(d)                        # start point -> centre: its inverse
+        M = np.eye(p) - np.matmul(P, np.matmul(np.swapaxes(A, -1, -2) * c[..., None, :], A))
+        x = self._pick(self.x[..., 0, :, :])
+        xv = np.linalg.solve(M, np.concatenate([x[..., None], P], axis=-1))
+        gn = np.sqrt(vecdot(g, g))[..., None]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            u = np.where(gn > 0, g / gn, 0.0)
+        Pv = xv[..., 1:1 + n, 2:2 + n]
+        se_v = np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(Pv, u)), 0.0))
+        return vecdot(u, xv[..., 1:1 + n, 0]), se_v
