@@ -18,8 +18,10 @@
 #   (output offsets and drifts), a short-memory twin (0.5 s) against which a change test
 #   runs at rest (a moved optimum restarts the fit), the level's prior mean is the first
 #   sample (large y*); until the data carry 5 % of the curvature information the step is
-#   shrunk by min(1, (|g| / (3.5 se))^4) (start_significance: no start-up kick at theta* on
-#   a gradient that is noise; median kick 2.2 -> 0.70 dither amplitudes, 20 seeds).
+#   shrunk by min(1, (|g| / (3.5 se))^4), and within 2 dither amplitudes of the start point
+#   to what a fit with a vague curvature prior carries along g (start_significance: no
+#   start-up kick at theta* on a gradient that is noise or the prior's curvature; median
+#   kick 2.2 -> 0.40 dither amplitudes, noise-free 1.7 -> 0.40).
 # - forgetting beta 0.05 1/s plus distance_forgetting 0.3 per dither amplitude theta_hat
 #   moves: memory is short while moving (the local model stays local) and long at rest
 #   (20 s: noise is averaged).
