@@ -58,7 +58,7 @@ def hessian(plant, u, h=1e-4):
 
 def hold_curvature(est, H_of):
     """Set the long models' curvature coefficients to H_of(centre) (dither units), held."""
-    a, n = est._a, est.n
+    a = est._a
     cols = est._cols
     for m in range(est.m):
         c = est.centre[m]
