@@ -46,11 +46,11 @@ def recorded(path, topic='theta'):
         return 0
 
 
-def wait_until(condition, what, timeout=TIMEOUT):
-    """Poll ``condition`` until it is true (bounded)."""
+def wait_until(condition, what, timeout=TIMEOUT, details=lambda: ''):
+    """Poll ``condition`` until it is true (bounded); ``details()`` goes into the failure."""
     deadline = time.monotonic() + timeout
     while not condition():
-        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        assert time.monotonic() < deadline, f'timed out waiting for {what}\n{details()}'
         time.sleep(0.05)
 
 
@@ -147,9 +147,14 @@ def test_the_nodes_of_a_killed_run_end_and_the_record_is_finished(spawn_piped, r
     wait_until(lambda: recorded(output) > 100, '100 steps recorded')
     os.killpg(run.pid, signal.SIGKILL)                 # the run's whole process group
     run.wait(timeout=TIMEOUT)
-    wait_until(lambda: not [pid for pid in children if alive(pid)], 'every node to end')
+
+    def node_logs():             # where a node hung, if one did (the stop watchdog's stacks)
+        return '\n'.join(f'== {p.name}\n{p.read_text()[-4000:]}' for p in
+                         sorted(Path(ros_env['ROS_LOG_DIR']).glob('rlses_run_*/*.log')))
+    wait_until(lambda: not [pid for pid in children if alive(pid)], 'every node to end',
+               details=node_logs)
     record = read_run(str(output))
-    assert not record.truncated, record.message      # the recorder finished the file
+    assert not record.truncated, (record.message, node_logs())   # the recorder finished it
     assert record.count('theta') > 100
 
 

@@ -12,8 +12,16 @@ parameters).  A node whose ``run_complete()`` turns true (the lockstep ES nodes 
 recorder with ``exit_when_done``, once the last step of the run is through) ends the loop:
 the process waits until every subscriber has acknowledged its publishers' messages (at most
 :data:`ACK_TIMEOUT` s), so nothing it published is lost, and exits 0.
+
+A stop is bounded: from the first signal (or the end of the run) on, the process has
+:data:`STOP_TIMEOUT` s to finish (its last callback, ``shutdown()``, e.g. the recorder's
+footer, destroying the node, rclpy's shutdown and the interpreter's exit).  If it is not gone
+by then, faulthandler's watchdog thread (C, it needs no GIL, so it also fires in a deadlock
+inside rclpy or the DDS layer) writes the stack of every thread to stderr (the node's log)
+and exits 1: a node never outlives its run, and the log says where it hung.
 """
 
+import faulthandler
 import fnmatch
 import signal
 import sys
@@ -26,12 +34,19 @@ from rlses_ros.core.errors import RlsesError
 import yaml
 
 __all__ = ['run_node', 'make_executor', 'node_overrides', 'namespaced_sections', 'wait_acked',
-           'SPIN_PERIOD', 'ACK_TIMEOUT']
+           'SPIN_PERIOD', 'ACK_TIMEOUT', 'STOP_TIMEOUT']
 
 #: longest time (s) the spin loop waits before it looks at the stop flag again
 SPIN_PERIOD = 0.1
 #: s a node that completed its run waits for the acknowledgements of its messages at most
 ACK_TIMEOUT = 5.0
+#: s from the first signal (or the run's end) until the process is gone; then: stacks, exit 1
+STOP_TIMEOUT = 30.0
+
+
+def _bound_stop():
+    """Arm the stop watchdog (once): stacks on stderr and exit 1 after STOP_TIMEOUT s."""
+    faulthandler.dump_traceback_later(STOP_TIMEOUT, exit=True)
 
 
 def wait_acked(node, timeout=ACK_TIMEOUT):
@@ -151,8 +166,11 @@ def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
 
     0 after SIGINT or SIGTERM, 2 with one line ``[<executable>] error: <node>.<parameter>:
     <value> ...: must be <range>`` on stderr for a parameter that cannot be used, 1 (with a
-    traceback) for anything else.  ``errors``: the exception types reported as that one
-    line (the recorder adds its own).
+    traceback) for anything else, and 1 with every thread's stack when the process is not
+    gone :data:`STOP_TIMEOUT` s after the stop began (the watchdog stays armed after this
+    returns, to bound the interpreter's exit too: this is a process's main, not a library
+    call).  ``errors``: the exception types reported as that one line (the recorder adds
+    its own).
 
     A node with a ``drive(executor, stopped)`` method (the player: it publishes on its own
     schedule) is driven by it first; ``stopped()`` is true once a signal arrived, and the
@@ -160,11 +178,16 @@ def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
     until a signal, False to end with exit code 0.
     """
     stop = []
-    handlers = {sig: signal.signal(sig, lambda signum, frame: stop.append(signum))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def on_signal(signum, frame):
+        if not stop:
+            _bound_stop()
+        stop.append(signum)
+
+    handlers = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     argv = sys.argv if args is None else args
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = node_class(argv=argv, **kwargs)
@@ -188,12 +211,16 @@ def run_node(node_class, args=None, errors=(RlsesError,), **kwargs):
         print(f'[{node_class.kind}] error: {exc}', file=sys.stderr, flush=True)
         code = 2
     finally:
+        if not stop:
+            _bound_stop()                # (the run's end, an error: bounded as well)
         if node is not None:
             try:
                 node.shutdown()
             except errors as exc:        # (e.g. the recorder cannot finish a full disk)
                 print(f'[{node_class.kind}] error: {exc}', file=sys.stderr, flush=True)
                 code = 2
+            if executor is not None:
+                executor.remove_node(node)   # (the executor lets go before the node goes)
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in handlers.items():
