@@ -16,7 +16,14 @@ curvature coefficients (long model, every lag model) replaced before each update
   believes in), in dither units, held exactly (its rows and columns of P zeroed, so the
   data cannot move it): the fit keeps learning the level and the gradient;
 - ``optimum``: the map's true Hessian at theta*, held the same way (right magnitude at the
-  optimum, not local along the path).
+  optimum, not local along the path);
+- ``twin`` (an estimate, not an oracle): the curvature of a second tracking RLS fed the same
+  samples with ``distance_forgetting`` --twin-gamma (a fit local along the path), held the
+  same way where it is negative by more than one standard error, else the long model's own.
+
+``--hold both`` holds the curvature in the short twin of the change test as well (default:
+the long model only, so the change test sees the two disagree after the approach and
+restarts the fit, which drops the path's data on the gradient).
 
 So ``local`` measures what a curvature estimate that is exactly local could give this
 step law, with the gradient still fitted by the RLS from the path and the dither; the
@@ -40,7 +47,7 @@ from rlses_ros.core.simulator import build_cores, build_run  # noqa: E402
 from rlses_ros.core.timebase import ns_to_time, step_ns  # noqa: E402
 from tables import text_table  # noqa: E402,I100
 
-ORACLES = ('none', 'local', 'optimum')
+ORACLES = ('none', 'local', 'optimum', 'twin')
 
 
 def hessian(plant, u, h=1e-4):
@@ -56,8 +63,8 @@ def hessian(plant, u, h=1e-4):
     return H
 
 
-def hold_curvature(est, H_of):
-    """Set the long models' curvature coefficients to H_of(centre) (dither units), held."""
+def hold_curvature(est, H_of, twins=(0,)):
+    """Set the curvature coefficients to H_of(centre) (theta units), held, in ``twins``."""
     a = est._a
     cols = est._cols
     for m in range(est.m):
@@ -65,13 +72,29 @@ def hold_curvature(est, H_of):
         if not np.all(np.isfinite(c)):
             return
         Ha = H_of(c) * np.outer(a, a)
-        est.x[0, m, cols] = Ha[est.pi, est.pj]
-        est.P[0, m, cols, :] = 0.0
-        est.P[0, m, :, cols] = 0.0
-        est.P[0, m, cols, cols] = 1e-12
+        for b in twins:
+            est.x[b, m, cols] = Ha[est.pi, est.pj]
+            est.P[b, m, cols, :] = 0.0
+            est.P[b, m, :, cols] = 0.0
+            est.P[b, m, cols, cols] = 1e-12
 
 
-def run(tau, seed, oracle, extra=()):
+def twin_curvature(est, twin):
+    """Return the twin's curvature where negative by > 1 se, else the long model's (theta)."""
+    own, local = est.curvature, twin.curvature
+    se = np.sqrt(np.maximum(twin.noise()[twin.selected] * twin.w
+                            * np.diag(twin.covariance)[twin._cols], 0.0))
+    a = est._a
+    terms = local[est.pi, est.pj]
+    keep = terms * a[est.pi] * a[est.pj] + se < 0
+    H = np.where(keep, terms, own[est.pi, est.pj])
+    out = np.zeros_like(own)
+    out[est.pi, est.pj] = H
+    out[est.pj, est.pi] = H
+    return out
+
+
+def run(tau, seed, oracle, extra=(), hold='long', twin_gamma=1.0):
     """Return (theta_hat (K, N), t (K,), theta*, dither amplitude) of one run."""
     sc = load_scenario(os.path.join(ROOT, 'config', 'dynamic_rls.yaml'))
     sc = sc.with_overrides([f'plant.tau={tau}'] + list(extra))
@@ -83,6 +106,11 @@ def run(tau, seed, oracle, extra=()):
     star = np.asarray(plant.info()['theta_star'], dtype=float)
     H_star = hessian(plant, star)
     H_of = {'local': (lambda c: hessian(plant, c)), 'optimum': (lambda c: H_star)}.get(oracle)
+    twins = (0, 1) if hold == 'both' else (0,)
+    twin = None
+    if oracle == 'twin':
+        local = dict(params['estimator'], distance_forgetting=twin_gamma)
+        twin = build_cores(kinds, dict(params, estimator=local))[1]
     t = np.zeros(steps)
     th = np.zeros((steps, ctl.n))
     for k in range(steps):
@@ -91,8 +119,13 @@ def run(tau, seed, oracle, extra=()):
         th[k] = ctl.theta_hat
         y, _ = plant.measure(t[k], theta)
         plant.advance(t[k], theta, dt)
-        if H_of is not None and k > 0:
-            hold_curvature(est, H_of)
+        if twin is not None:
+            twin.update(t[k], y, theta, dither)
+            if k > 0:
+                H = twin_curvature(est, twin)
+                hold_curvature(est, (lambda c, H=H: H), twins)
+        elif H_of is not None and k > 0:
+            hold_curvature(est, H_of, twins)
         ctl.update(est.update(t[k], y, theta, dither))
     a = np.broadcast_to(np.asarray(params['controller']['dither_amplitude'], dtype=float),
                         (ctl.n,))
@@ -105,6 +138,8 @@ def main():
     ap.add_argument('--seeds', type=int, default=5)
     ap.add_argument('--taus', type=float, nargs='+', default=[0.02, 0.1, 0.3, 1.0])
     ap.add_argument('--oracles', nargs='+', choices=ORACLES, default=list(ORACLES))
+    ap.add_argument('--hold', choices=('long', 'both'), default='long')
+    ap.add_argument('--twin-gamma', type=float, default=1.0)
     ap.add_argument('--set', dest='extra', action='append', default=[],
                     metavar='NODE.PARAM=VALUE', help='scenario override (repeatable)')
     args = ap.parse_args()
@@ -115,7 +150,8 @@ def main():
             settle, cycle = [], []
             for seed in range(1, args.seeds + 1):
                 with np.errstate(all='ignore'):
-                    th, t, star, a = run(tau, seed, oracle, extra)
+                    th, t, star, a = run(tau, seed, oracle, extra, args.hold,
+                                         args.twin_gamma)
                 st = settle_time(t, th, star)
                 settle.append(np.inf if st is None else st)
                 last = t >= t[-1] - 0.25 * (t[-1] - t[0])
