@@ -11,7 +11,6 @@ import math
 import os
 import signal
 import subprocess
-import sys
 import threading
 
 from conftest import (alive, descendants, dither_message, node_argv, quadratic_scenario,
@@ -398,55 +397,6 @@ def test_sigterm_stops_idle_nodes_with_exit_0(nodes, probe, tmp_path):
         process.send_signal(signal.SIGTERM)
     for process in procs.values():
         assert process.wait(timeout=TIMEOUT) == 0
-
-
-#: a node whose teardown blocks in C holding the GIL, as a deadlock inside rclpy would
-STUCK_NODE = """
-import ctypes, sys
-from rclpy.node import Node
-from rlses_ros.nodes import main
-
-
-class Stuck(Node):
-    kind = 'stuck'
-
-    def __init__(self, argv=None):
-        super().__init__('stuck')
-
-    def start_line(self):
-        return 'stuck: up'
-
-    def shutdown(self):
-        pass
-
-    def destroy_node(self):
-        ctypes.PyDLL(None).sleep(3600)
-
-
-main.STOP_TIMEOUT = 1.0
-sys.exit(main.run_node(Stuck, []))
-"""
-
-
-def test_a_stop_that_hangs_ends_at_the_bound_with_every_thread_stack(spawn_piped):
-    """
-    A node whose teardown deadlocks (here: in C with the GIL held) still ends: exit 1.
-
-    The stop watchdog (faulthandler's C thread) dumps the stacks, so the log says where it
-    hung.  Without it the process sleeps for an hour and communicate() times out.
-    """
-    process = spawn_piped('stuck', [sys.executable, '-c', STUCK_NODE])
-    seen = b''
-    while b'stuck: up' not in seen:
-        line = process.stderr.readline()
-        assert line, seen.decode(errors='replace')       # (it ended before it was up)
-        seen += line
-    process.send_signal(signal.SIGTERM)
-    _, err = process.communicate(timeout=TIMEOUT)
-    err = err.decode(errors='replace')
-    assert process.returncode == 1, err
-    assert 'Timeout (0:00:01)!' in err and 'in destroy_node' in err, err
-    assert 'in run_node' in err, err                  # the main thread's whole stack
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

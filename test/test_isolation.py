@@ -4,8 +4,9 @@ Runs that never mix, processes that die with their run, a suite that works howev
 Every test starts real ``rlses run`` processes (or the process helpers) and fails without the
 guard it names: the namespace of a run (two runs in one explicit domain), the sections of a
 scenario in a namespace, the lock of a (domain, namespace), the parent-death signal of the
-nodes, the exit codes of an interrupted run, and the default signal actions of started
-processes when the suite itself runs with SIGINT ignored.
+nodes, the stop watchdog of a node whose teardown hangs, the exit codes of an interrupted
+run, and the default signal actions of started processes when the suite itself runs with
+SIGINT ignored.
 """
 
 import os
@@ -156,6 +157,55 @@ def test_the_nodes_of_a_killed_run_end_and_the_record_is_finished(spawn_piped, r
     record = read_run(str(output))
     assert not record.truncated, (record.message, node_logs())   # the recorder finished it
     assert record.count('theta') > 100
+
+
+#: a node whose teardown blocks in C holding the GIL, as a deadlock inside rclpy would
+STUCK_NODE = """
+import ctypes, sys
+from rclpy.node import Node
+from rlses_ros.nodes import main
+
+
+class Stuck(Node):
+    kind = 'stuck'
+
+    def __init__(self, argv=None):
+        super().__init__('stuck')
+
+    def start_line(self):
+        return 'stuck: up'
+
+    def shutdown(self):
+        pass
+
+    def destroy_node(self):
+        ctypes.PyDLL(None).sleep(3600)
+
+
+main.STOP_TIMEOUT = 1.0
+sys.exit(main.run_node(Stuck, []))
+"""
+
+
+def test_a_stop_that_hangs_ends_at_the_bound_with_every_thread_stack(spawn_piped):
+    """
+    A node whose teardown deadlocks (here: in C with the GIL held) still ends: exit 1.
+
+    The stop watchdog (faulthandler's C thread) dumps the stacks, so the log says where it
+    hung.  Without it the process sleeps for an hour and communicate() times out.
+    """
+    process = spawn_piped('stuck', [sys.executable, '-c', STUCK_NODE])
+    seen = b''
+    while b'stuck: up' not in seen:
+        line = process.stderr.readline()
+        assert line, seen.decode(errors='replace')       # (it ended before it was up)
+        seen += line
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=TIMEOUT)
+    err = err.decode(errors='replace')
+    assert process.returncode == 1, err
+    assert 'Timeout (0:00:01)!' in err and 'in destroy_node' in err, err
+    assert 'in run_node' in err, err                  # the main thread's whole stack
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
