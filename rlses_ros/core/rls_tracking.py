@@ -37,7 +37,8 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    pulling theta_hat back to the old optimum.  With ``jump_restart`` a level jump (1.) is
    taken for a change of the whole map and restarts them the same way at once.
 4. No start-up kick (``start_significance`` kappa): until the data carry some curvature
-   information (:meth:`start_rule`) the step is shrunk by :math:`\min(1, (|g|/(\kappa se))^4)`.
+   information (:meth:`start_rule`) the step is shrunk by :math:`\min(1, (|g|/(\kappa se))^4)`,
+   near the start point with the g a vague curvature prior's fit carries (no noise-free kick).
    Optional (off, they cost the approach): ``identify_periods`` dither periods of data before
    the first step; ``step_significance`` z0: a step of unknown curvature only while |g| > z0 se.
 5. Dynamic plants: a bank of lag models (``input_lags``: y regressed on theta seen through
@@ -284,12 +285,14 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
         self.level_jumps = 0
         self.since_jump = np.full(m, np.inf)          # samples since the last level jump
         self.prior_share, self.early = np.ones((2, m)), np.zeros((2, m))   # (StepRule)
+        self.origin = np.full((m, n), np.nan)        # the first fit's start (StepRule)
         self.phi = np.zeros((m, p))
         self._a = np.ones(n)
         self.first = True
 
     _STATE = ('x', 'P', 'lag_state', 'centre', 'count', 'noise_sums', 'e_prev', 'score',
-              'half_periods', 'last_sign', 'since_jump', 'step', 'phi', 'prior_share', 'early')
+              'half_periods', 'last_sign', 'since_jump', 'step', 'phi', 'prior_share', 'early',
+              'origin')
 
     def state(self):
         """Return every evolving array (copies), for a parameter change."""
