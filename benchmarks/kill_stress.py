@@ -5,8 +5,9 @@ Starts ``rlses run`` of an endless scalar quadratic N times, kills its whole pro
 at a varying moment, and checks that each of its four nodes (plant, estimator, controller,
 recorder) has ended within 40 s (the stop watchdog of ``rlses_ros.nodes.main`` ends a node
 30 s after its stop at the latest).  A node still alive is reported with its command line,
-then killed; the run's logs (``$ROS_LOG_DIR/rlses_run_*``) hold the watchdog's stacks.  Not a test: it looks for a rare hang (one
-recorder in stop 19's CI; 0 in 380 runs here since).  Run it in its own network namespace:
+then killed; the run's logs (``$ROS_LOG_DIR/rlses_run_*``) hold the watchdog's stacks.
+Not a test: it looks for a rare hang (one recorder in stop 19's CI; 0 in 380 runs here
+since).  Run it in its own network namespace:
 
     ROS_LOG_DIR=/tmp/roslog_kill /work/wt/isolated .venv/bin/python benchmarks/kill_stress.py 100
 """
