@@ -26,6 +26,13 @@ VAGUE_CURVATURE = 100.0
 START_RADIUS = 2.0
 
 
+def _unit(g):
+    """Return g / |g| along the last axis (0 where g = 0)."""
+    gn = np.sqrt(vecdot(g, g))[..., None]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(gn > 0, g / gn, 0.0)
+
+
 class StepRule:
     """When and how far the tracking RLS-ES steps (mixin)."""
 
@@ -58,13 +65,16 @@ class StepRule:
             return np.zeros(n) if idle else self.newton(g, H, se, kappa, se_s)
         return np.where(idle[..., None], 0.0, self.newton(g, H, se, kappa, se_s))
 
-    def _se_along(self, g, s2):
-        """Return the standard error of g along its direction (..), noise level s2 of y."""
+    def _se_along(self, g, s2, Pgg=None):
+        """
+        Return the standard error of g along its direction (..), noise level s2 of y.
+
+        ``Pgg``: the gradient block of the covariance (default: the publishing fit's).
+        """
         n = self.n
-        gn = np.sqrt(vecdot(g, g))[..., None]
-        with np.errstate(divide='ignore', invalid='ignore'):
-            u = np.where(gn > 0, g / gn, 0.0)
-        Pgg = self._pick(self.P[..., 0, :, :, :])[..., 1:1 + n, 1:1 + n]
+        u = _unit(g)
+        if Pgg is None:
+            Pgg = self._pick(self.P[..., 0, :, :, :])[..., 1:1 + n, 1:1 + n]
         return np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(Pgg, u)), 0.0))
 
     def start_rule(self, g, fine):
@@ -132,9 +142,5 @@ class StepRule:
         M = np.eye(p) - np.matmul(P, np.matmul(np.swapaxes(A, -1, -2) * c[..., None, :], A))
         x = self._pick(self.x[..., 0, :, :])
         xv = np.linalg.solve(M, np.concatenate([x[..., None], P], axis=-1))
-        gn = np.sqrt(vecdot(g, g))[..., None]
-        with np.errstate(divide='ignore', invalid='ignore'):
-            u = np.where(gn > 0, g / gn, 0.0)
-        Pv = xv[..., 1:1 + n, 2:2 + n]
-        se_v = np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(Pv, u)), 0.0))
-        return vecdot(u, xv[..., 1:1 + n, 0]), se_v
+        se_v = self._se_along(g, s2, xv[..., 1:1 + n, 2:2 + n])       # P_v's gradient block
+        return vecdot(_unit(g), xv[..., 1:1 + n, 0]), se_v
