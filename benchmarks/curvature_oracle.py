@@ -43,8 +43,7 @@ sys.path.insert(0, ROOT)
 
 from rlses_ros.analysis.metrics import settle_time  # noqa: E402,I100
 from rlses_ros.core.scenario import load_scenario  # noqa: E402
-from rlses_ros.core.simulator import build_cores, build_run  # noqa: E402
-from rlses_ros.core.timebase import ns_to_time, step_ns  # noqa: E402
+from rlses_ros.core.simulator import build_cores, build_run, simulate  # noqa: E402
 from tables import text_table  # noqa: E402,I100
 
 ORACLES = ('none', 'local', 'optimum', 'twin')
@@ -96,40 +95,35 @@ def twin_curvature(est, twin):
 
 def run(tau, seed, oracle, extra=(), hold='long', twin_gamma=1.0):
     """Return (theta_hat (K, N), t (K,), theta*, dither amplitude) of one run."""
-    sc = load_scenario(os.path.join(ROOT, 'config', 'dynamic_rls.yaml'))
-    sc = sc.with_overrides([f'plant.tau={tau}'] + list(extra))
-    kinds, params = build_run(sc, seed)
-    plant, est, ctl = build_cores(kinds, params)
-    dt = params['plant']['sample_time']
-    dt_ns = step_ns(dt)
-    steps = int(round(params['plant']['duration'] / dt))
-    star = np.asarray(plant.info()['theta_star'], dtype=float)
-    H_star = hessian(plant, star)
-    H_of = {'local': (lambda c: hessian(plant, c)), 'optimum': (lambda c: H_star)}.get(oracle)
+    path = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
+    overrides = [f'plant.tau={tau}'] + list(extra)
     twins = (0, 1) if hold == 'both' else (0,)
-    twin = None
-    if oracle == 'twin':
+    if oracle == 'twin':                  # (the twin: the study's estimator, more local)
+        kinds, params = build_run(load_scenario(path).with_overrides(overrides), seed)
         local = dict(params['estimator'], distance_forgetting=twin_gamma)
         twin = build_cores(kinds, dict(params, estimator=local))[1]
-    t = np.zeros(steps)
-    th = np.zeros((steps, ctl.n))
-    for k in range(steps):
-        t[k] = ns_to_time(k * dt_ns)
-        theta, dither = ctl.output(t[k])
-        th[k] = ctl.theta_hat
-        y, _ = plant.measure(t[k], theta)
-        plant.advance(t[k], theta, dt)
-        if twin is not None:
-            twin.update(t[k], y, theta, dither)
-            if k > 0:
-                H = twin_curvature(est, twin)
-                hold_curvature(est, (lambda c, H=H: H), twins)
-        elif H_of is not None and k > 0:
+    held = {}
+
+    def before_update(plant, est, t, y, theta, dither):
+        if oracle == 'twin':
+            twin.update(t, y, theta, dither)
+            H = twin_curvature(est, twin)
+            H_of = (lambda c: H)
+        elif oracle == 'local':
+            H_of = (lambda c: hessian(plant, c))
+        elif oracle == 'optimum':
+            if 'star' not in held:
+                held['star'] = hessian(plant, np.asarray(plant.info()['theta_star'], float))
+            H_of = (lambda c: held['star'])
+        else:
+            return
+        if t > 0:                                     # (the first sample: nothing learnt)
             hold_curvature(est, H_of, twins)
-        ctl.update(est.update(t[k], y, theta, dither))
-    a = np.broadcast_to(np.asarray(params['controller']['dither_amplitude'], dtype=float),
-                        (ctl.n,))
-    return th, t, star, a
+
+    r = simulate(path, seed=seed, overrides=overrides, before_update=before_update)
+    a = np.broadcast_to(np.asarray(r.params['controller']['dither_amplitude'], dtype=float),
+                        (r.dimension,))
+    return r.theta_hat, r.t, np.asarray(r.theta_star, dtype=float), a
 
 
 def main():

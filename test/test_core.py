@@ -280,3 +280,23 @@ def test_es_converges_on_noise_free_quadratic(est, gain, dur):
     np.testing.assert_allclose(run.theta_hat[-1], [0.5, -0.3], atol=0.01)
     # and it climbed: the start is 0.34 below the maximum
     assert run.y_true[-1] > -0.01
+
+
+def test_before_update_sees_each_sample_the_estimator_gets():
+    """The hook gets step k's (t, y, theta) before the update; a no-op hook changes nothing."""
+    sc = load_scenario(_QUAD.format(est='rls_estimator', gain=1.0, dur=1.0,
+                                    est_params=_EST['rls_estimator']), text=True)
+    plain = simulate(sc, seed=1)
+    seen = []
+
+    def hook(plant, estimator, t, y, theta, dither):
+        seen.append((t, y, np.array(theta), estimator.gradient.copy()))
+
+    run = simulate(sc, seed=1, before_update=hook)
+    np.testing.assert_array_equal(run.theta_hat, plain.theta_hat)
+    assert len(seen) == len(run.t)
+    np.testing.assert_array_equal([s[0] for s in seen], run.t)
+    np.testing.assert_array_equal([s[1] for s in seen], run.y)
+    np.testing.assert_array_equal([s[2] for s in seen], run.theta)
+    # before the update: the estimate the hook sees is the previous step's
+    np.testing.assert_array_equal([s[3] for s in seen[1:]], run.gradient_estimate[:-1])

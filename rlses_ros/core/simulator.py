@@ -111,8 +111,14 @@ def build_cores(kinds, params):
     return plant, estimator, controller
 
 
-def simulate(scenario, seed=None, duration=None, overrides=()):
-    """Run ``scenario`` (a path or a Scenario) offline; return its :class:`RunData`."""
+def simulate(scenario, seed=None, duration=None, overrides=(), before_update=None):
+    """
+    Run ``scenario`` (a path or a Scenario) offline; return its :class:`RunData`.
+
+    ``before_update(plant, estimator, t, y, theta, dither)``, if given, is called with each
+    sample just before the estimator gets it (an oracle may change the estimator's state:
+    benchmarks/curvature_oracle.py).
+    """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     if overrides:
@@ -149,6 +155,8 @@ def simulate(scenario, seed=None, duration=None, overrides=()):
         if not final:
             plant.advance(t, th, dt)                    # state t_k -> t_{k+1}
         if k >= delay:                                  # h_k from (y_k, theta_k-m, S_k-m)
+            if before_update is not None:
+                before_update(plant, estimator, applied[0][0], y, applied[0][1], applied[0][2])
             grad[k] = estimator.update(applied[0][0], y, applied[0][1], applied[0][2])
         else:
             grad[k] = estimator.output                  # no sample yet: held
