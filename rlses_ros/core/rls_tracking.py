@@ -286,13 +286,14 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
         self.since_jump = np.full(m, np.inf)          # samples since the last level jump
         self.prior_share, self.early = np.ones((2, m)), np.zeros((2, m))   # (StepRule)
         self.origin = np.full((m, n), np.nan)        # the first fit's start (StepRule)
+        self.vague = np.zeros(2)                     # the vague fit's error sums (StepRule)
         self.phi = np.zeros((m, p))
         self._a = np.ones(n)
         self.first = True
 
     _STATE = ('x', 'P', 'lag_state', 'centre', 'count', 'noise_sums', 'e_prev', 'score',
               'half_periods', 'last_sign', 'since_jump', 'step', 'phi', 'prior_share', 'early',
-              'origin')
+              'origin', 'vague')
 
     def state(self):
         """Return every evolving array (copies), for a parameter change."""
@@ -443,7 +444,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
         sig2 = np.maximum(self.noise(), floor)
         self._detect(y_bm, sig2, moved, jump & self._jump_restart_m)
         self.selected = _int(np.argmin(self.score, axis=-1))
-        self.step = self._step(sig2, 1e-12 * floor) * a                # theta units
+        self.step = self._step(sig2, 1e-12 * floor, y) * a             # theta units
         return self.step.copy()
 
     def _detect(self, y_bm, sig2, moved, jumped):

@@ -49,7 +49,7 @@ class StepRule:
             d2 = np.where(two, 0.5 * (e - self.e_prev[..., -1, :]) ** 2, 0.0)   # e_{k-1}
             self.early = self.early + np.stack([d2, 1.0 * two], axis=-2)
 
-    def _step(self, sig2, fine):
+    def _step(self, sig2, fine, y):
         """Return the step (dither units) of the publishing lag models (0 before identified)."""
         n = self.n
         idle = (self._pick(self.half_periods) < self._periods_n).any(axis=-1)
@@ -60,7 +60,9 @@ class StepRule:
             known = np.isfinite(s2)
             idle = idle | ((self.z0 > 0) & ~known)
             se = self._se_along(g, np.where(known, s2, 0.0))           # (idle there)
-        kappa, se_s = self.start_rule(g, fine) if self._start else (0.0, 0.0)
+        kappa, se_s = 0.0, 0.0
+        if self._start:
+            kappa, se_s, g, H = self.start_rule(g, H, fine, y)
         if np.ndim(idle) == 0:
             return np.zeros(n) if idle else self.newton(g, H, se, kappa, se_s)
         return np.where(idle[..., None], 0.0, self.newton(g, H, se, kappa, se_s))
@@ -77,9 +79,9 @@ class StepRule:
             Pgg = self._pick(self.P[..., 0, :, :, :])[..., 1:1 + n, 1:1 + n]
         return np.sqrt(np.maximum(s2 * self.w * vecdot(u, matvec(Pgg, u)), 0.0))
 
-    def start_rule(self, g, fine):
+    def start_rule(self, g, H, fine, y):
         r"""
-        Return (kappa, se) of the start-up rule of the publishing models (kappa 0: off).
+        Return (kappa, se, g, H) of the start-up rule of the publishing models (kappa 0: off).
 
         The rule acts while the curvature is not identified: while the data carry less than
         :data:`IDENTIFIED_SHARE` of the information on every curvature coefficient, the rest
@@ -116,17 +118,45 @@ class StepRule:
         d = (self._pick(self.origin) - self._pick(self.centre)) / self._a
         near = (np.sqrt(vecdot(d, d)) <= START_RADIUS) & (np.asarray(self.restarts) == 0)
         if np.any(near):
-            along, se_v = self._support(g, P, share, s2, d)
+            along, se_v, xv = self._support(g, P, share, s2, d)
             se_c = np.where(ready, np.maximum(se, se_v), se)
             gn = np.sqrt(vecdot(g, g))
             with np.errstate(divide='ignore', invalid='ignore'):
                 se = np.where(near, np.where(along > 0, se_c * gn / along, np.inf), se)
+            s2_v = np.maximum(self._vague_noise(xv, y, near), fine[..., 0])
+            own = near & (s2_v < s2)                   # the vague fit explains the data better
+            if np.any(own):
+                g_v, H_v = self.unpack(xv[..., 0])
+                se = np.where(own, self._se_along(g_v, s2_v, xv[..., 1:1 + n, 2:2 + n]), se)
+                g = np.where(own[..., None], g_v, g)
+                H = np.where(own[..., None, None], H_v, H)
         kappa = self.kappa * np.where(ready, 1.0, EARLY_KAPPA)
-        return np.where(known & ~near, 0.0, kappa), se
+        return np.where(known & ~near, 0.0, kappa), se, g, H
+
+    def _vague_noise(self, xv, y, near):
+        r"""
+        Return the vague fit's mean squared prediction error (..) (inf: too few samples).
+
+        Its a-priori error from the a-posteriori one, :math:`e_v = r_v / (1 - w\phi^T P_v
+        \phi)`, :math:`r_v = y_k - \phi_k^T x_v`, averaged with the noise estimate's memory
+        over the samples within the radius (``vague``: the weighted sums of e_v^2 and 1).
+        """
+        phi = self._pick(self.phi)
+        r = y - vecdot(phi, xv[..., 0])
+        h = self.w * vecdot(phi, matvec(xv[..., :, 1:], phi))
+        take = near & (self._pick(self.count) > self.min_count) & (h < 1.0)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            e2 = np.where(take, (r / (1.0 - h)) ** 2, 0.0)
+        lam = np.asarray(self.lam_n)[..., None]
+        new = lam * self.vague + np.stack([e2, np.ones(np.shape(e2))], axis=-1)
+        self.vague = np.where(take[..., None], new, self.vague)
+        total, weight = self.vague[..., 0], self.vague[..., 1]
+        return np.divide(total, weight, out=np.full(np.shape(total), np.inf),
+                         where=weight > self.min_weight)
 
     def _support(self, g, P, share, s2, d):
         r"""
-        Return (u'g_v, se_v along u) of the fit with a vague curvature prior (..), u = g/|g|.
+        Return (u'g_v, se_v along u, [x_v | P_v]) of the fit with a vague curvature prior.
 
         Exact from the fit itself: with :math:`\Lambda` the curvature prior's information
         left (:math:`\rho / P_{0,jj}` less :math:`\rho` / (:data:`VAGUE_CURVATURE`
@@ -143,4 +173,4 @@ class StepRule:
         x = self._pick(self.x[..., 0, :, :])
         xv = np.linalg.solve(M, np.concatenate([x[..., None], P], axis=-1))
         se_v = self._se_along(g, s2, xv[..., 1:1 + n, 2:2 + n])       # P_v's gradient block
-        return vecdot(_unit(g), xv[..., 1:1 + n, 0]), se_v
+        return vecdot(_unit(g), xv[..., 1:1 + n, 0]), se_v, xv
