@@ -285,6 +285,41 @@ def test_start_up_check_is_scale_free():
     assert compute_metrics(r)['max_excursion'] / 0.02 == pytest.approx(base, abs=0.05)
 
 
+@pytest.mark.parametrize('sigma, seeds', [(0.0, [1]), (0.01, [1, 2, 3])])
+def test_no_false_change_at_rest_on_a_rotated_map(sigma, seeds):
+    """
+    Started at theta* of a rotated [30, 300] map: no change detected in 12 s, no kick.
+
+    The informative fit's curvature, held by its prior, took R-capped steps at rest; theta_hat
+    crept, the long twin's re-centred gradient went wrong by H d and the change test fired
+    (5-8 s on these seeds), after which the start-up check is off (3.3-4.0 a).  Within the
+    radius the vague fit, which fits the map, steps (docs/paper_reproduction.md, "Tracking").
+    """
+    path, map_args, star = AT_OPTIMUM['rotated']
+    for seed in seeds:
+        seen = []
+        r = simulate(path, seed=seed, duration=12.0, overrides=map_args + [
+            f'/**.theta0={star}', f'plant.noise_sigma={sigma}'],
+            before_update=lambda plant, est, *rest: seen.append(est))
+        assert seen[-1].restarts == 0
+        assert compute_metrics(r)['max_excursion'] / 0.02 < 1.0       # measured 0.32-0.44
+
+
+def test_rotated_ill_conditioned_approach_steps_with_the_vague_fit():
+    """
+    Noise-free rotated [2, 500] map from 7 a away: settled within 3 s (measured 2.15 s).
+
+    The start-up check's shrink held the informative fit's step for 3 s (settle 5.04 s): the
+    noise estimate it divides by is that fit's curvature misfit, while the vague fit fits the
+    map; now the vague fit's Newton step is taken where it predicts the data better.
+    """
+    r = simulate('config/vector_rls.yaml', seed=1, duration=8.0, overrides=[
+        'plant.map=rotated_quadratic', 'plant.u_star=[0.3, 0.5]', 'plant.curvature=[2.0, 500.0]',
+        'plant.rotation=-0.8', 'plant.y_star=1.0', 'plant.noise_sigma=0.0',
+        '/**.theta0=[0.4, 0.4]'])
+    assert settle_time(r.t, r.theta_hat, [0.3, 0.5]) < 3.0
+
+
 @pytest.mark.parametrize('name', ['quadratic', 'paper_scalar'])
 def test_no_start_up_kick_on_noise_at_the_optimum(name):
     """
