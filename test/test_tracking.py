@@ -288,20 +288,21 @@ def test_start_up_check_is_scale_free():
 @pytest.mark.parametrize('sigma, seeds', [(0.0, [1]), (0.01, [1, 2, 3])])
 def test_no_false_change_at_rest_on_a_rotated_map(sigma, seeds):
     """
-    Started at theta* of a rotated [30, 300] map: no change detected in 12 s, no kick.
+    Started at theta* of a rotated [30, 300] map: no change detected in 20 s, no kick.
 
     The informative fit's curvature, held by its prior, took R-capped steps at rest; theta_hat
     crept, the long twin's re-centred gradient went wrong by H d and the change test fired
-    (5-8 s on these seeds), after which the start-up check is off (3.3-4.0 a).  Within the
-    radius the vague fit, which fits the map, steps (docs/paper_reproduction.md, "Tracking").
+    (5-8 s on these seeds, 16 s noise-free), after which the start-up check is off (3.2-4.0
+    a).  Within the radius the vague fit, which fits the map, steps now
+    (docs/paper_reproduction.md, "Tracking").
     """
     path, map_args, star = AT_OPTIMUM['rotated']
     for seed in seeds:
         seen = []
-        r = simulate(path, seed=seed, duration=12.0, overrides=map_args + [
+        r = simulate(path, seed=seed, duration=20.0, overrides=map_args + [
             f'/**.theta0={star}', f'plant.noise_sigma={sigma}'],
-            before_update=lambda plant, est, *rest: seen.append(est))
-        assert seen[-1].restarts == 0
+            before_update=lambda plant, est, *rest: seen.append(est) if not seen else None)
+        assert seen[0].restarts == 0
         assert compute_metrics(r)['max_excursion'] / 0.02 < 1.0       # measured 0.32-0.44
 
 
