@@ -38,7 +38,7 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    taken for a change of the whole map and restarts them the same way at once.
 4. No start-up kick (``start_significance`` kappa): until the data carry some curvature
    information (:meth:`start_rule`) the step is shrunk by :math:`\min(1, (|g|/(\kappa se))^4)`,
-   near the start point with the g a vague curvature prior's fit carries (no noise-free kick).
+   near the start point with the g a vague curvature prior's fit carries, or its own step.
    Optional (off, they cost the approach): ``identify_periods`` dither periods of data before
    the first step; ``step_significance`` z0: a step of unknown curvature only while |g| > z0 se.
 5. Dynamic plants: a bank of lag models (``input_lags``: y regressed on theta seen through

@@ -98,7 +98,14 @@ class StepRule:
         (:meth:`_support`) gives g_v and its standard error se_v; the shrink is then
         :math:`\min(1, (u^T g_v / (\kappa \max(se, se_v)))^4)`, u = g/|g| (0 where g_v does
         not point along g; se_v once the noise estimate is ready), returned as the se that
-        gives this with |g|.  Scale-free: g_v and se_v scale with y, the vague prior is
+        gives this with |g|.  Where the vague fit predicts the data better than the noise
+        estimate says the fit does (its mean squared a-priori error, :meth:`_vague_noise`,
+        below s2), the step is the vague fit's own: the safeguarded Newton step of (g_v,
+        H_v), shrunk by :math:`\min(1, (|g_v| / (\kappa se_v))^4)` with se_v from that
+        error, returned as (g, H, se): there the noise estimate holds the fit's curvature
+        misfit (its curvature is short, held by the prior), not noise, and a step with that
+        curvature lets theta_hat creep at rest until the long twin's re-centred gradient
+        looks like a change.  Scale-free: g_v and se_v scale with y, the vague prior is
         relative to the noise like the fit's.  Not after a detected change (a changed
         gradient is what the change test found) and not farther out (on an approach the
         vague fit of a non-quadratic path is biased; the path identifies the curvature).
