@@ -341,6 +341,29 @@ def test_no_start_up_kick_on_noise_at_the_optimum(name):
     assert abs(r.theta_hat[-1, 0] - star[0]) < 0.02             # within one amplitude at 3 s
 
 
+def test_no_random_walk_at_the_optimum_with_many_coefficients():
+    """
+    Started at theta* of a 4-D quadratic at sigma 0.2 (15 coefficients): no random walk away.
+
+    A noise-driven g of N components passes a test sized for one more often (|g|/se grows
+    like a chi with N degrees of freedom): the start-up rule's small shrinks let theta_hat
+    random-walk, median 1.30 dither amplitudes in 6 s on these seeds (worst 2.24).  kappa
+    now grows with N so that the mean shrink on noise is that of N = 1, and counts the noise
+    estimate's own samples (measured 0.55, worst 1.35; docs/paper_reproduction.md).
+    """
+    star = [0.3, -0.1, 0.2, 0.05]
+    kicks = []
+    for seed in range(1, 7):
+        r = simulate('config/vector_rls.yaml', seed=seed, duration=6.0, overrides=[
+            'plant.map=quadratic', f'plant.u_star={star}', 'plant.curvature=[50.0]',
+            'plant.y_star=5.0', '/**.dither_amplitude=[0.02]',
+            '/**.dither_frequency=[30.0, 39.0, 50.7, 65.9]', f'/**.theta0={star}',
+            'plant.noise_sigma=0.2'])
+        kicks.append(compute_metrics(r)['max_excursion'] / 0.02)
+    assert np.median(kicks) <= 1.0                           # the issue's target
+    assert np.median(kicks) < 0.8
+
+
 def test_level_prior_does_not_bias_against_a_large_y_star():
     small = quadratic_run(duration=3.0, theta0=0.0)
     large = quadratic_run(['plant.y_star=1000000000.0'], duration=3.0, theta0=0.0)

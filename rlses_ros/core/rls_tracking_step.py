@@ -109,6 +109,13 @@ class StepRule:
         relative to the noise like the fit's.  Not after a detected change (a changed
         gradient is what the change test found) and not farther out (on an approach the
         vague fit of a non-quadratic path is biased; the path identifies the curvature).
+
+        kappa is sized for N: a noise-driven g of N components is |g|/se ~ chi_N, so the
+        mean shrink on noise, :math:`E[\chi_N^4]/\kappa^4 = N(N+2)/\kappa^4`, would grow
+        8x from N = 1 to 4 and theta_hat random-walk at rest; kappa x :math:`(N(N+2)/3)^{1/4}`
+        keeps it that of N = 1 (N = 1 unchanged).  Once the noise estimate is ready it also
+        counts that estimate's own samples nu (its weight): x :math:`1 + (\kappa^2 + 1) /
+        (4\nu)`, the Student-t quantile's first-order correction.
         """
         n = self.n
         raw = self._pick(self.noise())
@@ -137,7 +144,11 @@ class StepRule:
                 se = np.where(own, self._se_along(g_v, s2_v, xv[..., 1:1 + n, 2:2 + n]), se)
                 g = np.where(own[..., None], g_v, g)
                 H = np.where(own[..., None, None], H_v, H)
-        kappa = self.kappa * np.where(ready, 1.0, EARLY_KAPPA)
+        kappa = self.kappa * (n * (n + 2) / 3.0) ** 0.25     # the mean shrink on noise of N 1
+        nu = self._pick(self.noise_sums[..., 1, :])          # the noise estimate's samples
+        with np.errstate(divide='ignore', invalid='ignore'):
+            t = np.where(ready, 1.0 + (kappa * kappa + 1.0) / (4.0 * nu), EARLY_KAPPA)
+        kappa = kappa * t
         return np.where(known & ~near, 0.0, kappa), se, g, H
 
     def _vague_noise(self, xv, y, near):
