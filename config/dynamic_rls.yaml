@@ -21,7 +21,10 @@
 #   data misplaced by the lag error bias the model's optimum for its long memory), and the
 #   dither's phase gives the lag that exactly only while theta_hat rests at the start
 #   (benchmarks/lag_bound.py); a phase-selected bank and a residual-gradient step were
-#   measured and not kept (same section).
+#   measured and not kept (same section). A curvature local along the path with the lag
+#   chosen from the approach (benchmarks/local_curvature.py --design, a prototype outside
+#   the core) reaches tau 0.02 and comes near tau 0.3, but costs this study's worst case and
+#   a held-out case: not shipped (same section, "a curvature from the approach").
 # start_significance 0: the start-up rule of the static maps (no kick at theta*) is off here: at
 # this slow dither it slowed the lag cases (tracking.py, 10 seeds: tau 0.1 1.08 -> 1.19 s,
 # worst 2.65 -> 16.2 s; tau 1 limit cycle worst 0.12 -> 24.6 a).
