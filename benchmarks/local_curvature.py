@@ -40,6 +40,9 @@ Variants (each measured in the docs):
   candidate's state); ``--seed-fit``: the restarted models start from the local fit itself
   (level, gradient, curvature; P its covariance in the RLS's units) instead of holding H;
   ``--soft F``: its curvature as the restart's prior (covariance x F), not held;
+- ``--recheck S`` (with the restart from the local fit): every S s at rest, a fresh local
+  fit against the model's gradient (Wald, both covariances), a new restart above z = 3;
+  ``--inflate F``: the restart's covariance from the local fit x F;
 - ``--told``: the estimator told tau (input_lags [tau]); ``--off``: no hook;
 - ``--design``: the design measured last, ``--lags`` :data:`GRID` ``--poly 6 --lag-z 3
   --retell --seed-fit --cubic --width 1.5``.
@@ -87,6 +90,7 @@ class LocalCurvature:
         self.lx = self.ls = None                 # candidate lags' states: theta, dither
         self.pending = self.prev = self.origin = None
         self.still = 0
+        self.fitted = False
         self.H = None                            # the held curvature (dither units), or None
         self.chosen = None
         self.log = []                            # (t, centre, H, g_loc, g_model, wald, act)
@@ -141,6 +145,18 @@ class LocalCurvature:
                 best = mine
         self.chosen, self.A = best[3], best[4]
         return best[:2]
+
+    def reseed(self, est, x, y, c):
+        """Restart every model from the local fit x (level, g, H), retold the chosen lag."""
+        self.origin, self.fitted = c.copy(), True
+        est._restart(np.full((2, est.m), float(y)), np.ones(est.m, dtype=bool))
+        if self.chosen is not None:
+            self.retell(est)
+            self.own = int(np.argmin(np.abs(self.lags - self.chosen)))
+        p = est.p
+        est.x[:, :, :] = x[:p]
+        Pf = np.linalg.inv(self.A)[:p, :p] / est.w
+        est.P[:, :, :, :] = 0.5 * (Pf + Pf.T)
 
     def retell(self, est):
         """Give every lag model the chosen lag, its filters at the candidate's state."""
@@ -197,7 +213,9 @@ class LocalCurvature:
                 self.log.append((t, c, x[est._cols], x[1:1 + n], g_model, wald, act))
                 if self.lags is not None and self.args.trace:
                     print('    lag chosen', self.chosen, 't', t)
-                if act:
+                if act and args.recheck > 0:
+                    self.reseed(est, x, y, c)
+                elif act:
                     self.H = x[est._cols]
                     self.origin = c.copy()
                     est._restart(np.full((2, est.m), float(y)), np.ones(est.m, dtype=bool))
@@ -206,7 +224,7 @@ class LocalCurvature:
                     if args.seed_fit:                       # the local fit is the model:
                         p = est.p                           # level, g and H, its covariance
                         est.x[:, :, :] = x[:p]              # in the RLS's units (x cov =
-                        Pf = np.linalg.inv(self.A)[:p, :p] / est.w   # sigma^2 w P)
+                        Pf = np.linalg.inv(self.A)[:p, :p] / est.w * args.inflate
                         est.P[:, :, :, :] = 0.5 * (Pf + Pf.T)
                         self.H = None
                     elif args.soft:                         # a prior, not held: mean H, its
@@ -222,6 +240,21 @@ class LocalCurvature:
             elif self.H is not None and args.refit > 0 and self.still >= self.rest_n \
                     and self.still % int(round(args.refit / self.T)) == 0:
                 self.H = self.fit(est, c)[0][est._cols]
+            elif args.recheck > 0 and self.fitted and self.still >= self.rest_n \
+                    and self.still % int(round(args.recheck / self.T)) == 0:
+                x, cov = self.fit(est, c)                   # a fresh local fit at rest: the
+                m = est.selected                            # model's gradient against it
+                dg = x[1:1 + n] - est.x[0, m, 1:1 + n]
+                Pg = est.P[0, m, 1:1 + n, 1:1 + n]
+                C = cov[1:1 + n, 1:1 + n] + est.noise()[m] * est.w * Pg
+                wald = float(dg @ np.linalg.solve(C, dg))
+                act = wald > 9.0
+                self.log.append((t, c, x[est._cols], x[1:1 + n], est.x[0, m, 1:1 + n].copy(),
+                                 wald, act))
+                if self.args.trace:
+                    print('    recheck: lag chosen', self.chosen, 't', t, 'wald', wald)
+                if act:
+                    self.reseed(est, x, y, c)
         self.pending = float(y)
         if self.H is not None:
             cols = est._cols
@@ -280,6 +313,8 @@ def main():
     ap.add_argument('--set', dest='extra', action='append', default=[],
                     metavar='NODE.PARAM=VALUE', help='scenario override (repeatable)')
     ap.add_argument('--design', action='store_true')
+    ap.add_argument('--recheck', type=float, default=0.0)
+    ap.add_argument('--inflate', type=float, default=1.0)
     args = ap.parse_args()
     if args.design:
         args.lags, args.poly, args.lag_z, args.width = GRID, 6, 3.0, 1.5
