@@ -19,7 +19,10 @@ scenario untouched except the plant; N = 1 runs the scalar study, N >= 2 the vec
 - kind ``offset``: started 5 dither amplitudes from theta* in a random direction, y steps by
   +-(0.1-10) x the map's curvature scale at 5-15 s; kind ``drift``: the same start, y
   drifts by +-(0.01-1) x the curvature scale per s from 1-5 s; target (b): theta_hat within
-  +-2 % of theta* for >= 95 % of the steps after 1 s (median).
+  +-2 % of theta* for >= 95 % of the steps after 1 s (median).  Each offset or drift plant
+  also runs without its output change ('no change: in band'): the share of the band that
+  plant allows at all, so that a miss of the change is told from a band the plant's noise
+  and curvature never let theta_hat hold (an information limit, not the change).
 
 The curvature scale of a map is the fall of y over 0.1 from its optimum along a direction of
 the geometric-mean curvature: c_g 0.1^2 / 2 (c_g the geometric mean of |H|'s eigenvalues).
@@ -36,7 +39,7 @@ at least 2 dither amplitudes (0.04) away from 0, because the +-2 % band of a com
 0 is below what the dither can resolve (tracking.py's held-out rotated step: theta*_1 =
 -0.05 has a band of 1/20 dither amplitude and no scheme settles there even from a fresh
 start).  Plants whose narrowest band is under 1/10 dither amplitude (|theta*_i| < 0.1) are
-still counted apart in the pass counts ('narrow band').
+still counted apart in the pass counts ('narrow band'; for a step, the band after it).
 
 Two halves by family index: ``tuning`` (the first half) for every decision, ``check`` (the
 second half) evaluated, never tuned on.
@@ -129,7 +132,7 @@ def _plant(i, rng):
         theta0, duration, shift_time = u_star, round(t_step + 10.0, 3), round(t_step, 3)
         info.update(step_a=round(float(np.linalg.norm(shift)) / AMPLITUDE, 2),
                     t_change=round(t_step, 2), theta_star_after=after.round(5).tolist())
-        narrow = bool(np.min(np.abs(np.concatenate([u_star, after]))) < NARROW)
+        narrow = bool(np.min(np.abs(after)) < NARROW)               # the band re-settled into
     else:
         theta0 = u_star + 5 * AMPLITUDE * _unit(rng, n)
         sign = float(rng.choice([-1.0, 1.0]))
@@ -163,7 +166,14 @@ def family(seed=FAMILY_SEED, size=SIZE):
     return [_plant(i, rng) for i in range(size)]
 
 
-def _row(c, s):
+def control(c):
+    """Return the offset/drift plant ``c`` without its output change (the band it can hold)."""
+    plant = [o for o in c['plant'] if not o.startswith(('plant.output_offset=',
+                                                        'plant.output_drift='))]
+    return dict(c, name=c['name'] + '~nochange', plant=plant)
+
+
+def _row(c, s, table, scheme):
     info = c['info']
     if c['kind'] == 'step':
         what = f"step {info['step_a']} a at {info['t_change']} s"
@@ -173,15 +183,19 @@ def _row(c, s):
         what = f"{c['kind']} {info['size']:.3g} from {info['t_change']} s"
         m1 = tracking.fmt('time_in_band', s['time_in_band'])
         m2 = tracking.fmt('final_error', s['final_error'])
-    band = min(abs(v) for v in info['theta_star'] + info.get('theta_star_after', []))
-    return [c['name'], f"{info['sigma']:.3g}", f'{0.02 * band / AMPLITUDE:.2f}', what, m1, m2]
+    band = min(abs(v) for v in info.get('theta_star_after', info['theta_star']))
+    ctl = '-'
+    if c['kind'] != 'step':
+        ctl = tracking.fmt('time_in_band', table[control(c)['name']][scheme]['time_in_band'])
+    return [c['name'], f"{info['sigma']:.3g}", f'{0.02 * band / AMPLITUDE:.2f}', what, m1, m2,
+            ctl]
 
 
 def report(cases, table, schemes):
     """Print the per-plant tables and the pass counts per half; return the counts."""
     counts = {}
     header = ['plant', 'sigma', 'band/a', 'change', 'metric 1 (med / worst)',
-              'metric 2 (med / worst)', 'target']
+              'metric 2 (med / worst)', 'no change: in band', 'target']
     for half in ('tuning', 'check'):
         group = [c for c in cases if c['half'] == half]
         if not group:
@@ -191,7 +205,7 @@ def report(cases, table, schemes):
             for c in group:
                 s = table[c['name']][scheme]
                 verdict = tracking.target(c, s)
-                rows.append(_row(c, s) + [verdict])
+                rows.append(_row(c, s, table, scheme) + [verdict])
                 for key in ('all', 'narrow band' if c['info']['narrow'] else 'wide band'):
                     k = (half, scheme, c['kind'] if c['kind'] == 'step' else 'offset/drift', key)
                     hit = counts.setdefault(k, [0, 0])
@@ -233,9 +247,11 @@ def main(argv=None):
     cases = [c for c in cases if args.half in ('all', c['half'])]
     if args.cases:
         cases = [c for c in cases if c['name'] in args.cases]
+    controls = [control(c) for c in cases if c['kind'] != 'step']
+    tracking.CASE_BY_NAME.update({c['name']: c for c in controls})
     multiprocessing.set_start_method('fork', force=True)
     t0 = time.time()
-    table, cpu = tracking.run(cases, args.schemes, list(range(1, args.seeds + 1)),
+    table, cpu = tracking.run(cases + controls, args.schemes, list(range(1, args.seeds + 1)),
                               args.processes, args.rls_set)
     print(f'Family seed {args.family_seed}, seeds 1..{args.seeds}, '
           f'{time.time() - t0:.0f} s wall, {cpu:.0f} s CPU')
