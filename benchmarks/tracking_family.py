@@ -6,7 +6,7 @@ Usage::
 
     .venv/bin/python benchmarks/tracking_family.py [--seeds 10] [--half tuning|check|all]
         [--schemes rls classical newton] [--processes 1] [--family-seed 2614] [--size 24]
-        [--rls-set NODE.PARAM=VALUE ...] [--list] [--json out.json]
+        [--rls-set NODE.PARAM=VALUE ...] [--list] [--json out.json] [--report out.json]
 
 The family (``family()``, a fixed family seed) holds ``--size`` plants of the kinds of
 issue 11's targets (a) and (b), in the case format of benchmarks/tracking_cases.py and run
@@ -104,7 +104,7 @@ def _map_args(rng, kind_map, n, u_star, curv):
     return out
 
 
-def _plant(i, rng):
+def _plant(i, rng, half):
     kind, kind_map = KINDS[i % 3], MAPS[(i // 3) % 4]
     n = {'quadratic': int(rng.integers(1, 5)), 'rotated_quadratic': int(rng.integers(2, 5)),
          'paper_scalar': 1, 'paper_vector': int(rng.integers(2, 5))}[kind_map]
@@ -139,11 +139,13 @@ def _plant(i, rng):
         if kind == 'offset':
             size = sign * float(_log_uniform(rng, 0.1, 10.0)) * scale
             t_change = float(rng.uniform(5.0, 15.0))
-            plant += [f'plant.output_offset={size:.6g}', f'plant.output_offset_time={t_change:.3f}']
+            plant += [f'plant.output_offset={size:.6g}',
+                      f'plant.output_offset_time={t_change:.3f}']
         else:
             size = sign * float(_log_uniform(rng, 0.01, 1.0)) * scale
             t_change = float(rng.uniform(1.0, 5.0))
-            plant += [f'plant.output_drift={size:.6g}', f'plant.output_offset_time={t_change:.3f}']
+            plant += [f'plant.output_drift={size:.6g}',
+                      f'plant.output_offset_time={t_change:.3f}']
         duration, shift_time = 20.0, None
         info.update(size=round(size, 6), scale=round(scale, 4), t_change=round(t_change, 2))
         narrow = bool(np.min(np.abs(u_star)) < NARROW)
@@ -151,19 +153,15 @@ def _plant(i, rng):
     name = f'F{i:02d}_{kind}_{kind_map}_n{n}'
     c = case(name, study, kind, plant, theta0=[round(float(v), 6) for v in theta0],
              duration=duration, shift_time=shift_time, note=json.dumps(info))
-    c['half'] = 'tuning' if i < SIZE_HALF[0] else 'check'
+    c['half'] = 'tuning' if i < half else 'check'
     c['info'] = info
     return c
 
 
-SIZE_HALF = [SIZE // 2]
-
-
 def family(seed=FAMILY_SEED, size=SIZE):
     """Return the family's cases; the first half is 'tuning', the second 'check'."""
-    SIZE_HALF[0] = size // 2
     rng = np.random.default_rng(seed)
-    return [_plant(i, rng) for i in range(size)]
+    return [_plant(i, rng, size // 2) for i in range(size)]
 
 
 def control(c):
@@ -206,7 +204,11 @@ def report(cases, table, schemes):
                 s = table[c['name']][scheme]
                 verdict = tracking.target(c, s)
                 rows.append(_row(c, s, table, scheme) + [verdict])
-                for key in ('all', 'narrow band' if c['info']['narrow'] else 'wide band'):
+                keys = ['all', 'narrow band' if c['info']['narrow'] else 'wide band']
+                if c['kind'] != 'step':                              # the band the plant holds
+                    held = tracking.target(c, table[control(c)['name']][scheme]) == 'met'
+                    keys.append('held without change' if held else 'not held without change')
+                for key in keys:
                     k = (half, scheme, c['kind'] if c['kind'] == 'step' else 'offset/drift', key)
                     hit = counts.setdefault(k, [0, 0])
                     hit[0] += verdict == 'met'
@@ -236,7 +238,15 @@ def main(argv=None):
     ap.add_argument('--rls-set', action='append', default=[], metavar='NODE.PARAM=VALUE')
     ap.add_argument('--list', action='store_true', help='print the plants and exit')
     ap.add_argument('--json', default='')
+    ap.add_argument('--report', default='', metavar='JSON',
+                    help='print the tables of an earlier --json output and exit')
     args = ap.parse_args(argv)
+    if args.report:
+        with open(args.report, encoding='utf-8') as f:
+            old = json.load(f)
+        cases = list(old['cases'].values())
+        report(cases, old['table'], list(old['table'][cases[0]['name']]))
+        return 0
     cases = family(args.family_seed, args.size)
     tracking.CASE_BY_NAME.update({c['name']: c for c in cases})     # the workers see them
     if args.list:
