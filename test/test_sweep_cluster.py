@@ -124,27 +124,42 @@ def test_a_nodes_sweep_gives_the_offline_metrics_and_keeps_records(tmp_path):
     assert yaml.safe_load((tmp_path / 'nodes' / 'sweep.yaml').read_text())['mode'] == 'nodes'
 
 
-def _ray_heads():
-    """Return the temporary folders of the Ray heads running on this host (from /proc)."""
+MARK = 'RLSES_TEST_RAY_MARK'
+
+
+def _ray_heads(mark):
+    """
+    Return the temporary folders of the Ray heads on this host started under ``mark``.
+
+    A head is a process with ``--temp-dir=/tmp/rlses_ray_*`` on its command line (found in
+    /proc); it inherits its starter's environment, so the mark (``MARK=<mark>`` in the
+    environment of the sweep under test) tells this test's heads from those of another suite
+    that runs on the same host at the same time.
+    """
     found = set()
+    tag = f'{MARK}={mark}'.encode()
     for pid in filter(str.isdigit, os.listdir('/proc')):
         try:
             with open(f'/proc/{pid}/cmdline', 'rb') as f:
                 args = f.read().decode(errors='replace').split('\0')
+            heads = [a.split('=', 1)[1] for a in args
+                     if a.startswith('--temp-dir=/tmp/rlses_ray_')]
+            if heads:
+                with open(f'/proc/{pid}/environ', 'rb') as f:
+                    if tag in f.read().split(b'\0'):
+                        found.update(heads)
         except OSError:
             continue
-        found.update(a.split('=', 1)[1] for a in args
-                     if a.startswith('--temp-dir=/tmp/rlses_ray_'))
     return found
 
 
 def test_ray_without_address_runs_on_a_private_cluster_and_stops_it(tmp_path):
-    before = _ray_heads()
+    env = dict(os.environ, **{MARK: str(tmp_path)})
     done = sweep(SCALAR, '--seeds', '1-2', '--duration', '1', '--engine', 'ray', '--workers',
-                 '1', '-o', str(tmp_path / 'own'))
+                 '1', '-o', str(tmp_path / 'own'), env=env)
     assert done.returncode == 0, done.stderr
     assert [r['error'] for r in read_csv(tmp_path / 'own' / 'results.csv')] == ['', '']
-    assert _ray_heads() <= before
+    assert _ray_heads(str(tmp_path)) == set()
 
 
 def test_a_private_cluster_dies_with_the_process_that_started_it():
@@ -153,9 +168,12 @@ def test_a_private_cluster_dies_with_the_process_that_started_it():
             'c = LocalRayCluster(1).start()\n'
             'print(c.process.pid, c.folder, flush=True)\n'
             'threading.Event().wait()\n')
-    owner = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, text=True)
+    mark = f'dies-with-parent-{os.getpid()}'
+    owner = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, text=True,
+                             env=dict(os.environ, **{MARK: mark}))
     try:
         pgid, folder = owner.stdout.readline().split()
+        assert _ray_heads(mark) == {folder}          # the mark finds a head that runs
     finally:
         owner.kill()                                  # no chance to stop its cluster
         owner.wait()
