@@ -12,7 +12,13 @@ small (noise-free, a lagged or non-quadratic map) is no jump.
 
 import numpy as np
 
-__all__ = ['NoiseEstimate']
+__all__ = ['NoiseEstimate', 'weighted_mean']
+
+
+def weighted_mean(total, weight, min_weight):
+    """Return total / weight where weight > min_weight, else inf (too few samples)."""
+    return np.divide(total, weight, out=np.full(np.shape(total), np.inf),
+                     where=weight > min_weight)
 
 
 class NoiseEstimate:
@@ -34,9 +40,8 @@ class NoiseEstimate:
 
     def _mean(self, row):
         """Return the weighted mean of ``noise_sums`` row ``row`` (..., M) (inf: too few)."""
-        total, weight = self.noise_sums[..., row, :], self.noise_sums[..., 1, :]
-        return np.divide(total, weight, out=np.full(total.shape, np.inf),
-                         where=weight > self.min_weight)
+        return weighted_mean(self.noise_sums[..., row, :], self.noise_sums[..., 1, :],
+                             self.min_weight)
 
     def _noise(self, e, prev):
         """Update the difference-based noise estimate with the long models' errors e (.., M)."""

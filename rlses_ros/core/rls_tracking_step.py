@@ -8,6 +8,7 @@ LocalQuadraticModel.newton`.  Every method computes a batch's rows as it compute
 
 import numpy as np
 
+from .rls_tracking_noise import weighted_mean
 from .stacking import matvec, vecdot
 
 __all__ = ['StepRule', 'IDENTIFIED_SHARE', 'EARLY_KAPPA', 'VAGUE_CURVATURE', 'START_RADIUS']
@@ -168,9 +169,7 @@ class StepRule:
         lam = np.asarray(self.lam_n)[..., None]
         new = lam * self.vague + np.stack([e2, np.ones(np.shape(e2))], axis=-1)
         self.vague = np.where(take[..., None], new, self.vague)
-        total, weight = self.vague[..., 0], self.vague[..., 1]
-        return np.divide(total, weight, out=np.full(np.shape(total), np.inf),
-                         where=weight > self.min_weight)
+        return weighted_mean(self.vague[..., 0], self.vague[..., 1], self.min_weight)
 
     def _support(self, g, P, share, s2, d):
         r"""
