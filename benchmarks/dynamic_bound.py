@@ -37,17 +37,16 @@ sys.path.insert(0, ROOT)
 
 from rlses_ros.analysis.metrics import settle_time  # noqa: E402,I100
 from rlses_ros.core.simulator import simulate  # noqa: E402
+from curvature_oracle import hessian  # noqa: E402,I100
 from tables import text_table  # noqa: E402,I100
 
 LAWS = ('rls', 'oracle', 'rls-predictor', 'oracle-predictor')
 
 
-def derivatives(plant, u, h=1e-5):
-    """Return (h'(u), h''(u)) of the plant's static map at u (scalar) by central differences."""
-    f = (lambda v: float(np.asarray(plant.value(np.array([v]), 0.0)).reshape(-1)[0]))
-    u = float(u)
-    y0, yp, ym = f(u), f(u + h), f(u - h)
-    return (yp - ym) / (2 * h), (yp - 2 * y0 + ym) / (h * h)
+def slope(plant, u, h=1e-5):
+    """Return h'(u) of the plant's static map at u (N,) by central differences (theta units)."""
+    f = (lambda v: float(np.asarray(plant.value(v, 0.0)).reshape(-1)[0]))
+    return np.array([(f(u + e) - f(u - e)) / (2 * h) for e in np.eye(u.size) * h])
 
 
 def run(law, gain, seed, extra=()):
@@ -65,7 +64,8 @@ def run(law, gain, seed, extra=()):
             c = est._pick(est.centre)
             cap = est.trust_radius * est._a
             if law.startswith('oracle'):
-                g, H = derivatives(plant, c.reshape(-1)[0])
+                u = c.reshape(-1)
+                g, H = slope(plant, u)[0], hessian(plant, u)[0, 0]      # (the scalar map)
                 delta = np.clip(np.full_like(out, -g / min(H, -1e-12)), -cap, cap)
             else:
                 delta = out
