@@ -238,11 +238,15 @@ AT_OPTIMUM = {
 }
 
 
-def start_at_optimum(name, extra=()):
-    """Return (run, max_excursion in dither amplitudes) of a noise-free start at theta*."""
+def start_at_optimum(name, extra=(), seed=1, duration=3.0, before_update=None):
+    """
+    Return (run, max_excursion in dither amplitudes) of a start at theta*.
+
+    Noise-free unless ``extra`` sets ``plant.noise_sigma`` (a later override wins).
+    """
     path, map_args, star = AT_OPTIMUM[name]
-    r = simulate(path, seed=1, duration=3.0, overrides=map_args + [
-        f'/**.theta0={star}', 'plant.noise_sigma=0.0', *extra])
+    r = simulate(path, seed=seed, duration=duration, overrides=map_args + [
+        f'/**.theta0={star}', 'plant.noise_sigma=0.0', *extra], before_update=before_update)
     return r, compute_metrics(r)['max_excursion'] / 0.02
 
 
@@ -276,13 +280,9 @@ def test_no_start_up_kick_on_a_noise_free_map(name):
 
 def test_start_up_check_is_scale_free():
     """The same start at theta* with 10x the curvature and y* 1e6: the same excursion."""
-    path, map_args, star = AT_OPTIMUM['quadratic']
-    big = [a for a in map_args if 'curvature' not in a and 'y_star' not in a] + [
-        'plant.curvature=[1000.0]', 'plant.y_star=1000000.0']
     _, base = start_at_optimum('quadratic')
-    r = simulate(path, seed=1, duration=3.0, overrides=big + [
-        f'/**.theta0={star}', 'plant.noise_sigma=0.0'])
-    assert compute_metrics(r)['max_excursion'] / 0.02 == pytest.approx(base, abs=0.05)
+    _, big = start_at_optimum('quadratic', ['plant.curvature=[1000.0]', 'plant.y_star=1000000.0'])
+    assert big == pytest.approx(base, abs=0.05)
 
 
 @pytest.mark.parametrize('sigma, seeds', [(0.0, [1]), (0.01, [1, 2, 3])])
@@ -296,14 +296,13 @@ def test_no_false_change_at_rest_on_a_rotated_map(sigma, seeds):
     a).  Within the radius the vague fit, which fits the map, steps now
     (docs/paper_reproduction.md, "Tracking").
     """
-    path, map_args, star = AT_OPTIMUM['rotated']
     for seed in seeds:
         seen = []
-        r = simulate(path, seed=seed, duration=20.0, overrides=map_args + [
-            f'/**.theta0={star}', f'plant.noise_sigma={sigma}'],
+        _, excursion = start_at_optimum(
+            'rotated', [f'plant.noise_sigma={sigma}'], seed=seed, duration=20.0,
             before_update=lambda plant, est, *rest: seen.append(est) if not seen else None)
         assert seen[0].restarts == 0
-        assert compute_metrics(r)['max_excursion'] / 0.02 < 1.0       # measured 0.32-0.44
+        assert excursion < 1.0                                        # measured 0.32-0.44
 
 
 def test_rotated_ill_conditioned_approach_steps_with_the_vague_fit():
