@@ -65,10 +65,11 @@ PARAMS = [
               low=0.0),
     ParamSpec('start_significance', 3.5, "model 'tracking': kappa of the start-up rule: until "
               'the data carry 5 % of the curvature information, the step is shrunk by '
-              'min(1, (|g| / (kappa se))^4), se the standard error of g; within 2 dither '
-              'amplitudes of the start point |g| is what a fit with a vague curvature prior '
-              'carries along g, and where that fit predicts the data better it takes the '
-              'step (0: off)', low=0.0),
+              'min(1, (|g| / (kappa se))^4), se the standard error of g (kappa grows with '
+              "N as (N(N+2)/3)^(1/4) and with the noise estimate's few first samples); "
+              'within 2 dither amplitudes of the start point |g| is what a fit with a vague '
+              'curvature prior carries along g, and where that fit predicts the data better '
+              'it takes the step (0: off)', low=0.0),
     ParamSpec('identify_periods', 0, "model 'tracking': dither periods of data before the "
               'first step, and after a detected change (0: none)', 'int', low=0, high=100),
     ParamSpec('input_lags', [0.0], "model 'tracking': time constants (s) of the bank of lag "
