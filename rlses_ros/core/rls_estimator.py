@@ -53,6 +53,9 @@ PARAMS = [
               'short-memory twin that the change test compares with', low=0.0, low_open=True),
     ParamSpec('level_memory', 0.2, "model 'tracking': memory (s) of the output level (a "
               'random walk; 0: it forgets like the other coefficients)', low=0.0),
+    ParamSpec('rate_memory', 0.3, "model 'tracking': memory (s) of the output level's rate "
+              '(a random walk; the level follows a drift without lag: c += T r before each '
+              'update; 0: no rate)', low=0.0, high=1e6),
     ParamSpec('gradient_prior', 400.0, "model 'tracking': prior variance of the gradient "
               'coefficients (dither units, RLS units)', low=0.0, low_open=True),
     ParamSpec('curvature_prior', 0.16, "model 'tracking': prior variance of the curvature "
@@ -103,7 +106,8 @@ def build(p):
     if p['model'] == 'tracking':
         return TrackingRLSEstimator(
             n, T, forgetting=p['forgetting'], short_forgetting=p['short_forgetting'],
-            level_memory=p['level_memory'], gradient_prior=p['gradient_prior'],
+            level_memory=p['level_memory'], rate_memory=p['rate_memory'],
+            gradient_prior=p['gradient_prior'],
             curvature_prior=p['curvature_prior'], hessian=p['hessian'],
             trust_radius=p['trust_radius'], distance_forgetting=p['distance_forgetting'],
             change_threshold=p['change_threshold'],

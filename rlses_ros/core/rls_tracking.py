@@ -83,6 +83,7 @@ from .errors import DimensionError, ParameterRangeError
 from .filters import check_positive
 from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls_quadratic import HESSIANS, quadratic_layout
+from .rls_tracking_level import LevelTrend
 from .rls_tracking_model import LocalQuadraticModel
 from .rls_tracking_noise import NoiseEstimate
 from .rls_tracking_step import StepRule
@@ -110,7 +111,7 @@ def chi2_quantile(dof, z):
     return q * (1.0 - 2.0 / (9.0 * q) + z * np.sqrt(2.0 / (9.0 * q))) ** 3
 
 
-class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
+class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticModel):
     """
     Local quadratic RLS models with a level of their own, change detection and lag models.
 
@@ -122,8 +123,9 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
         T in s.
     forgetting, short_forgetting : float
         beta of the long model and of its short twin (1/s).
-    level_memory : float
-        Memory (s) of the output level (0: the level forgets like the rest).
+    level_memory, rate_memory : float
+        Memories (s) of the output level and of its rate (0: the level forgets like the
+        rest; no rate).
     gradient_prior, curvature_prior : float
         P0 of the gradient and of the curvature coefficients (dither units).
     hessian : str
@@ -165,12 +167,12 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
 
     model = 'tracking'
     #: per-run parameters (a batch stacks them; runs of one layout may differ in every one)
-    _PARAMS = ('lam', 'w', 'w_start', 'q_level', 'P0', 'trust_radius', 'gamma', 'w_threshold',
-               'z0', 'kappa', 'identify_periods', 'lags', 'lagged', 'alpha', 'lam_sel', 'lam_n',
-               'jump_restart')
+    _PARAMS = ('lam', 'w', 'w_start', 'q_level', 'q_rate', 'P0', 'trust_radius', 'gamma',
+               'w_threshold', 'z0', 'kappa', 'identify_periods', 'lags', 'lagged', 'alpha',
+               'lam_sel', 'lam_n', 'jump_restart')
 
     def __init__(self, dimension, sample_time, *, forgetting=0.05, short_forgetting=2.0,
-                 level_memory=0.2, gradient_prior=400.0, curvature_prior=0.16,
+                 level_memory=0.2, rate_memory=0.3, gradient_prior=400.0, curvature_prior=0.16,
                  hessian='full', trust_radius=4.0, distance_forgetting=0.3,
                  change_threshold=5.0, step_significance=0.0, start_significance=3.5,
                  identify_periods=0, input_lags=(0.0,), lag_selection_memory=2.0,
@@ -189,11 +191,12 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
                 f'{1 + n + n * (n + 1) // 2} coefficients; each update costs their square)')
         self.hessian = hessian
         self.pairs = quadratic_layout(n, hessian)
-        self.p = p = 1 + n + len(self.pairs)
+        self.p = p = 1 + n + len(self.pairs) + 1     # level, g, H, the level's rate
         self.diag = np.array([i == j for i, j in self.pairs])
         self.pi = np.array([i for i, _ in self.pairs], dtype=int)
         self.pj = np.array([j for _, j in self.pairs], dtype=int)
         self._cols = 1 + n + np.arange(len(self.pairs))
+        self._rate = 1 + n + len(self.pairs)
         beta = check_positive('forgetting', forgetting)
         beta_s = check_positive('short_forgetting', short_forgetting)
         self.lam = np.exp(-np.array([beta, beta_s]) * T)             # lambda_b = e^{-beta_b T}
@@ -202,14 +205,11 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
         self.w_start = self.w * scale                                # at the start point
         self.min_count = (p + 1) * scale  # samples of a fit before its noise level and tests
         self.min_weight = 3.0 * scale     # weight of the noise estimate before it is used
-        tau_c = float(level_memory)
-        if not np.isfinite(tau_c) or tau_c < 0:
-            raise ParameterRangeError(
-                f'level_memory: {level_memory!r} is out of range: must be >= 0')
-        self.q_level = (T / tau_c) ** 2 / self.w if tau_c > 0 else 0.0   # q = r (T/tau_c)^2
+        self._level_setup(level_memory, rate_memory)
         prior = np.full(p, LEVEL_PRIOR)
         prior[1:1 + n] = check_positive('gradient_prior', gradient_prior)
-        prior[1 + n:] = check_positive('curvature_prior', curvature_prior)
+        prior[self._cols] = check_positive('curvature_prior', curvature_prior)
+        prior[self._rate] = self.rate_prior
         self.P0 = np.diag(prior)
         self.trust_radius = check_positive('trust_radius', trust_radius)
         self.gamma = float(distance_forgetting)
@@ -251,6 +251,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
         self._w_m, self._inv_w_m = col(self.w, 1), col(1.0 / self.w, 1)        # (.., M)
         self._inv_w_start_m = col(1.0 / self.w_start, 1)
         self._q_bm = col(self.q_level, 2)                                        # (.., 2, M)
+        self._q_rate_bm = col(self.q_rate, 2)
         self._p0_level_bm = col(self.P0[..., 0, 0], 2)
         self._P0_short = (self.P0 / self.lam[..., 1, None, None])[..., None, :, :]
         self._P0_bm = self.P0[..., None, None, :, :]
@@ -262,7 +263,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
         self._significance = bool(np.any(self.z0 > 0))
         self._start = bool(np.any(self.kappa > 0))
         self._lam_2m = self.lam[..., :, None]                         # (.., 2, 1)
-        self._p0_curv = np.diagonal(self.P0, axis1=-2, axis2=-1)[..., 1 + self.n:]
+        self._p0_curv = np.diagonal(self.P0, axis1=-2, axis2=-1)[..., self._cols]
         self._jump_restart_m = col(np.asarray(self.jump_restart, dtype=bool), 1)
 
     # -- state --------------------------------------------------------------------------------
@@ -410,8 +411,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
         if self.first:
             self.x[..., 0] = y_bm                                     # level prior: y_0
             self.first = False
-        Pb = self.P / self._lam_b                                     # P / lambda
-        Pb[..., 0, 0] += self._q_bm                                   # level random walk
+        Pb = self._predict()                                          # F, forget, walks
         phi_b = phi[..., None, :, :]
         e = y_bm - vecdot(self.x, phi_b)                              # e = y - phi'h
         sig_prev = self.noise()

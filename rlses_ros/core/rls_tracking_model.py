@@ -25,10 +25,14 @@ class LocalQuadraticModel:
     """
 
     def regressor(self, delta):
-        """Return phi (..., M, p) = [1, delta, delta_i^2/2 - 1/4 | delta_i delta_j]."""
+        """Return phi (..., M, p) = [1, delta, delta_i^2/2 - 1/4 | delta_i delta_j, 0 (rate)]."""
         quad = delta[..., self.pi] * delta[..., self.pj]
         quad = np.where(self.diag, 0.5 * quad - 0.25, quad)
-        return np.concatenate([np.ones(delta.shape[:-1] + (1,)), delta, quad], axis=-1)
+        phi = np.zeros(delta.shape[:-1] + (self.p,))
+        phi[..., 0] = 1.0
+        phi[..., 1:1 + self.n] = delta
+        phi[..., self._cols] = quad
+        return phi
 
     def shift_matrices(self, d):
         r"""Return A (..., M, p, p), x' = A x for the centre moving by d (..., M, N)."""
@@ -46,8 +50,8 @@ class LocalQuadraticModel:
         """Return (g, H) of coefficients x (..., p), dither units."""
         n = self.n
         H = np.zeros(x.shape[:-1] + (n, n))
-        H[..., self.pi, self.pj] = x[..., 1 + n:]
-        H[..., self.pj, self.pi] = x[..., 1 + n:]
+        H[..., self.pi, self.pj] = x[..., self._cols]
+        H[..., self.pj, self.pi] = x[..., self._cols]
         return x[..., 1:1 + n], H
 
     def newton(self, g, H, se=0.0, kappa=0.0, se_start=0.0):

@@ -128,7 +128,7 @@ class StepRule:
         se = self._se_along(g, s2)
         share = self._pick(self.prior_share[..., 0, :])[..., None]
         P = self._pick(self.P[..., 0, :, :, :])
-        curv = np.diagonal(P, axis1=-2, axis2=-1)[..., 1 + n:]
+        curv = np.diagonal(P, axis1=-2, axis2=-1)[..., self._cols]
         known = np.all(share * curv <= (1.0 - IDENTIFIED_SHARE) * self._p0_curv, axis=-1)
         d = (self._pick(self.origin) - self._pick(self.centre)) / self._a
         near = (np.sqrt(vecdot(d, d)) <= START_RADIUS) & (np.asarray(self.restarts) == 0)
@@ -184,7 +184,7 @@ class StepRule:
         n, p = self.n, self.p
         P0 = np.diagonal(self.P0, axis1=-2, axis2=-1)
         c = np.zeros(np.shape(P)[:-1])
-        c[..., 1 + n:] = share * (1.0 / self._p0_curv - 1.0 / (VAGUE_CURVATURE * P0[..., 1:2]))
+        c[..., self._cols] = share * (1.0 / self._p0_curv - 1.0 / (VAGUE_CURVATURE * P0[..., 1:2]))
         A = self.shift_matrices(d)                        # start point -> centre: its inverse
         M = np.eye(p) - np.matmul(P, np.matmul(np.swapaxes(A, -1, -2) * c[..., None, :], A))
         x = self._pick(self.x[..., 0, :, :])

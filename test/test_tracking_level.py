@@ -1,0 +1,76 @@
+"""The tracking RLS's output level: a local linear trend (level and rate) follows a drift."""
+
+import numpy as np
+import pytest
+from rlses_ros.analysis.metrics import optimum_track, time_in_band
+from rlses_ros.core.dither import DitherSample
+from rlses_ros.core.errors import ParameterRangeError
+from rlses_ros.core.rls_tracking import TrackingRLSEstimator
+from rlses_ros.core.simulator import simulate
+
+
+def held_at_optimum(T, drift, rate_memory=0.3, sigma=0.001, duration=8.0, seed=4):
+    """
+    Return (estimator, a-priori level errors of the last 2 s) with theta_hat held at theta*.
+
+    y = 1 + drift t - 50 (theta - 0.3)^2 + noise, dithered at 7 Hz with amplitude 0.02.
+    """
+    a = 0.02
+    est = TrackingRLSEstimator(1, T, rate_memory=rate_memory)
+    rng = np.random.default_rng(seed)
+    errors = []
+    for k in range(int(round(duration / T))):
+        t = k * T
+        unit = np.sin(2 * np.pi * 7.0 * t)
+        theta = 0.3 + a * unit
+        y = 1.0 + drift * t - 50.0 * (theta - 0.3) ** 2 + sigma * rng.standard_normal()
+        if t >= duration - 2.0:                       # the level predicted for this sample
+            x = est.x[0, 0]
+            level = x[0] + T * x[est._rate]
+            errors.append(1.0 + drift * t - 25.0 * a * a - level)   # mean y over the dither
+        est.update(t, y, [theta], DitherSample(np.array([unit]), np.array([a])))
+    return est, np.array(errors)
+
+
+@pytest.mark.parametrize('T', [0.005, 0.01, 0.02])
+@pytest.mark.parametrize('drift', [0.3, -0.05])
+def test_the_rate_is_the_drift_and_the_level_does_not_lag(T, drift):
+    """At any sample rate the rate estimate is the drift (sign, no factor T) and no lag is left."""
+    est, errors = held_at_optimum(T, drift)
+    rate = est.x[:, 0, est._rate]                     # both twins
+    assert rate == pytest.approx([drift, drift], rel=0.1)
+    assert abs(np.mean(errors)) < 0.05 * abs(drift) * 0.2    # << the random walk's lag
+    assert est.restarts == 0 and est.level_jumps == 0
+
+
+def test_without_the_rate_the_level_lags_a_drift_by_its_memory():
+    """rate_memory 0: the level is a random walk; it lags a drift rho by rho x level_memory."""
+    est, errors = held_at_optimum(0.01, 0.3, rate_memory=0.0)
+    assert est.x[0, 0, est._rate] == 0.0
+    assert np.mean(errors) == pytest.approx(0.3 * 0.2, rel=0.15)
+
+
+def test_rate_memory_is_range_checked():
+    with pytest.raises(ParameterRangeError, match='rate_memory'):
+        TrackingRLSEstimator(1, 0.01, rate_memory=-1.0)
+
+
+#: a sharp paper map (curvature 284 at theta* 0.2709), started 5 dither amplitudes off, its
+#: output drifting from 4.8 s at a low noise level: before the rate, the level's lag made the
+#: change test fire at rest 2-4 times a run (each restart left the band: 78-83 % in band)
+SHARP_DRIFT = ['plant.k3=0.047517404', 'plant.gain=259.90006', 'plant.output_drift=-0.308832',
+               'plant.output_offset_time=4.794', '/**.theta0=[0.370911]']
+
+
+@pytest.mark.parametrize('sigma, seed', [(0.003, 1), (0.003, 2), (0.0, 1)])
+def test_a_drift_at_low_noise_is_no_change(sigma, seed):
+    restarts = []
+
+    def hook(plant, est, t, y, theta, dither):
+        if est.restarts > len(restarts):
+            restarts.append(t)
+
+    r = simulate('config/scalar_rls.yaml', seed=seed, duration=20.0, before_update=hook,
+                 overrides=SHARP_DRIFT + [f'plant.noise_sigma={sigma}'])
+    assert [t for t in restarts if t > 3.0] == []     # at most the approach's restart
+    assert time_in_band(r.t, r.theta_hat, optimum_track(r), start=1.0) >= 0.95
