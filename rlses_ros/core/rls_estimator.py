@@ -54,8 +54,8 @@ PARAMS = [
     ParamSpec('level_memory', 0.2, "model 'tracking': memory (s) of the output level (a "
               'random walk; 0: it forgets like the other coefficients)', low=0.0),
     ParamSpec('rate_memory', 0.3, "model 'tracking': memory (s) of the output level's rate "
-              '(a random walk; the level follows a drift without lag: c += T r before each '
-              'update; 0: no rate)', low=0.0, high=1e6),
+              '(a random walk, c += T r before each update: the level follows a drift without '
+              'lag; 0: no rate)', low=0.0),
     ParamSpec('gradient_prior', 400.0, "model 'tracking': prior variance of the gradient "
               'coefficients (dither units, RLS units)', low=0.0, low_open=True),
     ParamSpec('curvature_prior', 0.16, "model 'tracking': prior variance of the curvature "

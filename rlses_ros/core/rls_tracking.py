@@ -17,9 +17,11 @@ cannot leak into g or H.
 
 What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Tracking"):
 
-1. The level has its own memory: a random walk :math:`\bar c_{k+1} = \bar c_k + w_k`, so a
-   drift of y is followed by :math:`\bar c` within ``level_memory`` seconds (Kalman gain of
-   the level about T / level_memory) while g and H keep their long memory; a prediction
+1. The level has its own memory and a rate r (a local linear trend, :mod:`~rlses_ros.core.
+   rls_tracking_level`): :math:`\bar c_{k+1} = \bar c_k + T r_k + w_k`, the level's Kalman
+   gain about T / ``level_memory``, r a random walk of memory ``rate_memory``; a drift of y
+   is followed without lag (a level alone lags it by drift x level_memory, a misfit that
+   fired the change test at rest) while g and H keep their long memory; a prediction
    error above 5 sigma (and 5 times the recent errors' RMS) while theta_hat rests is taken
    for a step of the level (a *level jump*: the level's variance is reset, the short twin
    refits from there; at most one jump in 0.5 s), so a sensor offset is absorbed at once.
@@ -62,9 +64,11 @@ Per-step equations (model m of the lag bank, twin b = long / short; arrays of sh
         \quad \delta = s_k/a && \text{(centre, its move, the dither; dither units)}\\
     \hat h &\leftarrow A(d)\hat h, \quad P \leftarrow A(d) P A(d)^T e^{\gamma |d|}
         && \text{(re-centre exactly; forget by distance)}\\
-    \phi &= [1, \delta, \delta_i^2/2 - 1/4, \delta_i\delta_j]\\
-    \bar P &= P/\lambda_b + q\,e_0 e_0^T, \quad \lambda_b = e^{-\beta_b T},\;
-        q = (T/\tau_c)^2 / w && \text{(forgetting; level random walk)}\\
+    \phi &= [1, \delta, \delta_i^2/2 - 1/4, \delta_i\delta_j, 0], \quad F = I + T e_0 e_r^T
+        && \text{(r: the level's rate)}\\
+    \hat h &\leftarrow F\hat h, \quad \bar P = F P F^T/\lambda_b + q\,e_0 e_0^T + q_r e_r e_r^T,
+        \; q = \frac{(T/\tau_c)^2}{w},\, q_r = \frac{T^2}{\tau_r^4 w},\,
+        \lambda_b = e^{-\beta_b T} && \text{(trend; forgetting)}\\
     e &= y_k - \phi^T \hat h, \quad K = \bar P\phi/(1/w + \phi^T\bar P\phi)
         && \text{(eq. siso_static_rls31)}\\
     \hat h &\leftarrow \hat h + K e, \quad P \leftarrow \bar P - K\phi^T\bar P
