@@ -74,6 +74,15 @@ from tables import text_table  # noqa: E402,I100
 GRID = [0.0] + [float(f'{0.01 * 1.25 ** k:.4g}') for k in range(24)]
 
 
+def rate_prior(est):
+    """Give the level's rate (not in phi, so not in a local fit) its prior, uncorrelated."""
+    r = est._rate
+    est.x[..., r] = 0.0
+    est.P[..., r, :] = 0.0
+    est.P[..., :, r] = 0.0
+    est.P[..., r, r] = est.P0[r, r]
+
+
 class LocalCurvature:
     """The hook: buffer, rest after travel, kernel fit, restart with the curvature held."""
 
@@ -157,6 +166,7 @@ class LocalCurvature:
         est.x[:, :, :] = x[:p]
         Pf = np.linalg.inv(self.A)[:p, :p] / est.w
         est.P[:, :, :, :] = 0.5 * (Pf + Pf.T)
+        rate_prior(est)
 
     def retell(self, est):
         """Give every lag model the chosen lag, its filters at the candidate's state."""
@@ -226,6 +236,7 @@ class LocalCurvature:
                         est.x[:, :, :] = x[:p]              # in the RLS's units (x cov =
                         Pf = np.linalg.inv(self.A)[:p, :p] / est.w * args.inflate
                         est.P[:, :, :, :] = 0.5 * (Pf + Pf.T)
+                        rate_prior(est)
                         self.H = None
                     elif args.soft:                         # a prior, not held: mean H, its
                         cols = est._cols                    # covariance x soft
