@@ -415,7 +415,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         if self.first:
             self.x[..., 0] = y_bm                                     # level prior: y_0
             self.first = False
-        Pb = self._predict()                                          # F, forget, walks
+        Pb = self._predict(moved)                                     # F, forget, walks
         phi_b = phi[..., None, :, :]
         e = y_bm - vecdot(self.x, phi_b)                              # e = y - phi'h
         sig_prev = self.noise()

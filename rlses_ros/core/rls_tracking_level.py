@@ -23,7 +23,11 @@ integrated random walk :math:`S_r/R = 1/\tau_r^4` whose filter has bandwidth 1/t
 2/\tau_r^2}`.  The rate's prior is 0 with what its random walk adds over one rate memory,
 :math:`q_r \tau_r / T` (the data, not the prior, decide a drift).  A level jump keeps the
 rate; a detected change restarts it with the rest of the fit (prior 0).  The re-centring A
-leaves it alone (it is not a coefficient of the map).
+leaves it alone (it is not a coefficient of the map).  While theta_hat moves (faster than
+the rest speed of the change test) the rate is held at 0 with its prior: on a path the
+model's own misfit (a curvature not yet learnt) changes y systematically, and a rate that
+learnt it slowed the approach and overshot after it (rotated N 3 at 50 Hz: 0.5 s later into
+the band); at rest the misfit that is left is the output's.
 """
 
 import numpy as np
@@ -44,8 +48,8 @@ class LevelTrend:
     """
     The level's time update, a mixin of :class:`~rlses_ros.core.rls_tracking.TrackingRLSEstimator`.
 
-    It uses ``sample_time``, ``w``, ``P``, ``x``, the coefficient index ``_rate`` and the
-    forgetting ``_lam_b``.
+    It uses ``sample_time``, ``w``, ``P``, ``x``, ``P0``, the coefficient index ``_rate``,
+    ``rest_motion`` and the forgetting ``_lam_b``.
     """
 
     def _level_setup(self, level_memory, rate_memory):
@@ -57,9 +61,22 @@ class LevelTrend:
         self.q_rate = T * T / (tau_r ** 4 * w) if tau_r > 0 else 0.0  # q_r = r T^2/tau_r^4
         self.rate_prior = self.q_rate * tau_r / T                    # over one rate memory
 
-    def _predict(self):
-        """Return P/lambda after the transition F and the random walks (x <- F x in place)."""
+    def _predict(self, moved):
+        """
+        Return P/lambda after the transition F and the random walks (x <- F x in place).
+
+        While theta_hat moves (``moved`` (.., M) above the rest motion) the rate is held at 0
+        with its prior, uncorrelated: the path's misfit is the model's, not a drift.
+        """
         T, r = self.sample_time, self._rate
+        moving = (moved > self.rest_motion)[..., None, :]            # (.., 1, M)
+        if np.any(moving):
+            p0 = self.P0[..., r, r]
+            p0 = np.reshape(p0, np.shape(p0) + (1, 1))
+            self.x[..., r] = np.where(moving, 0.0, self.x[..., r])
+            self.P[..., r, :] = np.where(moving[..., None], 0.0, self.P[..., r, :])
+            self.P[..., :, r] = np.where(moving[..., None], 0.0, self.P[..., :, r])
+            self.P[..., r, r] = np.where(moving, p0, self.P[..., r, r])
         self.x[..., 0] = self.x[..., 0] + T * self.x[..., r]         # c += T r
         P = self.P.copy()
         P[..., 0, :] += T * P[..., r, :]                              # F P
