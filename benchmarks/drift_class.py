@@ -82,8 +82,9 @@ def main(argv=None):
     for c in CASES:
         s = table[c['name']]['rls']['time_in_band']
         n = table[c['name'] + '~nodrift']['rls']['time_in_band']
+        verdict = tracking.target(c, table[c['name']]['rls'])
         print(f"{c['name']:36s} {tracking.fmt('time_in_band', s):22s} "
-              f"{tracking.fmt('time_in_band', n):18s} {tracking.target(c, table[c['name']]['rls'])}")
+              f"{tracking.fmt('time_in_band', n):18s} {verdict}")
     return 0
 
 
