@@ -11,8 +11,9 @@
 # - dither 3 rad/s (phase lag 17 deg through tau 0.1 s) instead of 30 rad/s (72 deg), and
 #   with it level_memory 2 s and short_forgetting 0.5 1/s: the level and the short twin must
 #   remember about a dither period (2.1 s), or the level absorbs the dither signal.
-#   rate_memory 3 s (default 0.3 s), 1.5 x level_memory as in the default: the level's rate
-#   must not make the level faster than that memory.
+#   rate_memory 0 (default 0.3 s): no rate of the level here; at 1.5 x level_memory it had
+#   no drift to follow and cost (tracking.py --set tuning --seeds 10: lag_tau_1's limit
+#   cycle 0.085 -> 0.115 a, lag_tau_0.3's 0.34 -> 0.45 a).
 # - trust_radius 2 dither amplitudes (default 4): the larger steps drive the lag into a
 #   limit cycle around the optimum.
 # Not met with these (or any) settings of this step law: settle <= 5 s for every tau in
@@ -56,7 +57,7 @@ estimator:
     trust_radius: 2.0
     input_lags: [0.1]
     level_memory: 2.0
-    rate_memory: 3.0
+    rate_memory: 0.0
     short_forgetting: 0.5
     start_significance: 0.0
 controller:
