@@ -16,9 +16,9 @@
 # - gradient_prior 25, curvature_prior 6.25e-4 (dither units): the priors the design had in
 #   theta units (P0 = 1e6) at this dither amplitude; level_memory 1 s and short_forgetting
 #   1 1/s: about a dither period (0.9 s), or the level absorbs the dither signal.
-#   rate_memory 0 (default 0.3 s): no rate of the level here; at 1.5 x level_memory it had
-#   no drift to follow and cost (tracking.py --set tuning --seeds 10: abs_custom_rise's
-#   distance ratio 1.044 -> 1.062, the other roads unchanged).
+#   rate_memory 0 (default 0.3 s): no rate of the level here, as in the dynamic study; at
+#   1.5 x level_memory it had no drift to follow and changed no road of tracking.py --set
+#   tuning --seeds 10 (every ABS row as with 0).
 # - jump_restart false (the default): a restart at a level jump (a road change moves the whole
 #   map) shortens the road-change stops but lets the slip estimate re-enter its band within
 #   1 s in fewer seeds (docs/paper_reproduction.md, "Tracking"); trust radius 16 with
