@@ -74,3 +74,28 @@ def test_a_drift_at_low_noise_is_no_change(sigma, seed):
                  overrides=SHARP_DRIFT + [f'plant.noise_sigma={sigma}'])
     assert [t for t in restarts if t > 3.0] == []     # at most the approach's restart
     assert time_in_band(r.t, r.theta_hat, optimum_track(r), start=1.0) >= 0.95
+
+
+def _first_in_band(rate_memory):
+    """Return the time a noise-free rotated N 3 approach at 50 Hz first enters +-2 %."""
+    r = simulate('config/vector_rls.yaml', seed=1, duration=4.0, overrides=[
+        'plant.map=rotated_quadratic', 'plant.u_star=[0.2, -0.3, 0.25]',
+        'plant.curvature=[30.0, 200.0, 1000.0]', 'plant.rotation=0.6', 'plant.y_star=5.0',
+        'plant.noise_sigma=0.0', '/**.sample_time=0.02', '/**.theta0=[0.26, -0.36, 0.31]',
+        '/**.dither_amplitude=[0.02, 0.02, 0.02]', '/**.dither_frequency=[]',
+        f'estimator.rate_memory={rate_memory}'])
+    star = optimum_track(r)
+    inside = np.all(np.abs(r.theta_hat - star) <= 0.02 * np.abs(star), axis=1)
+    return r.t[np.argmax(inside)] if inside.any() else np.inf
+
+
+def test_the_rate_costs_an_approach_nothing():
+    """
+    The rate is held while theta_hat moves: the approach is the random-walk level's.
+
+    Learnt on the path, the rate took up the model's own misfit (no drift) and the plant
+    entered the band at 2.08 s instead of 1.62 s.
+    """
+    fresh = _first_in_band(0.0)
+    assert np.isfinite(fresh)
+    assert abs(_first_in_band(0.3) - fresh) < 0.1
