@@ -207,7 +207,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self.w = -np.expm1(-beta * T) / beta                         # sample weight w
         scale = max(1.0, START_TIME / T)  # samples per START_TIME
         self.w_start = self.w * scale                                # at the start point
-        self.min_count = (p + 1) * scale  # samples of a fit before its noise level and tests
+        self.min_count = (2 + n + len(self.pairs)) * scale  # regressors + 1: before noise, tests
         self.min_weight = 3.0 * scale     # weight of the noise estimate before it is used
         self._level_setup(level_memory, rate_memory)
         prior = np.full(p, LEVEL_PRIOR)
