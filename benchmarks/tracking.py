@@ -246,8 +246,11 @@ def target(c, s):
     kind = c['kind']
     get = (lambda k: s.get(k, (np.nan, np.nan))[0])
     if kind == 'step':
-        resettle = get('resettle_time')                  # never <= 1.5 x never is not met
-        return _verdict(np.isfinite(resettle) and resettle <= 1.5 * get('fresh_settle_time'))
+        resettle, fresh = get('resettle_time'), get('fresh_settle_time')
+        ok = np.isfinite(resettle) and resettle <= 1.5 * fresh    # never <= 1.5 x never: not met
+        if ok and not np.isfinite(fresh):                # literal, but it says little
+            return 'met (the fresh start never settles)'
+        return _verdict(ok)
     if kind in ('offset', 'drift'):
         return _verdict(get('time_in_band') >= 0.95)
     if kind == 'lag':
