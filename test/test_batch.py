@@ -288,11 +288,11 @@ def test_stacked_tracking_rows_detect_jump_restart_and_select_on_their_own():
     assert stack.level_jumps.tolist() == [e.level_jumps for e in singles]
     assert stack.selected.tolist() == [e.selected for e in singles]
     # the masks acted per row: a change test off (row 1) restarts nothing where others do,
-    # level jumps where theta_hat comes to rest (row 4, change threshold 3 behind a lag,
-    # keeps restarting and moving, so its errors are too large for a jump), the lag models
-    # chosen differ by plant
+    # level jumps where theta_hat comes to rest (rows 3 and 4, behind a 0.3 s lag without
+    # distance forgetting and a change threshold 3 behind a lag, keep restarting and moving,
+    # so their errors are too large for a jump), the lag models chosen differ by plant
     assert stack.restarts[1] == 0 and stack.restarts.max() > 0
-    assert stack.level_jumps[[0, 1, 2, 3, 5]].min() > 0 and stack.restarts[4] > 10
+    assert stack.level_jumps[[0, 1, 2, 5]].min() > 0 and stack.restarts[[3, 4]].min() > 10
     assert len(set(stack.selected.tolist())) > 1
 
 

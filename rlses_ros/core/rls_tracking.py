@@ -484,6 +484,8 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LocalQuadraticModel):
             self.prior_share = np.where(change[..., None, :], 1.0, self.prior_share)
             self.early = np.where(change[..., None, :], 0.0, self.early)
             self.half_periods = np.where(change[..., None], 0.0, self.half_periods)
+            self.origin = np.where(change[..., None], np.nan, self.origin)   # the new start
+            self.vague = np.where(self._pick(change)[..., None], 0.0, self.vague)   # (StepRule)
 
     def __repr__(self):
         return (f'TrackingRLSEstimator(n={self.n}, lags={np.asarray(self.lags).tolist()}, '

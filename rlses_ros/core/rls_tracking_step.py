@@ -107,9 +107,19 @@ class StepRule:
         misfit (its curvature is short, held by the prior), not noise, and a step with that
         curvature lets theta_hat creep at rest until the long twin's re-centred gradient
         looks like a change.  Scale-free: g_v and se_v scale with y, the vague prior is
-        relative to the noise like the fit's.  Not after a detected change (a changed
-        gradient is what the change test found) and not farther out (on an approach the
-        vague fit of a non-quadratic path is biased; the path identifies the curvature).
+        relative to the noise like the fit's.  Not farther out (on an approach the vague
+        fit of a non-quadratic path is biased; the path identifies the curvature).
+
+        After a detected change the fresh fit starts where it restarts (``origin`` there) and
+        the check is on again, for the direction of g only: the kick is the same, and on a
+        map whose components differ much in curvature another component's curvature signal
+        enters g, so a weak component's g can point downhill (a paper_vector step,
+        curvatures 18 and 476: theta_hat ran 70-100 a downhill in every seed).  There the
+        shrink is :math:`\min(1, (|g| \cos\alpha / (\kappa se))^4)`, alpha the angle
+        between g and g_v (no step where g_v points against g), returned as the se that gives
+        this: the change test found the new gradient significant, so neither se_v nor the
+        size of g_v holds the re-settle back (they cost the paper scalar step 3.01 -> 4.07 s
+        and 3.29 s; the angle alone 3.01 s).
 
         kappa is sized for N: a noise-driven g of N components is |g|/se ~ chi_N, so the
         mean shrink on noise, :math:`E[\chi_N^4]/\kappa^4 = N(N+2)/\kappa^4`, would grow
@@ -131,11 +141,14 @@ class StepRule:
         curv = np.diagonal(P, axis1=-2, axis2=-1)[..., 1 + n:]
         known = np.all(share * curv <= (1.0 - IDENTIFIED_SHARE) * self._p0_curv, axis=-1)
         d = (self._pick(self.origin) - self._pick(self.centre)) / self._a
-        near = (np.sqrt(vecdot(d, d)) <= START_RADIUS) & (np.asarray(self.restarts) == 0)
+        near = np.sqrt(vecdot(d, d)) <= START_RADIUS
         if np.any(near):
             along, se_v, xv = self._support(g, P, share, s2, d)
-            se_c = np.where(ready, np.maximum(se, se_v), se)
-            gn = np.sqrt(vecdot(g, g))
+            first = np.asarray(self.restarts) == 0          # (after a change: the angle)
+            se_c = np.where(ready & first, np.maximum(se, se_v), se)
+            g_v = xv[..., 1:1 + n, 0]
+            gn = np.sqrt(vecdot(np.where(first[..., None], g, g_v),
+                                np.where(first[..., None], g, g_v)))
             with np.errstate(divide='ignore', invalid='ignore'):
                 se = np.where(near, np.where(along > 0, se_c * gn / along, np.inf), se)
             s2_v = np.maximum(self._vague_noise(xv, y, near), fine[..., 0])
