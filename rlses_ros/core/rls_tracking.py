@@ -18,10 +18,8 @@ cannot leak into g or H.
 What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Tracking"):
 
 1. The level has its own memory and a rate r (a local linear trend, :mod:`~rlses_ros.core.
-   rls_tracking_level`): :math:`\bar c_{k+1} = \bar c_k + T r_k + w_k`, the level's Kalman
-   gain about T / ``level_memory``, r a random walk of memory ``rate_memory``; a drift of y
-   is followed without lag (a level alone lags it by drift x level_memory, a misfit that
-   fired the change test at rest) while g and H keep their long memory; a prediction
+   rls_tracking_level`; ``level_memory``, ``rate_memory``), so a drift of y is followed
+   without lag (not a false change at rest) while g and H keep their long memory; a prediction
    error above 5 sigma (and 5 times the recent errors' RMS) while theta_hat rests is taken
    for a step of the level (a *level jump*: the level's variance is reset, the short twin
    refits from there; at most one jump in 0.5 s), so a sensor offset is absorbed at once.
@@ -488,6 +486,8 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
             self.prior_share = np.where(change[..., None, :], 1.0, self.prior_share)
             self.early = np.where(change[..., None, :], 0.0, self.early)
             self.half_periods = np.where(change[..., None], 0.0, self.half_periods)
+            self.origin = np.where(change[..., None], np.nan, self.origin)   # the new start
+            self.vague = np.where(self._pick(change)[..., None], 0.0, self.vague)   # (StepRule)
 
     def __repr__(self):
         return (f'TrackingRLSEstimator(n={self.n}, lags={np.asarray(self.lags).tolist()}, '
