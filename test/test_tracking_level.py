@@ -55,25 +55,42 @@ def test_rate_memory_is_range_checked():
         TrackingRLSEstimator(1, 0.01, rate_memory=-1.0)
 
 
-#: a sharp paper map (curvature 284 at theta* 0.2709), started 5 dither amplitudes off, its
-#: output drifting from 4.8 s at a low noise level: before the rate, the level's lag made the
-#: change test fire at rest 2-4 times a run (each restart left the band: 78-83 % in band)
-SHARP_DRIFT = ['plant.k3=0.047517404', 'plant.gain=259.90006', 'plant.output_drift=-0.308832',
-               'plant.output_offset_time=4.794', '/**.theta0=[0.370911]']
+#: drifts at low noise, started 5 dither amplitudes off theta*, y drifting from 3 s: scenario,
+#: overrides, the least share in band. A random-walk level lagged the drift by drift x
+#: level_memory: the change test fired at rest (paper map at 200 Hz: 23 restarts, 41 % in
+#: band; quadratic c 284: 93 %) or the lag's misfit held theta_hat off (rotated N 3 at 50 Hz:
+#: 19 % in band, no restart)
+DRIFTS = {
+    'paper_200Hz': ('config/scalar_rls.yaml', [
+        '/**.sample_time=0.005', '/**.theta0=[0.27]', 'plant.noise_sigma=0.001',
+        'plant.output_drift=0.2'], 0.95),
+    'quadratic_c284': ('config/scalar_rls.yaml', [
+        'plant.map=quadratic', 'plant.u_star=[0.27]', 'plant.curvature=[284.0]',
+        'plant.y_star=1.0', '/**.theta0=[0.37]', 'plant.noise_sigma=0.003',
+        'plant.output_drift=-0.3'], 0.95),
+    'rotated_n3_50Hz': ('config/vector_rls.yaml', [
+        'plant.map=rotated_quadratic', 'plant.u_star=[0.2, -0.3, 0.25]',
+        'plant.curvature=[30.0, 200.0, 1000.0]', 'plant.rotation=0.6', 'plant.y_star=5.0',
+        '/**.sample_time=0.02', '/**.theta0=[0.26, -0.36, 0.31]',
+        '/**.dither_amplitude=[0.02, 0.02, 0.02]', '/**.dither_frequency=[]',
+        'plant.noise_sigma=0.002', 'plant.output_drift=0.5'], 0.9),
+}
 
 
-@pytest.mark.parametrize('sigma, seed', [(0.003, 1), (0.003, 2), (0.0, 1)])
-def test_a_drift_at_low_noise_is_no_change(sigma, seed):
+@pytest.mark.parametrize('name', sorted(DRIFTS))
+def test_a_drift_at_low_noise_is_followed(name):
+    """theta_hat holds +-2 % through a drift; no change is detected once the rate is learnt."""
+    path, extra, share = DRIFTS[name]
     restarts = []
 
     def hook(plant, est, t, y, theta, dither):
         if est.restarts > len(restarts):
             restarts.append(t)
 
-    r = simulate('config/scalar_rls.yaml', seed=seed, duration=20.0, before_update=hook,
-                 overrides=SHARP_DRIFT + [f'plant.noise_sigma={sigma}'])
-    assert [t for t in restarts if t > 3.0] == []     # at most the approach's restart
-    assert time_in_band(r.t, r.theta_hat, optimum_track(r), start=1.0) >= 0.95
+    r = simulate(path, seed=1, duration=20.0, before_update=hook,
+                 overrides=extra + ['plant.output_offset_time=3.0'])
+    assert [t for t in restarts if t > 4.5] == []
+    assert time_in_band(r.t, r.theta_hat, optimum_track(r), start=1.0) >= share
 
 
 def _first_in_band(rate_memory):
