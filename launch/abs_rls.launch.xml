@@ -46,6 +46,7 @@
     <param name="level_memory" value="1.0"/>
     <param name="mode" value="lockstep"/>
     <param name="model" value="tracking"/>
+    <param name="rate_memory" value="0.0"/>
     <param name="sample_time" value="0.01"/>
     <param name="short_forgetting" value="1.0"/>
     <param name="start_gate" value="$(var estimator_start_gate)" value-sep=","/>
