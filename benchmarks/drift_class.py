@@ -27,6 +27,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import tracking  # noqa: E402,I100
 from tracking_cases import case  # noqa: E402
+from tracking_family import control  # noqa: E402
 
 
 def _drift(name, study, plant, theta0, drift, sigma):
@@ -57,12 +58,6 @@ CASES = [
 ]
 
 
-def control(c):
-    """Return case ``c`` without its drift."""
-    plant = [o for o in c['plant'] if not o.startswith('plant.output_drift=')]
-    return dict(c, name=c['name'] + '~nodrift', plant=plant)
-
-
 def main(argv=None):
     """Run the cases and print the table."""
     ap = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
@@ -81,7 +76,7 @@ def main(argv=None):
     print(f"{'case':36s} {'in band (med / worst)':22s} {'no drift':18s} target")
     for c in CASES:
         s = table[c['name']]['rls']['time_in_band']
-        n = table[c['name'] + '~nodrift']['rls']['time_in_band']
+        n = table[control(c)['name']]['rls']['time_in_band']
         verdict = tracking.target(c, table[c['name']]['rls'])
         print(f"{c['name']:36s} {tracking.fmt('time_in_band', s):22s} "
               f"{tracking.fmt('time_in_band', n):18s} {verdict}")

@@ -27,7 +27,7 @@ import numpy as np
 from .errors import ParameterRangeError
 from .stacking import stack_like, stacked
 
-__all__ = ['LowPass', 'HighPass', 'check_positive']
+__all__ = ['LowPass', 'HighPass', 'check_positive', 'check_nonnegative']
 
 
 def check_positive(name, value, upper=None):
@@ -39,6 +39,17 @@ def check_positive(name, value, upper=None):
     if not np.isfinite(v) or v <= 0.0 or (upper is not None and v > upper):
         rng = '> 0' if upper is None else f'in (0, {upper}]'
         raise ParameterRangeError(f'{name}: {value!r} is out of range: must be {rng}')
+    return v
+
+
+def check_nonnegative(name, value):
+    """Return ``value`` as float if it is finite and >= 0, else raise."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterRangeError(f'{name}: {value!r} is not a number: must be >= 0') from None
+    if not np.isfinite(v) or v < 0.0:
+        raise ParameterRangeError(f'{name}: {value!r} is out of range: must be >= 0')
     return v
 
 

@@ -35,7 +35,7 @@ controller that applied it): the estimator has no dither of its own.
 import numpy as np
 
 from .errors import DimensionError, ParameterRangeError
-from .filters import check_positive
+from .filters import check_nonnegative, check_positive
 from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls import RecursiveLeastSquares
 from .stacking import matvec, plain, stack_like, stacked, vecdot
@@ -117,14 +117,8 @@ class QuadraticRLSEstimator:
         self.output_kind = output
         self.hessian = hessian
         self.trust_radius = check_positive('trust_radius', trust_radius)
-        self.distance_forgetting = float(distance_forgetting)
-        if not np.isfinite(self.distance_forgetting) or self.distance_forgetting < 0:
-            raise ParameterRangeError(
-                f'distance_forgetting: {distance_forgetting!r} is out of range: must be >= 0')
-        lag = float(input_lag)
-        if not np.isfinite(lag) or lag < 0:
-            raise ParameterRangeError(f'input_lag: {input_lag!r} is out of range: must be >= 0')
-        self.input_lag = lag
+        self.distance_forgetting = check_nonnegative('distance_forgetting', distance_forgetting)
+        self.input_lag = lag = check_nonnegative('input_lag', input_lag)
         # dynamic plants: regress y on the input seen through the lag 1/(tau s + 1), exact ZOH
         self.lag_gain = -np.expm1(-sample_time / lag) if lag > 0 else 1.0
         self.pairs = quadratic_layout(self.n, hessian)

@@ -82,7 +82,7 @@ controller law :math:`\dot{\hat\theta} = k\cdot` output is unchanged).
 import numpy as np
 
 from .errors import DimensionError, ParameterRangeError
-from .filters import check_positive
+from .filters import check_nonnegative, check_positive
 from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls_quadratic import HESSIANS, quadratic_layout
 from .rls_tracking_level import LevelTrend
@@ -214,17 +214,12 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         prior[self._rate] = self.rate_prior
         self.P0 = np.diag(prior)
         self.trust_radius = check_positive('trust_radius', trust_radius)
-        self.gamma = float(distance_forgetting)
-        if not np.isfinite(self.gamma) or self.gamma < 0:
-            raise ParameterRangeError(f'distance_forgetting: {distance_forgetting!r} is out '
-                                      'of range: must be >= 0')
+        self.gamma = check_nonnegative('distance_forgetting', distance_forgetting)
         self.change_threshold = float(change_threshold)
         self.w_threshold = chi2_quantile(n, self.change_threshold) if self.change_threshold \
             else np.inf
-        self.z0, self.kappa = float(step_significance), float(start_significance)
-        if not np.isfinite(self.kappa) or self.kappa < 0:
-            raise ParameterRangeError(f'start_significance: {start_significance!r} is out '
-                                      'of range: must be >= 0')
+        self.z0 = float(step_significance)
+        self.kappa = check_nonnegative('start_significance', start_significance)
         self.jump_restart = bool(jump_restart)
         self.identify_periods = int(identify_periods)
         lags = np.atleast_1d(np.asarray(input_lags, dtype=float))

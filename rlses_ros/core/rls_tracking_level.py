@@ -32,16 +32,9 @@ the band); at rest the misfit that is left is the output's.
 
 import numpy as np
 
-from .errors import ParameterRangeError
+from .filters import check_nonnegative
 
 __all__ = ['LevelTrend']
-
-
-def _memory(name, value):
-    tau = float(value)
-    if not np.isfinite(tau) or tau < 0:
-        raise ParameterRangeError(f'{name}: {value!r} is out of range: must be >= 0')
-    return tau
 
 
 class LevelTrend:
@@ -55,8 +48,8 @@ class LevelTrend:
     def _level_setup(self, level_memory, rate_memory):
         """Set q_level, q_rate and the rate's prior variance ``rate_prior`` (RLS units)."""
         T, w = self.sample_time, self.w
-        tau_c = _memory('level_memory', level_memory)
-        tau_r = _memory('rate_memory', rate_memory)
+        tau_c = check_nonnegative('level_memory', level_memory)
+        tau_r = check_nonnegative('rate_memory', rate_memory)
         self.q_level = (T / tau_c) ** 2 / w if tau_c > 0 else 0.0   # q = r (T/tau_c)^2
         self.q_rate = T * T / (tau_r ** 4 * w) if tau_r > 0 else 0.0  # q_r = r T^2/tau_r^4
         self.rate_prior = self.q_rate * tau_r / T                    # over one rate memory

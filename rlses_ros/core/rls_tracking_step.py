@@ -146,9 +146,8 @@ class StepRule:
             along, se_v, xv = self._support(g, P, share, s2, d)
             first = np.asarray(self.restarts) == 0          # (after a change: the angle)
             se_c = np.where(ready & first, np.maximum(se, se_v), se)
-            g_v = xv[..., 1:1 + n, 0]
-            gn = np.sqrt(vecdot(np.where(first[..., None], g, g_v),
-                                np.where(first[..., None], g, g_v)))
+            ref = np.where(first[..., None], g, xv[..., 1:1 + n, 0])   # g, or after it g_v
+            gn = np.sqrt(vecdot(ref, ref))
             with np.errstate(divide='ignore', invalid='ignore'):
                 se = np.where(near, np.where(along > 0, se_c * gn / along, np.inf), se)
             s2_v = np.maximum(self._vague_noise(xv, y, near), fine[..., 0])
