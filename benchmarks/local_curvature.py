@@ -103,6 +103,16 @@ class LocalCurvature:
         self.H = None                            # the held curvature (dither units), or None
         self.chosen = None
         self.log = []                            # (t, centre, H, g_loc, g_model, wald, act)
+        # rest (s) after which a fit that did not act makes the centre the new origin
+        self.agree = 2.0
+
+    def period(self):
+        """Return the samples between two fits while a fit is due (1: every sample)."""
+        return 10 if self.args.gate > 0 else 1
+
+    def decide(self, wald):
+        """Return whether the fit just made restarts the models (``--gate``)."""
+        return self.args.gate <= 0 or wald > self.args.gate ** 2
 
     def kernel_fit(self, est, pos, y, c):
         """Return (x, cov) of the weighted quadratic fit around c (dither units)."""
@@ -137,6 +147,7 @@ class LocalCurvature:
         raw = list(self.raw)[:-1]                           # (this sample: not yet fitted)
         best = None
         y = np.array([v for _, v in raw])
+        self.scores = np.zeros(self.lags.size)              # each lag's misfit (the profile)
         for j in range(self.lags.size):
             pos = np.array([p[j] for p, _ in raw])
             x, cov, score = self.kernel_fit(est, pos, y, self.lx[j] - self.ls[j])
@@ -144,10 +155,12 @@ class LocalCurvature:
                 V = monomials((pos - pos.mean(axis=0)) / (4.0 * est._a), self.args.poly)
                 coef = np.linalg.lstsq(V, y, rcond=None)[0]
                 score = float(np.mean((y - V @ coef) ** 2))
+            self.scores[j] = score
             if j == self.own:
                 mine = (x, cov, score, self.lags[j], self.A)
             if best is None or score < best[2]:
                 best = (x, cov, score, self.lags[j], self.A)
+        self.mine, self.n_fit = (mine if self.own is not None else None), len(y)
         if self.args.lag_z > 0 and self.own is not None:   # another lag only if its misfit
             dof = max(len(y) - self.args.poly - 1, 1)        # is significantly smaller
             if (mine[2] - best[2]) * len(y) / (best[2] * len(y) / dof) <= self.args.lag_z ** 2:
@@ -213,13 +226,13 @@ class LocalCurvature:
                 self.origin = c.copy()
             travel = float(np.sqrt(np.sum(((c - self.origin) / est._a) ** 2)))
             due = self.still >= self.rest_n and (
-                args.gate <= 0 or (self.still - self.rest_n) % 10 == 0)
+                (self.still - self.rest_n) % self.period() == 0)
             if travel >= args.travel and due:
                 x, cov = self.fit(est, c)
                 g_model = est.x[0, est.selected, 1:1 + n].copy()
                 dg = x[1:1 + n] - g_model
                 wald = float(dg @ np.linalg.solve(cov[1:1 + n, 1:1 + n], dg))
-                act = args.gate <= 0 or wald > args.gate ** 2
+                act = self.decide(wald)
                 self.log.append((t, c, x[est._cols], x[1:1 + n], g_model, wald, act))
                 if self.lags is not None and self.args.trace:
                     print('    lag chosen', self.chosen, 't', t)
@@ -246,7 +259,7 @@ class LocalCurvature:
                         est.P[:, :, :, cols] = 0.0
                         est.P[:, :, cols[:, None], cols[None, :]] = block
                         self.H = None
-                elif self.still >= self.rest_n + 2.0 / self.T:
+                elif self.still >= self.rest_n + self.agree / self.T:
                     self.origin = c.copy()                  # the model's gradient agrees
             elif self.H is not None and args.refit > 0 and self.still >= self.rest_n \
                     and self.still % int(round(args.refit / self.T)) == 0:
@@ -275,14 +288,14 @@ class LocalCurvature:
             est.P[:, :, cols, cols] = 1e-12
 
 
-def run(tau, seed, args):
+def run(tau, seed, args, cls=LocalCurvature):
     """Return (theta_hat (K, N), t, theta*, dither amplitude, the hook, the plant) of a run."""
     path = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
     overrides = [f'plant.tau={tau}'] + list(args.extra)
     overrides += [f'estimator.input_lags=[{tau}]'] if args.told else []
     overrides += ['plant.duration=30.0'] if tau >= 0.5 else []
     own = tau if args.told else 0.1                       # (config/dynamic_rls.yaml)
-    hook = LocalCurvature(args, 0.01, [tau] if args.fit_told else args.lags, own)
+    hook = cls(args, 0.01, [tau] if args.fit_told else args.lags, own)
     seen = {}
 
     def before_update(plant, est, t, y, theta, dither):
@@ -296,9 +309,9 @@ def run(tau, seed, args):
     return r.theta_hat, r.t, np.asarray(r.theta_star, dtype=float), a, hook, seen['plant']
 
 
-def main():
-    """Print the table."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+def parser(doc=None):
+    """Return the argument parser of the prototype's options (shared by its extensions)."""
+    ap = argparse.ArgumentParser(description=(doc or __doc__).splitlines()[1])
     ap.add_argument('--seeds', type=int, default=5)
     ap.add_argument('--first', type=int, default=1)
     ap.add_argument('--taus', type=float, nargs='+', default=[0.02, 0.1, 0.3])
@@ -326,16 +339,31 @@ def main():
     ap.add_argument('--design', action='store_true')
     ap.add_argument('--recheck', type=float, default=0.0)
     ap.add_argument('--inflate', type=float, default=1.0)
-    args = ap.parse_args()
+    return ap
+
+
+def design(args):
+    """Set the options of ``--design`` in args."""
+    args.lags, args.poly, args.lag_z, args.width = GRID, 6, 3.0, 1.5
+    args.retell = args.seed_fit = args.cubic = True
+
+
+def main():
+    """Print the table."""
+    args = parser().parse_args()
     if args.design:
-        args.lags, args.poly, args.lag_z, args.width = GRID, 6, 3.0, 1.5
-        args.retell = args.seed_fit = args.cubic = True
+        design(args)
+    report(args)
+
+
+def report(args, cls=LocalCurvature):
+    """Run every tau and seed of args with the hook cls; print the table."""
     rows = []
     for tau in args.taus:
         settle, cycle, bias = [], [], []
         for seed in range(args.first, args.first + args.seeds):
             with np.errstate(all='ignore'):
-                th, t, star, a, hook, plant = run(tau, seed, args)
+                th, t, star, a, hook, plant = run(tau, seed, args, cls)
             st = settle_time(t, th, star)
             settle.append(np.inf if st is None else st)
             last = t >= t[-1] - 0.25 * (t[-1] - t[0])

@@ -1,0 +1,155 @@
+#!/usr/bin/env python3
+"""
+The local-curvature prototype with a gated restart (issue 11, untold lag): a prototype.
+
+Usage::
+
+    .venv/bin/python benchmarks/lag_gate.py [--seeds 5] [--taus 0.02 0.1 0.3]
+        [--new-lag-only] [--retest S] [--window S] [--basin Z] [...]
+        [every option of local_curvature.py]
+    # the design measured last (docs/paper_reproduction.md, "a gated restart"):
+    .venv/bin/python benchmarks/lag_gate.py --seeds 20 --taus 0.02 0.1 0.3 1 --design2
+
+``benchmarks/local_curvature.py --design`` restarts every model from a local fit at the first
+rest after the approach, whatever lag it chose.  Two failure modes of the dynamic study's own
+case (tau 0.1, the model's lag 0.1) came from that: a wrong lag that passes the polynomial
+lag test on a short, monotone approach, and a restart on the right lag from a local fit whose
+small covariance locks in its error.  This hook (:class:`GatedCurvature`, a subclass of
+``local_curvature.LocalCurvature``) adds:
+
+- ``--new-lag-only``: restart only when the lag test chose a lag other than the model's own
+  (the model's own lag then follows every restart), so a model whose lag the data confirm
+  keeps its own fit;
+- ``--then-design`` (with ``--new-lag-only``): the gate protects the told lag only; once a
+  restart has taken another lag, every later fit restarts as in ``--design``;
+- ``--retest S``: while theta_hat rests after travel, repeat the fit and the lag test every
+  S s (the buffer grows with samples at rest, whose dither phase carries the lag), for up to
+  ``--window`` s of rest (then the rest's centre becomes the new origin, as before);
+- ``--basin Z``: another lag only if every lag whose misfit is within Z^2 residual variances
+  of the best lies in one run of neighbouring grid lags around the best (the profile has
+  one basin; a second basin within Z^2 means the approach did not tell the lag);
+- ``--many``: the k-th test of one rest needs lag-z^2 + 2 ln k (the maximum of k chi-square
+  variables with one degree of freedom grows as 2 ln k), so repeated tests do not add false
+  lags;
+- ``--vuong Z``: another lag only if Vuong's test for non-nested models prefers it at z > Z:
+  sqrt(n) mean(d) / sd(d) with d the squared residuals of the model's own lag minus the
+  chosen lag's, sample by sample (a misfit difference that a few samples carry, or that
+  grows with n from a misfit both lags share, is not evidence);
+- ``--span K``: another lag only if the lags within ``--basin`` (or ``--lag-z``) variances of
+  the best are at most K neighbouring grid lags (the profile is narrow: the approach told
+  the lag to within a factor 1.25^(K-1));
+- ``--design2``: ``--design`` plus the options chosen on seeds 1..10 (:func:`design2`):
+  ``--new-lag-only --then-design --retest 0.1 --window 2 --span 7`` and lag-z 4 (about 20
+  tests in one rest: z^2 16 against 9 + 2 ln 20 = 15).
+
+The table is local_curvature.py's.
+"""
+
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import local_curvature as lc  # noqa: E402,I100
+
+
+class GatedCurvature(lc.LocalCurvature):
+    """The local-curvature hook whose restart needs a lag the data tell apart from its own."""
+
+    def __init__(self, args, T, lags=None, own=None):
+        super().__init__(args, T, lags, own)
+        self.grid = None if self.lags is None else len(lags)   # (the candidates' grid)
+        self.agree = args.window
+        self.retold = False                      # a lag other than the told one was taken
+
+    def period(self):
+        """Return the samples between two fits at rest (``--retest``)."""
+        return max(int(round(self.args.retest / self.T)), 1)
+
+    def decide(self, wald):
+        """Restart only for a lag other than the model's own (``--new-lag-only``)."""
+        if self.args.new_lag_only and self.own is not None and not (
+                self.args.then_design and self.retold):
+            return self.chosen != self.lags[self.own]
+        return super().decide(wald)
+
+    def fit(self, est, c):
+        """Return the local fit of the chosen lag; the model's own unless one basin."""
+        args = self.args
+        z = args.lag_z
+        if args.many and self.still >= self.rest_n:          # the k-th test of this rest:
+            k = 1 + (self.still - self.rest_n) // self.period()     # z^2 + 2 ln k (the max
+            args.lag_z = float(np.sqrt(z * z + 2.0 * np.log(k)))   # of k chi-square(1))
+        try:
+            out = super().fit(est, c)
+        finally:
+            args.lag_z = z
+        if (args.basin > 0 or args.span > 0) and self.own is not None \
+                and self.chosen != self.lags[self.own]:
+            s = self.scores[:self.grid]
+            dof = max(self.n_fit - args.poly - 1, 1)
+            z = args.basin if args.basin > 0 else args.lag_z
+            inside = np.flatnonzero(s <= s.min() * (1.0 + z ** 2 / dof))
+            run = inside[-1] - inside[0] + 1
+            if run != inside.size or 0 < args.span < run:   # two basins, or too wide: the
+                self.chosen, self.A = self.mine[3], self.mine[4]    # lag is not told
+                self.chosen, self.A = self.mine[3], self.mine[4]
+                return self.mine[:2]
+        if args.vuong > 0 and self.own is not None and self.chosen != self.lags[self.own]:
+            j = int(np.flatnonzero(self.lags == self.chosen)[0])
+            d = self.residual(est, self.own) ** 2 - self.residual(est, j) ** 2
+            if np.sqrt(d.size) * d.mean() <= args.vuong * d.std():   # (Vuong's test)
+                self.chosen, self.A = self.mine[3], self.mine[4]
+                return self.mine[:2]
+        return out
+
+    def residual(self, est, j):
+        """Return the residuals of the lag test's polynomial fit through candidate j."""
+        raw = list(self.raw)[:-1]
+        y = np.array([v for _, v in raw])
+        pos = np.array([p[j] for p, _ in raw])
+        V = lc.monomials((pos - pos.mean(axis=0)) / (4.0 * est._a), self.args.poly)
+        return y - V @ np.linalg.lstsq(V, y, rcond=None)[0]
+
+    def retell(self, est):
+        """Give every lag model the chosen lag; it is the model's own from now on."""
+        super().retell(est)
+        self.retold = True
+        if self.args.new_lag_only:
+            self.own = int(np.argmin(np.abs(self.lags - self.chosen)))
+
+
+def design2(args):
+    """Set the options of ``--design2`` in args (``--design`` and the gate chosen)."""
+    lc.design(args)
+    args.new_lag_only = args.then_design = True
+    args.retest, args.window, args.span, args.lag_z = 0.1, 2.0, 7, 4.0
+
+
+def main():
+    """Print the table."""
+    ap = lc.parser(__doc__)
+    ap.add_argument('--new-lag-only', action='store_true')
+    ap.add_argument('--retest', type=float, default=0.01, help='(s; 0.01: every sample)')
+    ap.add_argument('--window', type=float, default=2.0, help='(s)')
+    ap.add_argument('--basin', type=float, default=0.0)
+    ap.add_argument('--span', type=int, default=0)
+    ap.add_argument('--many', action='store_true')
+    ap.add_argument('--vuong', type=float, default=0.0)
+    ap.add_argument('--then-design', action='store_true')
+    ap.add_argument('--design2', action='store_true')
+    ap.add_argument('--z', type=float, default=0.0, help='--lag-z after --design/--design2')
+    args = ap.parse_args()
+    if args.design:
+        lc.design(args)
+    if args.design2:
+        design2(args)
+    if args.z > 0:
+        args.lag_z = args.z
+    lc.report(args, GatedCurvature)
+
+
+if __name__ == '__main__':
+    main()
