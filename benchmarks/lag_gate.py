@@ -94,16 +94,18 @@ class GatedCurvature(lc.LocalCurvature):
             inside = np.flatnonzero(s <= s.min() * (1.0 + z ** 2 / dof))
             run = inside[-1] - inside[0] + 1
             if run != inside.size or 0 < args.span < run:   # two basins, or too wide: the
-                self.chosen, self.A = self.mine[3], self.mine[4]    # lag is not told
-                self.chosen, self.A = self.mine[3], self.mine[4]
-                return self.mine[:2]
+                return self.keep_own()                      # lag is not told
         if args.vuong > 0 and self.own is not None and self.chosen != self.lags[self.own]:
             j = int(np.flatnonzero(self.lags == self.chosen)[0])
             d = self.residual(est, self.own) ** 2 - self.residual(est, j) ** 2
             if np.sqrt(d.size) * d.mean() <= args.vuong * d.std():   # (Vuong's test)
-                self.chosen, self.A = self.mine[3], self.mine[4]
-                return self.mine[:2]
+                return self.keep_own()
         return out
+
+    def keep_own(self):
+        """Take the model's own lag after all: return its local fit (x, cov)."""
+        self.chosen, self.A = self.mine[3], self.mine[4]
+        return self.mine[:2]
 
     def residual(self, est, j):
         """Return the residuals of the lag test's polynomial fit through candidate j."""
