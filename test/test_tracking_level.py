@@ -55,6 +55,13 @@ def test_rate_memory_is_range_checked():
         TrackingRLSEstimator(1, 0.01, rate_memory=-1.0)
 
 
+#: a rotated quadratic N 3 at 50 Hz, curvatures over two decades, started 5 a off theta*
+ROTATED_N3 = [
+    'plant.map=rotated_quadratic', 'plant.u_star=[0.2, -0.3, 0.25]',
+    'plant.curvature=[30.0, 200.0, 1000.0]', 'plant.rotation=0.6', 'plant.y_star=5.0',
+    '/**.sample_time=0.02', '/**.theta0=[0.26, -0.36, 0.31]',
+    '/**.dither_amplitude=[0.02, 0.02, 0.02]', '/**.dither_frequency=[]']
+
 #: drifts at low noise, started 5 dither amplitudes off theta*, y drifting from 3 s: scenario,
 #: overrides, the least share in band. A random-walk level lagged the drift by drift x
 #: level_memory: the change test fired at rest (paper map at 200 Hz: 23 restarts, 41 % in
@@ -68,11 +75,7 @@ DRIFTS = {
         'plant.map=quadratic', 'plant.u_star=[0.27]', 'plant.curvature=[284.0]',
         'plant.y_star=1.0', '/**.theta0=[0.37]', 'plant.noise_sigma=0.003',
         'plant.output_drift=-0.3'], 0.95),
-    'rotated_n3_50Hz': ('config/vector_rls.yaml', [
-        'plant.map=rotated_quadratic', 'plant.u_star=[0.2, -0.3, 0.25]',
-        'plant.curvature=[30.0, 200.0, 1000.0]', 'plant.rotation=0.6', 'plant.y_star=5.0',
-        '/**.sample_time=0.02', '/**.theta0=[0.26, -0.36, 0.31]',
-        '/**.dither_amplitude=[0.02, 0.02, 0.02]', '/**.dither_frequency=[]',
+    'rotated_n3_50Hz': ('config/vector_rls.yaml', ROTATED_N3 + [
         'plant.noise_sigma=0.002', 'plant.output_drift=0.5'], 0.9),
 }
 
@@ -95,12 +98,8 @@ def test_a_drift_at_low_noise_is_followed(name):
 
 def _first_in_band(rate_memory):
     """Return the time a noise-free rotated N 3 approach at 50 Hz first enters +-2 %."""
-    r = simulate('config/vector_rls.yaml', seed=1, duration=4.0, overrides=[
-        'plant.map=rotated_quadratic', 'plant.u_star=[0.2, -0.3, 0.25]',
-        'plant.curvature=[30.0, 200.0, 1000.0]', 'plant.rotation=0.6', 'plant.y_star=5.0',
-        'plant.noise_sigma=0.0', '/**.sample_time=0.02', '/**.theta0=[0.26, -0.36, 0.31]',
-        '/**.dither_amplitude=[0.02, 0.02, 0.02]', '/**.dither_frequency=[]',
-        f'estimator.rate_memory={rate_memory}'])
+    r = simulate('config/vector_rls.yaml', seed=1, duration=4.0, overrides=ROTATED_N3 + [
+        'plant.noise_sigma=0.0', f'estimator.rate_memory={rate_memory}'])
     star = optimum_track(r)
     inside = np.all(np.abs(r.theta_hat - star) <= 0.02 * np.abs(star), axis=1)
     return r.t[np.argmax(inside)] if inside.any() else np.inf
