@@ -45,6 +45,8 @@ small covariance locks in its error.  This hook (:class:`GatedCurvature`, a subc
 The table is local_curvature.py's.
 """
 
+import collections
+import math
 import os
 import sys
 
@@ -53,6 +55,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import local_curvature as lc  # noqa: E402,I100
+from rlses_ros.core.rls_tracking import chi2_quantile  # noqa: E402,I100
 
 
 class GatedCurvature(lc.LocalCurvature):
@@ -63,33 +66,94 @@ class GatedCurvature(lc.LocalCurvature):
         self.grid = None if self.lags is None else len(lags)   # (the candidates' grid)
         self.agree = args.window
         self.retold = False                      # a lag other than the told one was taken
+        self.centres = collections.deque(maxlen=self.buf.maxlen)   # the buffer's centres
 
     def period(self):
         """Return the samples between two fits at rest (``--retest``)."""
         return max(int(round(self.args.retest / self.T)), 1)
 
+    def travelled(self, c, a):
+        """Return the travel since the origin; ``--held``: only as far as the buffer holds it."""
+        out = super().travelled(c, a)
+        if self.args.held:
+            self.centres.append(c)
+            held = np.sqrt(np.max(np.sum(((np.array(self.centres) - c) / a) ** 2, axis=1)))
+            out = min(out, float(held))
+        return out
+
+    def dof(self, n):
+        """Return the lag test's residual degrees of freedom (``--lag-dof``: n - q)."""
+        if not self.args.lag_dof:
+            return super().dof(n)
+        q = math.comb(self.dim + self.args.poly, self.args.poly)   # monomials of degree <= poly
+        return max(n - q, 1)
+
     def decide(self, wald):
         """Restart only for a lag other than the model's own (``--new-lag-only``)."""
+        if self.args.curv_z > 0 and self.own is not None \
+                and self.chosen == self.lags[self.own] and not self.curved():
+            return False                            # (a restart that keeps the lag: --curv-z)
         if self.args.new_lag_only and self.own is not None and not (
                 self.args.then_design and self.retold):
             return self.chosen != self.lags[self.own]
+        if self.args.slope > 0 and self.own is not None \
+                and self.chosen == self.lags[self.own] and not self.sloped():
+            return False                            # (a restart that keeps the lag: --slope)
+        if self.args.then_gate > 0 and self.own is not None \
+                and self.chosen == self.lags[self.own]:   # the lag kept: only if the local
+            return wald > chi2_quantile(self.dim, self.args.then_gate)   # fit rejects g
         return super().decide(wald)
 
+    def sloped(self):
+        """Return whether the local fit's gradient rejects g = 0 (``--slope`` z, chi^2_N)."""
+        x, cov, est = self.last
+        g, C = x[1:1 + est.n], cov[1:1 + est.n, 1:1 + est.n]
+        return float(g @ np.linalg.solve(C, g)) > chi2_quantile(est.n, self.args.slope)
+
+    def curved(self):
+        """Return whether the local fit's H is negative definite by ``--curv-z`` se.
+
+        The restarted models step by Newton on the fit's H; along its least curved eigenvector
+        v the curvature is lambda = v'Hv with se sqrt(J' C J), J = d lambda / d h (v_i^2 on
+        the diagonal coefficients, 2 v_i v_j on the others), C the fit's covariance of h.
+        """
+        x, cov, est = self.last
+        cols = est._cols
+        H = np.zeros((est.n, est.n))
+        H[est.pi, est.pj] = H[est.pj, est.pi] = x[cols]
+        lam, V = np.linalg.eigh(H)
+        v = V[:, -1]
+        J = np.where(est.diag, 1.0, 2.0) * v[est.pi] * v[est.pj]
+        se = float(np.sqrt(max(J @ cov[np.ix_(cols, cols)] @ J, 0.0)))
+        self.curvature_z = -lam[-1] / se if se > 0 else np.inf
+        return lam[-1] + self.args.curv_z * se < 0.0
+
     def fit(self, est, c):
+        """Return the local fit of the chosen lag (kept for :meth:`curved`)."""
+        x, cov = self.fit_gated(est, c)
+        self.last = (x, cov, est)
+        return x, cov
+
+    def fit_gated(self, est, c):
         """Return the local fit of the chosen lag; the model's own unless one basin."""
         args = self.args
         z = args.lag_z
         if args.many and self.still >= self.rest_n:          # the k-th test of this rest:
             k = 1 + (self.still - self.rest_n) // self.period()     # z^2 + 2 ln k (the max
             args.lag_z = float(np.sqrt(z * z + 2.0 * np.log(k)))   # of k chi-square(1))
+        self.dim = est.n
         try:
             out = super().fit(est, c)
         finally:
             args.lag_z = z
+        if args.interior and self.own is not None and self.chosen != self.lags[self.own]:
+            j = int(np.argmin(self.scores[:self.grid]))
+            if j in (0, self.grid - 1):             # a minimum at the grid's end is not
+                return self.keep_own()              # located: the lag is not told
         if (args.basin > 0 or args.span > 0) and self.own is not None \
                 and self.chosen != self.lags[self.own]:
             s = self.scores[:self.grid]
-            dof = max(self.n_fit - args.poly - 1, 1)
+            dof = self.dof(self.n_fit)
             z = args.basin if args.basin > 0 else args.lag_z
             inside = np.flatnonzero(s <= s.min() * (1.0 + z ** 2 / dof))
             run = inside[-1] - inside[0] + 1
@@ -130,6 +194,12 @@ def design2(args):
     args.retest, args.window, args.span, args.lag_z = 0.1, 2.0, 7, 4.0
 
 
+def design3(args):
+    """Set the options of ``--design3``: ``--design2 --lag-dof --interior --held``."""
+    design2(args)
+    args.lag_dof = args.interior = args.held = True
+
+
 def main():
     """Print the table."""
     ap = lc.parser(__doc__)
@@ -142,12 +212,21 @@ def main():
     ap.add_argument('--vuong', type=float, default=0.0)
     ap.add_argument('--then-design', action='store_true')
     ap.add_argument('--design2', action='store_true')
+    ap.add_argument('--lag-dof', action='store_true')
+    ap.add_argument('--curv-z', type=float, default=0.0)
+    ap.add_argument('--interior', action='store_true')
+    ap.add_argument('--held', action='store_true')
+    ap.add_argument('--then-gate', type=float, default=0.0)
+    ap.add_argument('--slope', type=float, default=0.0)
+    ap.add_argument('--design3', action='store_true')
     ap.add_argument('--z', type=float, default=0.0, help='--lag-z after --design/--design2')
     args = ap.parse_args()
     if args.design:
         lc.design(args)
     if args.design2:
         design2(args)
+    if args.design3:
+        design3(args)
     if args.z > 0:
         args.lag_z = args.z
     lc.report(args, GatedCurvature)

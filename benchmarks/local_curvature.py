@@ -114,6 +114,14 @@ class LocalCurvature:
         """Return whether the fit just made restarts the models (``--gate``)."""
         return self.args.gate <= 0 or wald > self.args.gate ** 2
 
+    def travelled(self, c, a):
+        """Return the distance (dither amplitudes) of the centre c from the last fit's origin."""
+        return float(np.sqrt(np.sum(((c - self.origin) / a) ** 2)))
+
+    def dof(self, n):
+        """Return the residual degrees of freedom of the lag test's fit of n samples."""
+        return max(n - self.args.poly - 1, 1)
+
     def kernel_fit(self, est, pos, y, c):
         """Return (x, cov) of the weighted quadratic fit around c (dither units)."""
         args, a = self.args, est._a
@@ -162,7 +170,7 @@ class LocalCurvature:
                 best = (x, cov, score, self.lags[j], self.A)
         self.mine, self.n_fit = (mine if self.own is not None else None), len(y)
         if self.args.lag_z > 0 and self.own is not None:   # another lag only if its misfit
-            dof = max(len(y) - self.args.poly - 1, 1)        # is significantly smaller
+            dof = self.dof(len(y))                           # is significantly smaller
             if (mine[2] - best[2]) * len(y) / (best[2] * len(y) / dof) <= self.args.lag_z ** 2:
                 best = mine
         self.chosen, self.A = best[3], best[4]
@@ -224,7 +232,7 @@ class LocalCurvature:
             self.prev = c
             if self.origin is None:
                 self.origin = c.copy()
-            travel = float(np.sqrt(np.sum(((c - self.origin) / est._a) ** 2)))
+            travel = self.travelled(c, est._a)
             due = self.still >= self.rest_n and (
                 (self.still - self.rest_n) % self.period() == 0)
             if travel >= args.travel and due:
