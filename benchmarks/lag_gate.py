@@ -7,8 +7,9 @@ Usage::
     .venv/bin/python benchmarks/lag_gate.py [--seeds 5] [--taus 0.02 0.1 0.3]
         [--new-lag-only] [--retest S] [--window S] [--basin Z] [...]
         [every option of local_curvature.py]
-    # the design measured last (docs/paper_reproduction.md, "a gated restart"):
+    # the designs measured last (docs/paper_reproduction.md, "a gated restart"):
     .venv/bin/python benchmarks/lag_gate.py --seeds 20 --taus 0.02 0.1 0.3 1 --design2
+    .venv/bin/python benchmarks/lag_gate.py --seeds 20 --taus 0.02 0.1 0.3 1 --design3
 
 ``benchmarks/local_curvature.py --design`` restarts every model from a local fit at the first
 rest after the approach, whatever lag it chose.  Two failure modes of the dynamic study's own
@@ -40,7 +41,21 @@ small covariance locks in its error.  This hook (:class:`GatedCurvature`, a subc
   the lag to within a factor 1.25^(K-1));
 - ``--design2``: ``--design`` plus the options chosen on seeds 1..10 (:func:`design2`):
   ``--new-lag-only --then-design --retest 0.1 --window 2 --span 7`` and lag-z 4 (about 20
-  tests in one rest: z^2 16 against 9 + 2 ln 20 = 15).
+  tests in one rest: z^2 16 against 9 + 2 ln 20 = 15);
+- ``--lag-dof``: the lag test's residual variance with n - q degrees of freedom, q the number
+  of monomials of degree ``--poly`` in N variables (28 at N 2; n - poly - 1 before, right at
+  N 1 only);
+- ``--interior``: another lag only if the profile's minimum is an interior grid lag (a
+  minimum at the grid's end, lag 0 or the largest, is not located: the profile cannot be
+  seen to rise on both sides);
+- ``--held``: a fit is due only after travel the buffer holds (the travel from the last
+  fit's origin, counted at most as far as the buffer's centres lie from the current one): a
+  creep at rest is not an approach, and a buffer of rest samples has no path to fit from;
+- ``--curv-z Z`` / ``--slope Z`` / ``--then-gate Z`` (measured, not in a design): a restart
+  that keeps the model's own lag only if the local fit's H is negative definite by Z se
+  along its least curved eigenvector / its gradient rejects g = 0 / it rejects the model's
+  gradient (chi^2_N at z-score Z);
+- ``--design3``: ``--design2 --lag-dof --interior --held`` (:func:`design3`).
 
 The table is local_curvature.py's.
 """
@@ -111,7 +126,8 @@ class GatedCurvature(lc.LocalCurvature):
         return float(g @ np.linalg.solve(C, g)) > chi2_quantile(est.n, self.args.slope)
 
     def curved(self):
-        """Return whether the local fit's H is negative definite by ``--curv-z`` se.
+        """
+        Return whether the local fit's H is negative definite by ``--curv-z`` se.
 
         The restarted models step by Newton on the fit's H; along its least curved eigenvector
         v the curvature is lambda = v'Hv with se sqrt(J' C J), J = d lambda / d h (v_i^2 on
