@@ -6,6 +6,7 @@ seconds of simulation time at T = 0.01 s, in its own ROS domain (see conftest.py
 """
 
 import json
+import threading
 
 from conftest import (node_argv, quadratic_scenario, start_loop, STEP_NS, T, TIMEOUT,
                       write_scenario)
@@ -16,6 +17,7 @@ from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.simulator import simulate
 from rlses_ros.tools.procs import find_executable
 from rlses_ros.tools.run import run_scenario
+from sensor_msgs.msg import JointState
 import yaml
 
 pytestmark = pytest.mark.ros
@@ -274,3 +276,27 @@ def test_rlses_run_gates_every_publisher_on_its_readers(tmp_path):
     assert given['plant']['start_gate'] == ['y:7', 'plant_state:2', '/clock:2']  # 7: kept
     assert given['estimator']['start_gate'] == ['gradient:2']
     assert 'start_gate' not in given['recorder']
+
+
+def test_monitor_close_is_bounded_when_a_callback_never_returns(probe):
+    """close() returns (False, the reason kept) with a callback stuck; the node is not freed."""
+    entered, release = threading.Event(), threading.Event()
+
+    def stuck(msg):
+        entered.set()
+        release.wait(TIMEOUT)
+
+    try:
+        probe.watch('stuck', stuck)
+        publisher = probe.publisher('stuck')
+        probe.wait_for(lambda: publisher.get_subscription_count() > 0, 'the stuck reader')
+        publisher.publish(JointState())
+        assert entered.wait(TIMEOUT), 'the callback never ran'
+        assert probe.close(timeout=0.2) is False
+        assert 'still running' in str(probe.errors[-1])
+        assert probe.thread.is_alive()          # (inside the callback: the node was kept)
+        assert probe.close() is False           # closing again does nothing
+    finally:
+        release.set()
+    probe.thread.join(TIMEOUT)
+    assert not probe.thread.is_alive()

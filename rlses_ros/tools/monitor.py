@@ -36,6 +36,8 @@ DEFAULT_WATCH = ('plant_state', 'theta_hat')
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 #: s a publisher may stay without a known node before it counts as foreign
 UNKNOWN_GRACE = 3.0
+#: s :meth:`RunMonitor.close` waits for the spin thread, then as long for the executor
+CLOSE_TIMEOUT = 2.0
 #: topics of a run -> the node of the run that publishes them (all others are foreign)
 PUBLISHERS = {'y': 'plant', 'plant_state': 'plant', 'plant_info': 'plant', 'clock': 'plant',
               'theta': 'controller', 'theta_hat': 'controller', 'gradient': 'estimator'}
@@ -120,6 +122,7 @@ class RunMonitor:
         self.executor.add_node(self.node)
         self.thread = None
         self._stop = False
+        self._closed = None         # 'clean' or 'stuck' once closed
         self.errors = []            # exceptions raised in callbacks of the spin thread
 
     @property
@@ -248,11 +251,30 @@ class RunMonitor:
                     break
                 self.errors.append(exc)
 
-    def close(self):
-        """Stop spinning, destroy the node and shut its context down."""
+    def close(self, timeout=CLOSE_TIMEOUT):
+        """
+        Stop spinning, destroy the node and shut its context down, in about 2 timeout s.
+
+        Bounded: a spin thread still inside a callback after ``timeout`` s keeps its node
+        (destroying a node under a running callback can crash the process; the thread is a
+        daemon and ends with it), and the executor is given ``timeout`` s more to finish
+        (``shutdown()`` without a bound would wait for the callback for ever).  Return True
+        if everything stopped in time, else False with the reason in :attr:`errors`.
+        Closing again does nothing.
+        """
+        if self._closed:
+            return self._closed == 'clean'
         self._stop = True
         if self.thread is not None:
-            self.thread.join(timeout=2.0)
-        self.executor.shutdown()
-        self.node.destroy_node()
+            self.thread.join(timeout=timeout)
+        stuck = self.thread is not None and self.thread.is_alive()
+        clean = self.executor.shutdown(timeout_sec=timeout) and not stuck
+        if clean:
+            self.node.destroy_node()
+        else:
+            self.errors.append(RuntimeError(
+                f'{self.node.get_name()}: a callback was still running {timeout:g} s after '
+                'close(); the monitor node is left to the process exit'))
         rclpy.try_shutdown(context=self.context)
+        self._closed = 'clean' if clean else 'stuck'
+        return clean
