@@ -9,6 +9,8 @@ Usage::
         [every option of local_curvature.py]
     # the design measured last (docs/paper_reproduction.md, "a gated restart"):
     .venv/bin/python benchmarks/lag_gate.py --seeds 20 --taus 0.02 0.1 0.3 1 --design2
+    # the core version of --design2 (estimator lag_test: true, no hook), same table:
+    .venv/bin/python benchmarks/lag_gate.py --seeds 10 --taus 0.02 0.1 0.3 --core
 
 ``benchmarks/local_curvature.py --design`` restarts every model from a local fit at the first
 rest after the approach, whatever lag it chose.  Two failure modes of the dynamic study's own
@@ -40,7 +42,9 @@ small covariance locks in its error.  This hook (:class:`GatedCurvature`, a subc
   the lag to within a factor 1.25^(K-1));
 - ``--design2``: ``--design`` plus the options chosen on seeds 1..10 (:func:`design2`):
   ``--new-lag-only --then-design --retest 0.1 --window 2 --span 7`` and lag-z 4 (about 20
-  tests in one rest: z^2 16 against 9 + 2 ln 20 = 15).
+  tests in one rest: z^2 16 against 9 + 2 ln 20 = 15);
+- ``--core``: no hook; the estimator's own lag test (``--set estimator.lag_test=true``,
+  :mod:`rlses_ros.core.rls_tracking_lag`, the core version of ``--design2``).
 
 The table is local_curvature.py's.
 """
@@ -142,6 +146,7 @@ def main():
     ap.add_argument('--vuong', type=float, default=0.0)
     ap.add_argument('--then-design', action='store_true')
     ap.add_argument('--design2', action='store_true')
+    ap.add_argument('--core', action='store_true', help='the core lag test, no hook')
     ap.add_argument('--z', type=float, default=0.0, help='--lag-z after --design/--design2')
     args = ap.parse_args()
     if args.design:
@@ -150,6 +155,9 @@ def main():
         design2(args)
     if args.z > 0:
         args.lag_z = args.z
+    if args.core:
+        args.off = True
+        args.extra.append('estimator.lag_test=true')
     lc.report(args, GatedCurvature)
 
 

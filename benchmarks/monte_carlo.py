@@ -6,6 +6,7 @@ Usage::
 
     .venv/bin/python benchmarks/monte_carlo.py [--seeds 20] [--json out.json]
         [--markdown out.md] [--studies scalar ...] [--processes 2]
+        [--rls-set estimator.lag_test=true]               # an override of the rls scheme
         [--engine local|ray] [--address HOST:PORT]      # the engines of `rlses sweep`
     .venv/bin/python benchmarks/monte_carlo.py --generalisation [--gen-seeds 10]
         [--hessian full|diagonal]                    # also the quadratic-map sweep
@@ -194,14 +195,14 @@ def run_jobs(engine, jobs, metrics=evaluate):
 
 
 # -- studies --------------------------------------------------------------------------------------
-def study_table(engine, seeds, studies=STUDIES, schemes=SCHEMES):
+def study_table(engine, seeds, studies=STUDIES, schemes=SCHEMES, rls_set=()):
     """Run every scheme of every study; return {study: {scheme: summary}}."""
     jobs, keys = [], []
     for study in studies:
         for scheme in schemes:
             text = _text(scheme_path(study, scheme))
             for s in seeds:
-                jobs.append((text, s, ()))
+                jobs.append((text, s, tuple(rls_set) if scheme == 'rls' else ()))
                 keys.append((study, scheme))
     res = run_jobs(engine, jobs)
     table = {}
@@ -390,6 +391,8 @@ def main(argv=None):
                     help='seeds 0..N-1 of the generalisation sweep (default 10)')
     ap.add_argument('--hessian', default='full', choices=('full', 'diagonal'),
                     help='curvature terms of the estimator in the sweep (default full)')
+    ap.add_argument('--rls-set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                    help='override of the rls scheme only (e.g. estimator.lag_test=true)')
     ap.add_argument('--lag-sensitivity', action='store_true',
                     help='also run the dynamic study with input_lag 0, 0.05, 0.1, 0.2 s')
     args = ap.parse_args(argv)
@@ -402,7 +405,7 @@ def main(argv=None):
                            WIDE_CLASSICAL_GRID if args.wide_grid else None)
             print(f'({time.time() - t0:.1f} s)')
             return 0
-        table = study_table(engine, seeds, args.studies, args.schemes)
+        table = study_table(engine, seeds, args.studies, args.schemes, args.rls_set)
         t_study, cpu_study = time.time() - t0, CPU_SECONDS[0]
         gen = {}
         if args.generalisation:

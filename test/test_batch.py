@@ -315,6 +315,9 @@ def test_tracking_scenarios_with_changing_plants_batch_bit_for_bit():
                                              ('plant', 'optimum_shift_time', 0.5)]), 1, 3.0),
              (rls('dynamic').with_overrides([('estimator', 'input_lags', [0.0, 0.1, 0.3])]),
               2, 3.0),
+             (rls('dynamic').with_overrides([('estimator', 'lag_test', True),   # retells at
+                                             ('plant', 'tau', 0.02)]), 1, 3.0),  # 0.73 s
+             (rls('dynamic').with_overrides([('estimator', 'lag_test', True)]), 2, 3.0),
              (rls('abs').with_overrides([('plant', 'road_change_distance', 20.0),
                                          ('plant', 'road_after', 'snow')]), 1, 5.0),
              (rls('abs'), 2, 5.0)]
@@ -324,7 +327,7 @@ def test_tracking_scenarios_with_changing_plants_batch_bit_for_bit():
     # the plants did change: theta*(t), y*(t), the road
     assert np.ptp(batch[0].plant['theta_star_0']) == pytest.approx(0.1)
     assert batch[1].plant['y_star'][-1] - batch[1].plant['y_star'][0] == pytest.approx(1.0)
-    assert np.ptp(batch[8].plant['lambda_star']) > 0.0 == np.ptp(batch[9].plant['lambda_star'])
+    assert np.ptp(batch[10].plant['lambda_star']) > 0.0 == np.ptp(batch[11].plant['lambda_star'])
 
 
 def test_stacked_newton_rows_project_and_filter_on_their_own():

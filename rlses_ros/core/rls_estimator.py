@@ -14,6 +14,7 @@ from .params import ParamSpec
 from .rls_linear import LinearRLSEstimator, REGRESSORS
 from .rls_quadratic import HESSIANS, OUTPUTS, QuadraticRLSEstimator
 from .rls_tracking import TrackingRLSEstimator
+from .rls_tracking_lag import LAG_GRID
 
 __all__ = ['PARAMS', 'MODELS', 'build']
 
@@ -84,6 +85,17 @@ PARAMS = [
               low=0.0, low_open=True),
     ParamSpec('jump_restart', False, "model 'tracking': a level jump restarts the fit like a "
               'detected change (a plant whose whole map changes at once)', 'bool'),
+    ParamSpec('lag_test', False, "model 'tracking': test the input lag on the last "
+              'lag_test_memory s at each rest after an approach, and where another of '
+              'lag_candidates fits y significantly better, restart every lag model from a '
+              'local fit through that lag, retold it (a dynamic plant whose lag is not told; '
+              'N <= 2)', 'bool'),
+    ParamSpec('lag_candidates', list(LAG_GRID), "model 'tracking': the lag test's candidate "
+              'lags (s), strictly increasing (neighbours form the span the test asks for; '
+              'the told input_lags are candidates too)', 'double_array', low=0.0, high=1e3,
+              max_items=64),
+    ParamSpec('lag_test_memory', 4.0, "model 'tracking': the lag test's buffer (s): the "
+              'last approach and its rest', low=0.0, low_open=True, high=30.0),
 ]
 
 
@@ -115,7 +127,8 @@ def build(p):
             start_significance=p['start_significance'],
             identify_periods=p['identify_periods'], input_lags=p['input_lags'],
             lag_selection_memory=p['lag_selection_memory'], noise_memory=p['noise_memory'],
-            jump_restart=p['jump_restart'])
+            jump_restart=p['jump_restart'], lag_test=p['lag_test'],
+            lag_candidates=p['lag_candidates'], lag_test_memory=p['lag_test_memory'])
     return QuadraticRLSEstimator(
         n, T, forgetting=p['forgetting'], initial_covariance=p['initial_covariance'],
         covariance_max=p['covariance_max'] or None,

@@ -85,9 +85,10 @@ from .errors import DimensionError, ParameterRangeError
 from .filters import check_nonnegative, check_positive
 from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls_quadratic import HESSIANS, quadratic_layout
+from .rls_tracking_lag import LAG_GRID, LagTest
 from .rls_tracking_level import LevelTrend
 from .rls_tracking_model import LocalQuadraticModel
-from .rls_tracking_noise import NoiseEstimate
+from .rls_tracking_noise import chi2_quantile, NoiseEstimate
 from .rls_tracking_step import StepRule
 from .stacking import matvec, stack_like, vecdot
 
@@ -107,13 +108,7 @@ NOISE_LAG = 0.01
 START_SAMPLES, START_TIME = 2, 0.01
 
 
-def chi2_quantile(dof, z):
-    """Return the chi^2(dof) quantile at the normal z-score z (Wilson-Hilferty)."""
-    q = float(dof)
-    return q * (1.0 - 2.0 / (9.0 * q) + z * np.sqrt(2.0 / (9.0 * q))) ** 3
-
-
-class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticModel):
+class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticModel, LagTest):
     """
     Local quadratic RLS models with a level of their own, change detection and lag models.
 
@@ -150,6 +145,9 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
     jump_restart : bool
         A level jump restarts the fit like a detected change (for plants whose whole map
         changes at once, e.g. the road under an ABS wheel); False: it moves the level only.
+    lag_test, lag_candidates, lag_test_memory : bool, list, float
+        The lag test (:mod:`~rlses_ros.core.rls_tracking_lag`), its candidate lags (s) and
+        its buffer (s).
 
     Stacked (:meth:`stack`, :mod:`rlses_ros.core.stacking`), every array below and every
     parameter gains a leading batch axis, and ``selected``, ``restarts``, ``level_jumps``
@@ -178,7 +176,8 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
                  hessian='full', trust_radius=4.0, distance_forgetting=0.3,
                  change_threshold=5.0, step_significance=0.0, start_significance=3.5,
                  identify_periods=0, input_lags=(0.0,), lag_selection_memory=2.0,
-                 noise_memory=5.0, jump_restart=False):
+                 noise_memory=5.0, jump_restart=False, lag_test=False,
+                 lag_candidates=LAG_GRID, lag_test_memory=4.0):
         self.n = n = int(dimension)
         if self.n < 1:
             raise DimensionError('theta0: is empty: must have at least 1 entry')
@@ -236,6 +235,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self.rest_motion = REST_SPEED * T  # dither amplitudes per step: theta_hat at rest
         self.jump_hold = 0.5 / T          # samples after a level jump before the next one
         self.noise_lag = max(1, int(round(NOISE_LAG / T)))   # m: e_k - e_{k-m}
+        self._lag_setup(lag_test, lag_candidates, lag_test_memory)
         self._derive()
         self.reset()
 
@@ -288,6 +288,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self.phi = np.zeros((m, p))
         self._a = np.ones(n)
         self.first = True
+        self._lag_reset()
 
     _STATE = ('x', 'P', 'lag_state', 'centre', 'count', 'noise_sums', 'e_prev', 'score',
               'half_periods', 'last_sign', 'since_jump', 'step', 'phi', 'prior_share', 'early',
@@ -297,7 +298,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         """Return every evolving array (copies), for a parameter change."""
         out = {k: getattr(self, k).copy() for k in self._STATE}
         out.update(selected=self.selected, restarts=self.restarts, first=self.first)
-        return out
+        return dict(out, **self._lag_state())
 
     def set_state(self, state, covariance=True):
         """Continue from :meth:`state` of an estimator with the same layout."""
@@ -308,20 +309,23 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
             setattr(self, key, np.array(state[key]))
         self.selected, self.restarts = state['selected'], state['restarts']
         self.first = state['first']
+        self._lag_set_state(state)
         if not covariance:
             self.P = P
 
     def batch_key(self):
         """Return the layout of this estimator (estimators of equal layout stack)."""
         return ('TrackingRLSEstimator', self.n, self.sample_time, self.hessian, self.m,
-                self.first)
+                self.first) + self._lag_key()
 
     @classmethod
     def stack(cls, estimators):
         """Return one estimator of B runs (equal :meth:`batch_key`): every row its own."""
-        out = stack_like(estimators, arrays=cls._PARAMS + cls._STATE + ('_a',),
+        lag = estimators[0]._lag_arrays()
+        out = stack_like(estimators, arrays=cls._PARAMS + cls._STATE + ('_a',) + lag,
                          shared=('n', 'sample_time', 'hessian', 'm', 'first'))
         out.lagged = out.lagged.astype(bool)
+        out._lag_stacked()
         for name in ('selected', 'restarts', 'level_jumps'):
             out.__dict__[name] = np.array([getattr(e, name) for e in estimators], dtype=int)
         out._derive()
@@ -379,6 +383,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self.half_periods += flips[..., None, :]                      # zero crossings
         self.last_sign = np.where(sign != 0, sign, self.last_sign)
         s = dither.value
+        self._lag_advance(theta, s, y)
         if self.first:
             self.lag_state[..., 0, :, :] = (theta - s)[..., None, :]  # lag filters at rest
         lagged, alpha = self._lagged_m, self._alpha_m
@@ -441,6 +446,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         sig2 = np.maximum(self.noise(), floor)
         self._detect(y_bm, sig2, moved, jump & self._jump_restart_m)
         self.selected = _int(np.argmin(self.score, axis=-1))
+        self._lag_test(y_bm, moved)
         self.step = self._step(sig2, 1e-12 * floor, y) * a             # theta units
         return self.step.copy()
 

@@ -12,7 +12,13 @@ small (noise-free, a lagged or non-quadratic map) is no jump.
 
 import numpy as np
 
-__all__ = ['NoiseEstimate', 'weighted_mean']
+__all__ = ['NoiseEstimate', 'weighted_mean', 'chi2_quantile']
+
+
+def chi2_quantile(dof, z):
+    """Return the chi^2(dof) quantile at the normal z-score z (Wilson-Hilferty)."""
+    q = float(dof)
+    return q * (1.0 - 2.0 / (9.0 * q) + z * np.sqrt(2.0 / (9.0 * q))) ** 3
 
 
 def weighted_mean(total, weight, min_weight):

@@ -1,0 +1,360 @@
+r"""
+The untold input lag of the tracking RLS-ES (``lag_test``): told by the approach, retold.
+
+A dynamic plant's lag tau is told to the estimator (``input_lags``); told the wrong one, the
+approach's samples are misplaced by the lag error times theta_hat's speed and the long
+memory keeps the bias (docs/paper_reproduction.md, "Tracking", untold lag).  With
+``lag_test`` on, the estimator also tests the lag on the data of its last
+``lag_test_memory`` s:
+
+1. *Candidates.*  Each candidate lag of ``lag_candidates`` and each told lag has its own pair
+   of lag filters of theta and of the dither (as the lag models' ``lag_state``), advanced at
+   every sample; a ring buffer keeps each sample's lagged position through every candidate
+   and y.
+2. *When a test is due* (:meth:`_lag_due`): once theta_hat rests (:data:`LAG_TEST_REST` s
+   below the change test's rest speed) at >= :data:`LAG_TEST_TRAVEL` dither amplitudes from
+   the origin (the start, then each test's centre), and then every :data:`LAG_TEST_PERIOD`
+   s of the rest for :data:`LAG_TEST_WINDOW` s (the buffer gains rest samples, whose dither
+   phase carries the lag; then the rest's centre becomes the origin).
+3. *The lag test* (:meth:`_lag_choose`): through a wrong lag y stops being a function of the
+   position, so each candidate's score is the mean squared residual of one polynomial of
+   total degree :data:`LAG_TEST_DEGREE` in its positions over the buffer; the best
+   candidate replaces the model's own lag only if its score is smaller by
+   :data:`LAG_TEST_Z`\ ^2 residual variances.
+4. *The span gate* (:meth:`_lag_span`): and only if the candidates within that margin of
+   the best are one run of at most :data:`LAG_TEST_SPAN` neighbouring candidates (a flat or
+   two-basin profile does not tell the lag).
+5. *The local fit* (:meth:`_local_fit`): the quadratic model with the cubic terms, fitted to
+   the buffer through the chosen lag by weighted least squares, the weights
+   exp(-|delta|^2 / (2 :data:`LOCAL_WIDTH`\ ^2)) following each sample's distance delta
+   (dither units) from the candidate's centre (a curvature local in position, not along the
+   path's length).
+6. *The restart and retell* (:meth:`_lag_retell`): where the chosen lag is not the model's
+   own, or once a lag has been retold (from then on every test restarts), every model and
+   both twins restart from the local fit (its coefficients, its covariance in the RLS's
+   units, the level's rate at its prior) and every lag model gets the chosen lag, its
+   filters at the candidate's state.  The models keep their centre (the told lag's): the
+   next sample re-centres the fit by the move from there to the retold lag's centre, as
+   the prototype measured (the fit kept at the candidate's centre instead: tau 0.02 seed 1
+   settles in 4.57 s instead of 2.67 s, ``benchmarks/lag_gate.py --core``).
+
+The choices and their measurements are those of ``benchmarks/lag_gate.py --design2``.  One
+run or a batch: the per-sample work (filters, buffer) is vectorised over the batch; the
+tests, rare, run row by row on the rows where one is due, in the code a single run runs.
+At most N = 2 (the polynomial has C(N + 6, 6) coefficients: 7 at N 1, 28 at N 2).
+"""
+
+import itertools
+
+import numpy as np
+
+from .errors import ParameterRangeError
+from .filters import check_positive
+
+__all__ = ['LagTest', 'LAG_GRID', 'MAX_LAG_TEST_DIMENSION']
+
+#: default candidates: 0 and a geometric grid (ratio 1.25: neighbours' phase lags at the
+#: dither differ less than the noise tells apart) from 0.01 to 1.7 s
+LAG_GRID = tuple([0.0] + [float(f'{0.01 * 1.25 ** k:.4g}') for k in range(24)])
+#: largest N with a lag test (its polynomial's coefficients grow as C(N + 6, 6))
+MAX_LAG_TEST_DIMENSION = 2
+#: rest (s) before a test: theta_hat has stopped, the approach is in the buffer
+LAG_TEST_REST = 0.2
+#: travel (dither amplitudes) from the origin before a test: an approach's worth of data
+LAG_TEST_TRAVEL = 2.0
+#: s between two tests of one rest: about 20 tests in a window
+LAG_TEST_PERIOD = 0.1
+#: s of rest over which the tests are repeated (tau 0.3's decisive evidence is the
+#: overshoot's return, 1-2 s into the rest)
+LAG_TEST_WINDOW = 2.0
+#: degree of the lag test's polynomial in position (the map's shape over the approach)
+LAG_TEST_DEGREE = 6
+#: z of the lag test: about 20 tests in one rest, z^2 16 against 9 + 2 ln 20 = 15
+LAG_TEST_Z = 4.0
+#: neighbouring candidates within the margin at most (a factor 1.25^6 = 3.8 in the lag)
+LAG_TEST_SPAN = 7
+#: width (dither amplitudes) of the local fit's kernel
+LOCAL_WIDTH = 1.5
+#: scores below this share of y's variance are the fit's resolution (noise-free data)
+RESOLUTION = 1e-20
+
+
+def _powers(n, degree):
+    """Return the exponents (q, N) of every monomial of total degree <= degree, 1 first."""
+    rows = [p for p in itertools.product(range(degree + 1), repeat=n) if 0 < sum(p) <= degree]
+    return np.array([(0,) * n] + rows, dtype=float)
+
+
+class LagTest:
+    """
+    The lag test, a mixin of :class:`~rlses_ros.core.rls_tracking.TrackingRLSEstimator`.
+
+    It uses the lag models' ``lags``, ``lagged``, ``alpha`` and ``lag_state``, the model's
+    ``centre``, ``x``, ``P``, ``P0``, ``w``, ``regressor``, ``rest_motion``, ``_restart`` and
+    ``_derive``.  With ``lag_test`` False nothing of it runs.
+    """
+
+    _LAG_PARAMS = ('cand_lags', 'cand_alpha', 'cand_lagged', 'told_lags')
+    _LAG_STATE = ('cand_state', 'lt_pos', 'lt_y', 'lt_head', 'lt_count', 'lt_still',
+                  'lt_origin', 'lt_own', 'lt_retold', 'lt_fresh')
+    _LAG_INT = ('lt_head', 'lt_count', 'lt_still', 'lt_own')
+    _LAG_BOOL = ('cand_lagged', 'lt_retold', 'lt_fresh')
+
+    def _lag_setup(self, lag_test, candidates, memory):
+        """Set the lag test's parameters (the told lags ``lags`` are set)."""
+        self.lag_test = bool(lag_test)
+        if not self.lag_test:
+            return
+        if self.n > MAX_LAG_TEST_DIMENSION:
+            raise ParameterRangeError(
+                f'lag_test: true is not allowed with N = {self.n}: must be false for N > '
+                f'{MAX_LAG_TEST_DIMENSION} (its polynomial of degree {LAG_TEST_DEGREE} has '
+                f'too many coefficients)')
+        grid = np.atleast_1d(np.asarray(candidates, dtype=float))
+        if grid.size < 1 or not np.all(np.isfinite(grid)) or np.any(grid < 0) \
+                or np.any(np.diff(grid) <= 0):
+            raise ParameterRangeError(
+                f'lag_candidates: {grid.tolist()} is out of range: must be at least one '
+                'entry, every entry >= 0, strictly increasing')
+        T = self.sample_time
+        self.lt_grid = grid.size                                    # L (the span's grid)
+        self.told_lags = self.lags.copy()
+        self.cand_lags = np.concatenate([grid, self.told_lags])     # C = L + M
+        self.cand_lagged = self.cand_lags > 0
+        safe = np.where(self.cand_lagged, self.cand_lags, 1.0)
+        self.cand_alpha = np.where(self.cand_lagged, -np.expm1(-T / safe), 0.0)
+        self.lt_memory = max(int(round(check_positive('lag_test_memory', memory) / T)), 1)
+        self.lt_rest = int(round(LAG_TEST_REST / T))
+        self.lt_period = max(int(round(LAG_TEST_PERIOD / T)), 1)
+        self.lt_window = LAG_TEST_WINDOW / T
+        self.lt_powers = _powers(self.n, LAG_TEST_DEGREE)
+        n = self.n
+        self.lt_cubic = np.array([(i, j, k) for i in range(n) for j in range(i, n)
+                                  for k in range(j, n)]).T
+
+    def _lag_key(self):
+        """Return the lag test's part of the batch layout (() when off)."""
+        if not self.lag_test:
+            return ()
+        return ('lag_test', tuple(self.cand_lags[:self.lt_grid].tolist()), self.lt_memory)
+
+    def _lag_reset(self):
+        """Restore the lag test's initial state and the told lags."""
+        if not self.lag_test:
+            return
+        C, K, n = self.cand_lags.size, self.lt_memory, self.n
+        self.lags = self.told_lags.copy()
+        self.lagged = self.lags > 0
+        self.alpha = self.cand_alpha[self.lt_grid:].copy()
+        self._derive()
+        self.cand_state = np.zeros((2, C, n))   # the candidates' lagged theta, lagged dither
+        self.lt_pos = np.zeros((K, C, n))       # ring buffer: each sample's lagged positions
+        self.lt_y = np.zeros(K)                 # ... and its y
+        self.lt_head, self.lt_count, self.lt_still = 0, 0, 0
+        self.lt_origin = np.full(n, np.nan)
+        self.lt_own = -1                        # the model's own lag (-1: the selected told)
+        self.lt_retold, self.lt_fresh = False, True
+
+    def _lag_state(self):
+        """Return the lag test's state (copies; {} when off), the retold lags with it."""
+        if not self.lag_test:
+            return {}
+        out = {k: np.copy(getattr(self, k)) for k in self._LAG_STATE}
+        out.update(lags=self.lags.copy(), alpha=self.alpha.copy(), told=self.told_lags.copy())
+        return out
+
+    def _lag_set_state(self, state):
+        """
+        Continue the lag test from :meth:`_lag_state` (fresh if the state has none).
+
+        The retold lag is kept only if the state's told lags are this estimator's (a live
+        change of ``input_lags`` tells the new ones).
+        """
+        if not self.lag_test:
+            return
+        if 'lt_pos' not in state or np.shape(state['lt_pos']) != np.shape(self.lt_pos):
+            return
+        for key in self._LAG_STATE:
+            value = np.array(state[key])
+            setattr(self, key, value if value.ndim else value.item())
+        if np.array_equal(state['told'], self.told_lags):
+            self.lags, self.alpha = np.array(state['lags']), np.array(state['alpha'])
+            self.lagged = self.lags > 0
+            self._derive()
+
+    def _lag_stacked(self):
+        """Give a stacked estimator's lag-test arrays their types (stack_like makes floats)."""
+        if self.lag_test:
+            for name in self._LAG_INT:
+                setattr(self, name, getattr(self, name).astype(np.int64))
+            for name in self._LAG_BOOL:
+                setattr(self, name, getattr(self, name).astype(bool))
+
+    def _lag_arrays(self):
+        """Return the names a batch stacks for the lag test (() when off)."""
+        return self._LAG_PARAMS + self._LAG_STATE if self.lag_test else ()
+
+    # -- per sample (vectorised over a batch) -----------------------------------------------
+    def _lag_advance(self, theta, s, y):
+        """Advance the candidates' filters by theta_k, S_k; buffer their positions and y_k."""
+        if not self.lag_test:
+            return
+        if np.any(self.lt_fresh):                                     # filters at rest
+            init = np.stack([theta - s, np.zeros(np.shape(s))], axis=-2)[..., :, None, :]
+            fresh = np.asarray(self.lt_fresh)[..., None, None, None]
+            self.cand_state = np.where(fresh, init, self.cand_state)
+            self.lt_fresh = np.zeros_like(self.lt_fresh) if np.ndim(self.lt_fresh) else False
+        lagged, alpha = self.cand_lagged[..., :, None], self.cand_alpha[..., :, None]
+        lx, ls = self.cand_state[..., 0, :, :], self.cand_state[..., 1, :, :]
+        th, s_c = theta[..., None, :], s[..., None, :]
+        xnow = np.where(lagged, lx, th)                               # lag[theta]_k
+        self.lt_centre = xnow - np.where(lagged, ls, s_c)             # lag[theta_hat]_k
+        lx += alpha * (th - lx)                                       # (views of cand_state)
+        ls += alpha * (s_c - ls)
+        head = self.lt_head
+        if np.ndim(head) == 0:
+            self.lt_pos[head], self.lt_y[head] = xnow, y
+        else:
+            rows = np.arange(np.size(head))
+            self.lt_pos[rows, head], self.lt_y[rows, head] = xnow, y
+        self.lt_head = (head + 1) % self.lt_memory
+        self.lt_count = np.minimum(self.lt_count + 1, self.lt_memory)
+
+    def _lag_due(self, moved):
+        """
+        Return (due, over) (..) bool: a test is due; its rest has lasted the window.
+
+        A test is due where theta_hat has rested :data:`LAG_TEST_REST` s (``moved``, the
+        publishing model's move of this sample, below the rest motion), every
+        :data:`LAG_TEST_PERIOD` s from then on, at >= :data:`LAG_TEST_TRAVEL` dither
+        amplitudes from the origin.
+        """
+        c = self._pick(self.centre)
+        start = ~np.isfinite(self.lt_origin[..., 0])
+        still = np.where(self._pick(moved) <= self.rest_motion, self.lt_still + 1, 0)
+        self.lt_still = np.where(start, self.lt_still, still)
+        self.lt_origin = np.where(start[..., None], c, self.lt_origin)
+        d = (c - self.lt_origin) / self._a
+        travel = np.sqrt(np.sum(d * d, axis=-1))
+        since = self.lt_still - self.lt_rest
+        due = (since >= 0) & (since % self.lt_period == 0) & (travel >= LAG_TEST_TRAVEL)
+        return due, self.lt_still >= self.lt_rest + self.lt_window
+
+    # -- the tests (row by row where one is due) --------------------------------------------
+    def _lag_test(self, y_bm, moved):
+        """Run the due tests; restart and retell where a test says so (after the change test)."""
+        if not self.lag_test:
+            return
+        due, over = self._lag_due(moved)
+        if not np.any(due):
+            return
+        single = np.ndim(due) == 0
+        rows = [None] if single else np.flatnonzero(due).tolist()
+        act = np.zeros(np.shape(due), dtype=bool)
+        fits = {}
+        centre = self._pick(self.centre)
+        for i in rows:
+            row = (lambda v: v) if single else (lambda v, i=i: v[i])
+            order = (row(self.lt_head) - row(self.lt_count)
+                     + np.arange(row(self.lt_count))) % self.lt_memory   # oldest first
+            pos, y, a = row(self.lt_pos)[order], row(self.lt_y)[order], row(self._a)
+            own = int(row(self.lt_own))
+            own = self.lt_grid + int(row(self.selected)) if own < 0 else own
+            lags = row(self.cand_lags)
+            j, scores, dof = self._lag_choose(pos, y, a, own)
+            if lags[j] != lags[own]:
+                j = self._lag_span(scores, dof, j, own)
+            if lags[j] != lags[own] or row(self.lt_retold):           # a new lag, or retold
+                j = int(np.flatnonzero(lags == lags[j])[0])
+                fits[i] = (j, self._local_fit(pos[:, j, :], y, row(self.lt_centre)[j], a,
+                                              row(self.w)))
+                act[() if single else i] = True
+                self._lag_set(i, 'lt_origin', row(centre).copy())        # the test's centre
+            elif row(over):                                           # the told lag holds:
+                self._lag_set(i, 'lt_origin', row(centre).copy())        # a new origin
+        if fits:
+            self._lag_retell(y_bm, act, fits)
+
+    def _lag_choose(self, pos, y, a, own):
+        """
+        Return (the chosen candidate, the scores (C,), dof) of the lag test of one run.
+
+        pos (K, C, N): the buffer's positions through each candidate, y (K,), a (N,), own:
+        the model's own candidate.  The best candidate replaces own only if its score is
+        smaller by z^2 residual variances.
+        """
+        yc = y - np.mean(y)
+        scores = np.empty(pos.shape[1])
+        for j in range(pos.shape[1]):
+            p = pos[:, j, :]
+            u = (p - p.mean(axis=0)) / (4.0 * a)
+            V = np.prod(u[:, None, :] ** self.lt_powers[None, :, :], axis=2)
+            coef = np.linalg.lstsq(V, yc, rcond=None)[0]
+            scores[j] = np.mean((yc - V @ coef) ** 2)
+        best = int(np.argmin(scores))
+        dof = max(len(y) - LAG_TEST_DEGREE - 1, 1)
+        floor = max(scores[best], RESOLUTION * np.mean(yc * yc))
+        if (scores[own] - scores[best]) * len(y) / (floor * len(y) / dof) <= LAG_TEST_Z ** 2:
+            best = own
+        return best, scores, dof
+
+    def _lag_span(self, scores, dof, chosen, own):
+        """Return chosen if the grid's near-best lags are one narrow run, else own."""
+        s = scores[:self.lt_grid]
+        inside = np.flatnonzero(s <= s.min() * (1.0 + LAG_TEST_Z ** 2 / dof))
+        run = inside[-1] - inside[0] + 1
+        if run != inside.size or LAG_TEST_SPAN < run:                 # two basins, too wide
+            return own
+        return chosen
+
+    def _local_fit(self, pos, y, c, a, w):
+        """
+        Return (x (p,), P (p, p)) of the local fit of one run through a candidate.
+
+        pos (K, N): the buffer's positions through the candidate, y (K,), c (N,): the
+        candidate's centre, a (N,), w: the RLS's sample weight.  P is the fit's covariance
+        in the RLS's units (x the noise variance is the coefficients' covariance).
+        """
+        p = self.p
+        d = (pos - c) / a
+        kernel = np.exp(-0.5 * np.sum(d * d, axis=1) / LOCAL_WIDTH ** 2)
+        i, j, k = self.lt_cubic
+        phi = np.concatenate([self.regressor(d), d[:, i] * d[:, j] * d[:, k]], axis=1)
+        A = phi.T @ (kernel[:, None] * phi) + 1e-9 * np.eye(phi.shape[1])
+        level = np.mean(y)
+        x = np.linalg.solve(A, phi.T @ (kernel * (y - level)))[:p]
+        x[0] += level
+        Pf = np.linalg.inv(A)[:p, :p] / w
+        return x, 0.5 * (Pf + Pf.T)
+
+    def _lag_retell(self, y_bm, act, fits):
+        """Restart every model of the acting rows from its local fit, retold its lag."""
+        self._restart(y_bm, act[..., None] & np.ones(self.m, dtype=bool))
+        r = self._rate
+        for i, (j, (x, P)) in fits.items():
+            row = (lambda v: v) if i is None else (lambda v, i=i: v[i])
+            lag = row(self.cand_lags)[j]
+            lagged = row(self.cand_lagged)[j]
+            self._lag_set(i, 'lags', np.full(self.m, lag))
+            self._lag_set(i, 'lagged', np.full(self.m, lagged))
+            self._lag_set(i, 'alpha', np.full(self.m, row(self.cand_alpha)[j]))
+            if lagged:
+                self._lag_set(i, 'lag_state', np.broadcast_to(
+                    row(self.cand_state)[:, j, None, :], (2, self.m, self.n)).copy())
+            x = x.copy()
+            x[r] = 0.0                                               # the rate at its prior
+            P = P.copy()
+            P[r, :], P[:, r] = 0.0, 0.0
+            P[r, r] = row(self.P0)[r, r]
+            self._lag_set(i, 'x', np.broadcast_to(x, (2, self.m, self.p)).copy())
+            self._lag_set(i, 'P', np.broadcast_to(P, (2, self.m, self.p, self.p)).copy())
+            self._lag_set(i, 'lt_own', j)
+            self._lag_set(i, 'lt_retold', True)
+        self._derive()
+
+    def _lag_set(self, i, name, value):
+        """Set attribute name of run i (None: the single run) to value."""
+        if i is None:
+            setattr(self, name, value)
+        else:
+            getattr(self, name)[i] = value

@@ -1,0 +1,148 @@
+"""
+The tracking RLS-ES's lag test (``lag_test``): off it changes nothing, on it tells the lag.
+
+The dynamic study (config/dynamic_rls.yaml, told input_lags [0.1]) behind a lag it is not
+told: with the lag test the estimator retells the lag it finds and settles where the told
+model does not; its state round-trips mid-run; a stacked batch equals its single runs.
+"""
+
+import os
+
+import numpy as np
+import pytest
+from rlses_ros.analysis.metrics import settle_time
+from rlses_ros.core.batch import simulate_batch
+from rlses_ros.core.errors import ParameterRangeError
+from rlses_ros.core.registry import build, executable
+from rlses_ros.core.rls_tracking import TrackingRLSEstimator
+from rlses_ros.core.rls_tracking_lag import LAG_GRID
+from rlses_ros.core.scenario import load_scenario
+from rlses_ros.core.simulator import build_run, simulate
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DYNAMIC = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
+ON = ['estimator.lag_test=true']
+
+
+def run(tau, seed, duration, extra=()):
+    """Return (RunData, the estimator at the end) of the dynamic study behind tau."""
+    seen = {}
+
+    def hook(plant, est, t, y, theta, dither):
+        seen['est'] = est
+
+    r = simulate(DYNAMIC, seed=seed, duration=duration,
+                 overrides=[f'plant.tau={tau}'] + list(extra), before_update=hook)
+    return r, seen['est']
+
+
+def settle(r):
+    """Return the settle time (inf: never) of a run."""
+    st = settle_time(r.t, r.theta_hat, np.asarray(r.theta_star, dtype=float))
+    return np.inf if st is None else st
+
+
+def test_lag_test_off_is_the_estimator_of_before_bit_for_bit():
+    """Off (the default), the run equals the one before the lag test existed (pinned)."""
+    assert executable('rls_estimator').resolve({'theta0': [0.0]})['lag_test'] is False
+    r, est = run(0.3, 3, 6.0)
+    # the values of main 252df51 (before the lag test), this run
+    assert r.theta_hat[-1, 0] == pytest.approx(0.20867927106674541, abs=1e-12)
+    assert r.theta_hat[300, 0] == pytest.approx(0.21399565234618637, abs=1e-12)
+    assert float(np.sum(r.theta_hat)) == pytest.approx(122.55895196768336, abs=1e-9)
+    assert not any(k.startswith('lt_') for k in est.state())
+    on, _ = run(0.3, 3, 6.0, ON)
+    assert abs(on.theta_hat[-1, 0] - r.theta_hat[-1, 0]) > 1e-3   # (the pin can fail)
+
+
+@pytest.mark.parametrize('tau, bound', [(0.02, 3.5), (0.3, 5.0)])
+def test_an_untold_lag_is_retold_and_settles_where_the_told_model_does_not(tau, bound):
+    for seed in (1, 2):
+        off, told = run(tau, seed, 8.0)
+        on, est = run(tau, seed, 8.0, ON)
+        assert settle(off) == np.inf and told.lag == 0.1       # the defaults: not in 8 s
+        assert settle(on) <= bound, seed
+        # the retold lag: within two grid steps (1.25^2) of the grid's lag nearest tau
+        grid = np.array(LAG_GRID[1:])
+        near = grid[np.argmin(np.abs(np.log(grid / tau)))]
+        assert abs(np.log(est.lag / near)) <= 2 * np.log(1.25) + 1e-6, (seed, est.lag)
+        assert est.lt_retold and est.restarts >= 1
+        assert np.all(est.lags == est.lag) and est.alpha[0] == pytest.approx(
+            -np.expm1(-0.01 / est.lag))
+
+
+def test_the_told_lag_is_kept_where_it_is_the_plant_s():
+    """The study's own plant (tau 0.1, told 0.1): no restart, the same run as without."""
+    off, _ = run(0.1, 2, 6.0)
+    on, est = run(0.1, 2, 6.0, ON)
+    assert not est.lt_retold and est.lag == 0.1 and est.restarts == 0
+    np.testing.assert_array_equal(on.theta_hat, off.theta_hat)
+
+
+def test_the_state_round_trips_mid_run_and_the_run_continues_identically():
+    """A copy made from state() after the retell, mid-rest, continues bit for bit."""
+    sc = load_scenario(DYNAMIC).with_overrides([('plant', 'tau', 0.3),
+                                                ('estimator', 'lag_test', True)])
+    _, params = build_run(sc, 1, 6.0)
+    plant = build('dynamic_plant', params['plant'])
+    controller = build('es_controller', params['controller'])
+    p = params['estimator']
+    est, copy = build('rls_estimator', p), None
+    outs = []
+    T = 0.01
+    for k in range(600):
+        t = k * T
+        theta, dither = controller.output(t)
+        y, _ = plant.measure(t, theta)
+        plant.advance(t, theta, T)
+        if k == 300:                               # after the first retell (2.4-2.6 s)
+            assert est.lt_retold and est.lag != 0.1
+            copy = build('rls_estimator', p)
+            assert copy.lag == 0.1
+            copy.set_state(est.state())
+            assert copy.lag == est.lag
+        out = est.update(t, y, theta, dither)
+        if copy is not None:
+            np.testing.assert_array_equal(copy.update(t, y, theta, dither), out)
+        outs.append(out)
+        controller.update(out)
+    assert copy.restarts == est.restarts and copy.restarts > 0
+    np.testing.assert_array_equal(copy.x, est.x)
+    # a state without the lag test (lag_test off) starts the test afresh, the told lag
+    off = build('rls_estimator', dict(p, lag_test=False))
+    fresh = build('rls_estimator', p)
+    fresh.set_state(off.state())
+    assert fresh.lag == 0.1 and fresh.lt_count == 0
+
+
+def test_a_stacked_batch_with_the_lag_test_equals_its_single_runs():
+    """Rows that retell, rows that keep the told lag, N 1 and N 2: strict stacking."""
+    dyn = load_scenario(DYNAMIC).with_overrides([('estimator', 'lag_test', True)])
+    vec = load_scenario(os.path.join(ROOT, 'config', 'vector_rls.yaml')).with_overrides(
+        [('estimator', 'lag_test', True)])
+    items = [(dyn.with_overrides([('plant', 'tau', tau)]), seed, 4.0)
+             for tau, seed in ((0.02, 1), (0.1, 2), (0.3, 3), (0.02, 4))]
+    items += [(vec, 1, 2.0), (vec, 2, 2.0)]
+    bank = dyn.with_overrides([('estimator', 'input_lags', [0.0, 0.1, 0.3])])
+    items += [(bank.with_overrides([('plant', 'tau', 0.02)]), 5, 3.0), (bank, 6, 3.0)]
+    batch = simulate_batch(items, strict=True)
+    for item, b in zip(items, batch):
+        assert not isinstance(b, Exception), b
+        s = simulate(*item)
+        for name in ('theta_hat', 'theta', 'gradient', 'y'):
+            np.testing.assert_array_equal(getattr(b, name), getattr(s, name), err_msg=name)
+    moved = [np.ptp(b.theta_hat[len(b.t) // 2:, 0]) for b in batch[:4]]
+    assert len(set(np.round(moved, 12))) == 4                         # the rows differ
+
+
+def test_bad_lag_test_values_name_themselves():
+    rls = executable('rls_estimator')
+    with pytest.raises(ParameterRangeError, match='lag_candidates.*strictly increasing'):
+        TrackingRLSEstimator(1, 0.01, lag_test=True, lag_candidates=[0.1, 0.05])
+    with pytest.raises(ParameterRangeError, match=r'lag_test: true is not allowed with N = 3'):
+        TrackingRLSEstimator(3, 0.01, lag_test=True)
+    with pytest.raises(ParameterRangeError, match='lag_test_memory.*> 0'):
+        rls.resolve({'theta0': [0.0], 'lag_test_memory': 0.0})
+    with pytest.raises(ParameterRangeError, match='lag_candidates.*>= 0'):
+        rls.resolve({'theta0': [0.0], 'lag_candidates': [-0.1, 0.2]})
+    TrackingRLSEstimator(3, 0.01, lag_test=False)                     # off: any N
