@@ -1,4 +1,6 @@
-"""Through the node processes: Newton-based ES and the tracking RLS-ES on a changing plant."""
+"""Through the node processes: Newton-based ES; the tracking RLS-ES (changing plant, lag test)."""
+
+import os
 
 from conftest import quadratic_scenario, T, TIMEOUT, write_scenario
 import numpy as np
@@ -6,6 +8,7 @@ import pytest
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.simulator import simulate
 from rlses_ros.tools.run import run_scenario
+import yaml
 
 pytestmark = pytest.mark.ros
 
@@ -56,3 +59,18 @@ def test_tracking_rls_on_a_moving_optimum_equals_offline(ros_env, tmp_path):
     star = offline.plant['theta_star_0']
     assert star[0] == 0.5 and star[-1] == pytest.approx(0.3)
     assert abs(offline.theta_hat[-1, 0] - 0.3) < 0.05                   # follows the step
+
+
+def test_tracking_rls_with_the_lag_test_retells_through_the_nodes_as_offline(ros_env, tmp_path):
+    """The dynamic study behind an untold lag, lag_test on: the retell (0.73 s) as offline."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, 'config', 'dynamic_rls.yaml'), encoding='utf-8') as f:
+        sections = {k: v['ros__parameters'] for k, v in yaml.safe_load(f).items()}
+    sections['plant'].update(tau=0.02, duration=1.5)
+    sections['estimator']['lag_test'] = True
+    path = write_scenario(tmp_path / 'lag.yaml', sections)
+    result, offline = run_and_compare(path, ros_env, tmp_path)
+    told = simulate(path, overrides=['estimator.lag_test=false'])
+    k = int(round(0.73 / T))                               # the retell's step: uphill
+    np.testing.assert_array_equal(offline.gradient[:k], told.gradient[:k])
+    assert offline.gradient[k, 0] > 0.01 > -0.005 > told.gradient[k, 0]
