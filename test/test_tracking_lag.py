@@ -21,10 +21,10 @@ from rlses_ros.core.simulator import build_run, simulate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DYNAMIC = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
-ON = ['estimator.lag_test=true']
+ON, OFF = ['estimator.lag_test=true'], ['estimator.lag_test=false']
 
 
-def run(tau, seed, duration, extra=()):
+def run(tau, seed, duration, extra=OFF):
     """Return (RunData, the estimator at the end) of the dynamic study behind tau."""
     seen = {}
 
