@@ -96,7 +96,7 @@ def twin_curvature(est, twin):
 def run(tau, seed, oracle, extra=(), hold='long', twin_gamma=1.0):
     """Return (theta_hat (K, N), t (K,), theta*, dither amplitude) of one run."""
     path = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
-    overrides = [f'plant.tau={tau}'] + list(extra)
+    overrides = [f'plant.tau={tau}', 'estimator.lag_test=false'] + list(extra)   # (measured so)
     twins = (0, 1) if hold == 'both' else (0,)
     if oracle == 'twin':                  # (the twin: the study's estimator, more local)
         kinds, params = build_run(load_scenario(path).with_overrides(overrides), seed)

@@ -76,7 +76,8 @@ def run(law, gain, seed, extra=()):
             return delta.copy()
         est.update = wrapped['update'] = replaced
 
-    r = simulate(path, seed=seed, overrides=[f'controller.gain={gain}'] + list(extra),
+    r = simulate(path, seed=seed, overrides=[f'controller.gain={gain}', 'estimator.lag_test=false']
+                 + list(extra),
                  before_update=before_update)
     st = settle_time(r.t, r.theta_hat, np.asarray(r.theta_star, dtype=float))
     return np.inf if st is None else st

@@ -291,7 +291,8 @@ class LocalCurvature:
 def run(tau, seed, args, cls=LocalCurvature):
     """Return (theta_hat (K, N), t, theta*, dither amplitude, the hook, the plant) of a run."""
     path = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
-    overrides = [f'plant.tau={tau}'] + list(args.extra)
+    # the estimator's own lag test off (lag_gate.py --core turns it on through args.extra)
+    overrides = [f'plant.tau={tau}', 'estimator.lag_test=false'] + list(args.extra)
     overrides += [f'estimator.input_lags=[{tau}]'] if args.told else []
     overrides += ['plant.duration=30.0'] if tau >= 0.5 else []
     own = tau if args.told else 0.1                       # (config/dynamic_rls.yaml)
