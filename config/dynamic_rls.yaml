@@ -20,14 +20,24 @@
 #   [0.02, 1] s not told. The step is taken from the lagged centre, so the error decays at
 #   most at 1/(2 tau) whatever the gain: tau >= 0.65 s cannot settle in 5 s even when told
 #   tau (the bound and the oracle runs: docs/paper_reproduction.md, "Tracking"). Nor with
-#   an online lag estimate: told 0.07 instead of 0.1 it never settles (the approach's
+#   a retold lag alone: told 0.07 instead of 0.1 it never settles (the approach's
 #   data misplaced by the lag error bias the model's optimum for its long memory), and the
 #   dither's phase gives the lag that exactly only while theta_hat rests at the start
 #   (benchmarks/lag_bound.py); a phase-selected bank and a residual-gradient step were
-#   measured and not kept (same section). A curvature local along the path with the lag
-#   chosen from the approach (benchmarks/local_curvature.py --design, a prototype outside
-#   the core) reaches tau 0.02 and comes near tau 0.3, but costs this study's worst case and
-#   a held-out case: not shipped (same section, "a curvature from the approach").
+#   measured and not kept (same section).
+# - lag_test true: the estimator tests its lag on the last 4 s at each rest after an
+#   approach (a polynomial in position through each of lag_candidates, 0 and 0.01-1.7 s x
+#   1.25^k); where another lag fits y by z 4 better and the near-best lags are one narrow
+#   run, every model restarts from a local fit through that lag, retold it
+#   (rlses_ros/core/rls_tracking_lag.py; the prototype benchmarks/lag_gate.py --design2).
+#   Measured (tracking.py --set tuning --seeds 20 --cases lag_tau_*, untold tau, without ->
+#   with): tau 0.02 16.21 / never -> 2.46 / 14.52 s, tau 0.1 (this study) 1.06 / 2.66 s
+#   unchanged seed for seed, tau 0.3 17.48 / never -> 5.03 / 14.23 s, tau 1 never -> 28.60 /
+#   never. Not met with it: settle <= 5 s at tau 0.3 (median 5.03 s, worst cases 13-15 s at
+#   every tau but the told one) and tau >= 0.65 s (the bound above); a lag within a factor
+#   of about 1.5 of the told one is not told apart (the test keeps the told lag); held out,
+#   one seed of ten of the paper vector map behind tau 0.15 ends in a limit cycle of 5.8
+#   dither amplitudes (0.11 without; docs/paper_reproduction.md, "a gated restart").
 # start_significance 0: the start-up rule of the static maps (no kick at theta*) is off here: at
 # this slow dither it slowed the lag cases (tracking.py, 10 seeds: tau 0.1 1.08 -> 1.19 s,
 # worst 2.65 -> 16.2 s; tau 1 limit cycle worst 0.12 -> 24.6 a).
@@ -60,6 +70,7 @@ estimator:
     rate_memory: 0.0
     short_forgetting: 0.5
     start_significance: 0.0
+    lag_test: true
 controller:
   ros__parameters:
     gain: 10.0

@@ -41,6 +41,7 @@
     <param name="distance_forgetting" value="0.3"/>
     <param name="forgetting" value="0.05"/>
     <param name="input_lags" value="[0.1]"/>
+    <param name="lag_test" value="true"/>
     <param name="level_memory" value="2.0"/>
     <param name="mode" value="lockstep"/>
     <param name="model" value="tracking"/>
