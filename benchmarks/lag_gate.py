@@ -10,6 +10,8 @@ Usage::
     # the designs measured last (docs/paper_reproduction.md, "a gated restart"):
     .venv/bin/python benchmarks/lag_gate.py --seeds 20 --taus 0.02 0.1 0.3 1 --design2
     .venv/bin/python benchmarks/lag_gate.py --seeds 20 --taus 0.02 0.1 0.3 1 --design3
+    # the core version (estimator lag_test: true, no hook), same table:
+    .venv/bin/python benchmarks/lag_gate.py --seeds 10 --taus 0.02 0.1 0.3 --core
 
 ``benchmarks/local_curvature.py --design`` restarts every model from a local fit at the first
 rest after the approach, whatever lag it chose.  Two failure modes of the dynamic study's own
@@ -56,6 +58,8 @@ small covariance locks in its error.  This hook (:class:`GatedCurvature`, a subc
   along its least curved eigenvector / its gradient rejects g = 0 / it rejects the model's
   gradient (chi^2_N at z-score Z);
 - ``--design3``: ``--design2 --lag-dof --interior --held`` (:func:`design3`).
+- ``--core``: no hook; the estimator's own lag test (``--set estimator.lag_test=true``,
+  :mod:`rlses_ros.core.rls_tracking_lag`, the core version of ``--design3``).
 
 The table is local_curvature.py's.
 """
@@ -235,6 +239,7 @@ def main():
     ap.add_argument('--then-gate', type=float, default=0.0)
     ap.add_argument('--slope', type=float, default=0.0)
     ap.add_argument('--design3', action='store_true')
+    ap.add_argument('--core', action='store_true', help='the core lag test, no hook')
     ap.add_argument('--z', type=float, default=0.0, help='--lag-z after --design/--design2')
     args = ap.parse_args()
     if args.design:
@@ -245,6 +250,9 @@ def main():
         design3(args)
     if args.z > 0:
         args.lag_z = args.z
+    if args.core:
+        args.off = True
+        args.extra.append('estimator.lag_test=true')
     lc.report(args, GatedCurvature)
 
 
