@@ -23,9 +23,11 @@ Every 0.5 s (wall time) the node publishes on ``/diagnostics`` (stamped with the
 simulation time recorded, or its clock before the first stamp) one status named after the
 node (``recorder``; ``hardware_id``: its full name) with key/values ``count/<topic>``
 (messages recorded so far; ``<topic>`` is the configured name without a leading ``/``, e.g.
-``count/y``, ``count/clock``), ``total``,
-``output`` and ``metadata`` (``written`` or ``pending``), so an orchestrator can tell when
-every step is in.  The file is flushed every 0.25 s, so SIGKILL loses at most that much.
+``count/y``, ``count/clock``), ``total``, ``output``, ``metadata`` (``written`` or
+``pending``) and ``parameters`` (``fetched`` once every fetch of ``node_names`` below has
+ended, ``given up`` after ``param_timeout``, else ``pending``), so an orchestrator can tell
+when every step is in and when the nodes it is about to stop have given their parameters.
+The file is flushed every 0.25 s, so SIGKILL loses at most that much.
 
 After start it fetches the parameters of ``node_names`` through their parameter services
 (asynchronously, at most ``param_timeout`` s) and writes the ``rlses_run`` metadata record
@@ -355,6 +357,12 @@ class RecorderNode(Node):
                         for name, value in zip(fetch.names, response.values)}
         fetch.state = 'done'
 
+    def _fetch_status(self) -> str:
+        """Return 'fetched' (every fetch ended), 'given up' (param_timeout) or 'pending'."""
+        if all(f.state in ('done', 'failed') for f in self.fetches):
+            return 'fetched'
+        return 'given up' if time.monotonic() >= self.deadline else 'pending'
+
     def parameters_snapshot(self) -> Dict[str, Dict[str, Any]]:
         """Return node name -> parameters of the recorder and every fetched node."""
         own = self.get_parameters_by_prefix('')
@@ -439,7 +447,8 @@ class RecorderNode(Node):
         values += [KeyValue(key='total', value=str(total)),
                    KeyValue(key='output', value=self.output),
                    KeyValue(key='metadata',
-                            value='written' if self.writer.metadata_written else 'pending')]
+                            value='written' if self.writer.metadata_written else 'pending'),
+                   KeyValue(key='parameters', value=self._fetch_status())]
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_name(),
                                   hardware_id=self.get_fully_qualified_name(),
                                   message=f'recorded {total} messages', values=values)
