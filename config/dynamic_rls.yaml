@@ -27,17 +27,19 @@
 #   measured and not kept (same section).
 # - lag_test true: the estimator tests its lag on the last 4 s at each rest after an
 #   approach (a polynomial in position through each of lag_candidates, 0 and 0.01-1.7 s x
-#   1.25^k); where another lag fits y by z 4 better and the near-best lags are one narrow
-#   run, every model restarts from a local fit through that lag, retold it
-#   (rlses_ros/core/rls_tracking_lag.py; the prototype benchmarks/lag_gate.py --design2).
+#   1.25^k); where another lag fits y by z 4 better, the best is not at the grid's end and
+#   the near-best lags are one narrow run, every model restarts from a local fit through
+#   that lag, retold it (rlses_ros/core/rls_tracking_lag.py; the prototype
+#   benchmarks/lag_gate.py --design3). Inactive for N > 2 (the told lag only).
 #   Measured (tracking.py --set tuning --seeds 20 --cases lag_tau_*, untold tau, without ->
 #   with): tau 0.02 16.21 / never -> 2.46 / 14.52 s, tau 0.1 (this study) 1.06 / 2.66 s
 #   unchanged seed for seed, tau 0.3 17.48 / never -> 5.03 / 14.23 s, tau 1 never -> 28.60 /
 #   never. Not met with it: settle <= 5 s at tau 0.3 (median 5.03 s, worst cases 13-15 s at
 #   every tau but the told one) and tau >= 0.65 s (the bound above); a lag within a factor
-#   of about 1.5 of the told one is not told apart (the test keeps the told lag); held out,
-#   one seed of ten of the paper vector map behind tau 0.15 ends in a limit cycle of 5.8
-#   dither amplitudes (0.11 without; docs/paper_reproduction.md, "a gated restart").
+#   of about 1.5 of the told one is not told apart (the test keeps the told lag). Held out
+#   (10 seeds): no limit cycle above 0.44 a; the paper vector map behind tau 0.15 had one of
+#   5.8 a on one seed before the test's dof (n - q) and grid-end checks, 0.11 a with them
+#   (docs/paper_reproduction.md, "the two held-out limit cycles traced").
 # start_significance 0: the start-up rule of the static maps (no kick at theta*) is off here: at
 # this slow dither it slowed the lag cases (tracking.py, 10 seeds: tau 0.1 1.08 -> 1.19 s,
 # worst 2.65 -> 16.2 s; tau 1 limit cycle worst 0.12 -> 24.6 a).

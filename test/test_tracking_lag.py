@@ -139,10 +139,42 @@ def test_bad_lag_test_values_name_themselves():
     rls = executable('rls_estimator')
     with pytest.raises(ParameterRangeError, match='lag_candidates.*strictly increasing'):
         TrackingRLSEstimator(1, 0.01, lag_test=True, lag_candidates=[0.1, 0.05])
-    with pytest.raises(ParameterRangeError, match=r'lag_test: true is not allowed with N = 3'):
-        TrackingRLSEstimator(3, 0.01, lag_test=True)
+    with pytest.raises(ParameterRangeError, match='lag_candidates.*at least three'):
+        TrackingRLSEstimator(1, 0.01, lag_test=True, lag_candidates=[0.0, 0.1])
     with pytest.raises(ParameterRangeError, match='lag_test_memory.*> 0'):
         rls.resolve({'theta0': [0.0], 'lag_test_memory': 0.0})
     with pytest.raises(ParameterRangeError, match='lag_candidates.*>= 0'):
         rls.resolve({'theta0': [0.0], 'lag_candidates': [-0.1, 0.2]})
-    TrackingRLSEstimator(3, 0.01, lag_test=False)                     # off: any N
+    # N > 2: inactive (the told lags), so that a scenario with lag_test on runs at any N
+    assert TrackingRLSEstimator(3, 0.01, lag_test=True).lag_test is False
+    assert 'lt_pos' not in TrackingRLSEstimator(3, 0.01, lag_test=True).state()
+
+
+def test_the_checks_of_a_lag_test_its_dof_the_grid_s_ends_and_the_travel_held():
+    """The dof is n - q; a best lag at either grid end keeps the own lag; the travel held."""
+    rng = np.random.default_rng(5)
+    for n, q in ((1, 7), (2, 28)):
+        est = TrackingRLSEstimator(n, 0.01, lag_test=True)
+        pos = rng.normal(size=(300, est.cand_lags.size, n))
+        _, _, dof = est._lag_choose(pos, rng.normal(size=300), np.ones(n), 3)
+        assert dof == 300 - q
+    est = TrackingRLSEstimator(1, 0.01, lag_test=True)
+    L = est.lt_grid
+    for best in (0, L - 1, 5):
+        scores = np.full(est.cand_lags.size, 10.0)
+        scores[best] = 1.0
+        assert est._lag_span(scores, 300, best, L) == (L if best in (0, L - 1) else best)
+    # the travel counts only as far as the buffer's centres: a creep of 3 a over 10 s
+    # (0.3 a/s, below the rest speed) rests and is far from its origin, but not a path
+    est.reset()
+    est._a = np.ones(1)
+    K = est.lt_memory
+    for k in range(1000):
+        est.centre = np.full((est.m, 1), 0.003 * k)
+        est.lt_head = (k + 1) % K
+        due, _ = est._lag_due(np.zeros(est.m))
+        assert not due, k
+    est.centre = np.full((est.m, 1), 3.0 + 2.5)          # a jump the buffer holds: due
+    est.lt_still = est.lt_rest - 1                         # (this sample: rested enough)
+    est.lt_head = (1000 + 1) % K
+    assert est._lag_due(np.zeros(est.m))[0]

@@ -89,10 +89,11 @@ PARAMS = [
               'lag_test_memory s at each rest after an approach, and where another of '
               'lag_candidates fits y significantly better, restart every lag model from a '
               'local fit through that lag, retold it (a dynamic plant whose lag is not told; '
-              'N <= 2)', 'bool'),
+              'inactive for N > 2)', 'bool'),
     ParamSpec('lag_candidates', list(LAG_GRID), "model 'tracking': the lag test's candidate "
-              'lags (s), strictly increasing (neighbours form the span the test asks for; '
-              'the told input_lags are candidates too)', 'double_array', low=0.0, high=1e3,
+              'lags (s), at least three, strictly increasing (neighbours form the span the '
+              'test asks for; the two ends are guards, never retold; the told input_lags are '
+              'candidates too)', 'double_array', low=0.0, high=1e3,
               max_items=64),
     ParamSpec('lag_test_memory', 4.0, "model 'tracking': the lag test's buffer (s): the "
               'last approach and its rest', low=0.0, low_open=True, high=30.0),

@@ -15,14 +15,22 @@ memory keeps the bias (docs/paper_reproduction.md, "Tracking", untold lag).  Wit
    below the change test's rest speed) at >= :data:`LAG_TEST_TRAVEL` dither amplitudes from
    the origin (the start, then each test's centre), and then every :data:`LAG_TEST_PERIOD`
    s of the rest for :data:`LAG_TEST_WINDOW` s (the buffer gains rest samples, whose dither
-   phase carries the lag; then the rest's centre becomes the origin).
+   phase carries the lag; then the rest's centre becomes the origin).  The travel counts
+   only as far as the buffer's centres lie from the current one: a slow creep at rest that
+   the buffer does not span is not an approach, and a buffer of rest samples has no path to
+   fit a curvature from (a retold model then restarted from a fit of undetermined curvature:
+   the limit cycle of tau 0.5, docs/paper_reproduction.md, "the two held-out cycles").
 3. *The lag test* (:meth:`_lag_choose`): through a wrong lag y stops being a function of the
    position, so each candidate's score is the mean squared residual of one polynomial of
    total degree :data:`LAG_TEST_DEGREE` in its positions over the buffer; the best
    candidate replaces the model's own lag only if its score is smaller by
-   :data:`LAG_TEST_Z`\ ^2 residual variances.
-4. *The span gate* (:meth:`_lag_span`): and only if the candidates within that margin of
-   the best are one run of at most :data:`LAG_TEST_SPAN` neighbouring candidates (a flat or
+   :data:`LAG_TEST_Z`\ ^2 residual variances (n - q degrees of freedom, q the polynomial's
+   coefficients: 7 at N 1, 28 at N 2).
+4. *The span gate* (:meth:`_lag_span`): and only if the best of ``lag_candidates`` is not
+   the first or the last (a minimum at the grid's end is not located: the profile is not
+   seen to rise on both sides; the ends are guards, so the lags that can be retold are the
+   inner ones, 0.01-1.355 s by default) and the candidates within that margin of the best
+   are one run of at most :data:`LAG_TEST_SPAN` neighbouring candidates (a flat or
    two-basin profile does not tell the lag).
 5. *The local fit* (:meth:`_local_fit`): the quadratic model with the cubic terms, fitted to
    the buffer through the chosen lag by weighted least squares, the weights
@@ -38,10 +46,13 @@ memory keeps the bias (docs/paper_reproduction.md, "Tracking", untold lag).  Wit
    the prototype measured (the fit kept at the candidate's centre instead: tau 0.02 seed 1
    settles in 4.57 s instead of 2.67 s, ``benchmarks/lag_gate.py --core``).
 
-The choices and their measurements are those of ``benchmarks/lag_gate.py --design2``.  One
+The choices and their measurements are those of ``benchmarks/lag_gate.py --design3``
+(``--design2`` and the three checks above that traced its held-out limit cycles).  One
 run or a batch: the per-sample work (filters, buffer) is vectorised over the batch; the
 tests, rare, run row by row on the rows where one is due, in the code a single run runs.
-At most N = 2 (the polynomial has C(N + 6, 6) coefficients: 7 at N 1, 28 at N 2).
+At most N = 2 (the polynomial has C(N + 6, 6) coefficients: 7 at N 1, 28 at N 2, 84 at
+N 3): for N > 2 the test is inactive (:attr:`lag_test` False; the told lags are used), so
+that a scenario with ``lag_test: true`` runs on a plant of any dimension.
 """
 
 import itertools
@@ -95,27 +106,22 @@ class LagTest:
     """
 
     _LAG_PARAMS = ('cand_lags', 'cand_alpha', 'cand_lagged', 'told_lags')
-    _LAG_STATE = ('cand_state', 'lt_pos', 'lt_y', 'lt_head', 'lt_count', 'lt_still',
-                  'lt_origin', 'lt_own', 'lt_retold', 'lt_fresh')
+    _LAG_STATE = ('cand_state', 'lt_pos', 'lt_y', 'lt_cen', 'lt_head', 'lt_count',
+                  'lt_still', 'lt_origin', 'lt_own', 'lt_retold', 'lt_fresh')
     _LAG_INT = ('lt_head', 'lt_count', 'lt_still', 'lt_own')
     _LAG_BOOL = ('cand_lagged', 'lt_retold', 'lt_fresh')
 
     def _lag_setup(self, lag_test, candidates, memory):
         """Set the lag test's parameters (the told lags ``lags`` are set)."""
-        self.lag_test = bool(lag_test)
+        self.lag_test = bool(lag_test) and self.n <= MAX_LAG_TEST_DIMENSION
         if not self.lag_test:
             return
-        if self.n > MAX_LAG_TEST_DIMENSION:
-            raise ParameterRangeError(
-                f'lag_test: true is not allowed with N = {self.n}: must be false for N > '
-                f'{MAX_LAG_TEST_DIMENSION} (its polynomial of degree {LAG_TEST_DEGREE} has '
-                f'too many coefficients)')
         grid = np.atleast_1d(np.asarray(candidates, dtype=float))
-        if grid.size < 1 or not np.all(np.isfinite(grid)) or np.any(grid < 0) \
+        if grid.size < 3 or not np.all(np.isfinite(grid)) or np.any(grid < 0) \
                 or np.any(np.diff(grid) <= 0):
             raise ParameterRangeError(
-                f'lag_candidates: {grid.tolist()} is out of range: must be at least one '
-                'entry, every entry >= 0, strictly increasing')
+                f'lag_candidates: {grid.tolist()} is out of range: must be at least three '
+                'entries (the two ends are guards), every entry >= 0, strictly increasing')
         T = self.sample_time
         self.lt_grid = grid.size                                    # L (the span's grid)
         self.told_lags = self.lags.copy()
@@ -150,6 +156,7 @@ class LagTest:
         self.cand_state = np.zeros((2, C, n))   # the candidates' lagged theta, lagged dither
         self.lt_pos = np.zeros((K, C, n))       # ring buffer: each sample's lagged positions
         self.lt_y = np.zeros(K)                 # ... and its y
+        self.lt_cen = np.full((K, n), np.nan)   # ... and the publishing model's centre
         self.lt_head, self.lt_count, self.lt_still = 0, 0, 0
         self.lt_origin = np.full(n, np.nan)
         self.lt_own = -1                        # the model's own lag (-1: the selected told)
@@ -227,15 +234,23 @@ class LagTest:
         A test is due where theta_hat has rested :data:`LAG_TEST_REST` s (``moved``, the
         publishing model's move of this sample, below the rest motion), every
         :data:`LAG_TEST_PERIOD` s from then on, at >= :data:`LAG_TEST_TRAVEL` dither
-        amplitudes from the origin.
+        amplitudes from the origin, counted at most as far as the buffer's centres lie from
+        the current one (the travel the buffer holds).
         """
         c = self._pick(self.centre)
         start = ~np.isfinite(self.lt_origin[..., 0])
         still = np.where(self._pick(moved) <= self.rest_motion, self.lt_still + 1, 0)
         self.lt_still = np.where(start, self.lt_still, still)
         self.lt_origin = np.where(start[..., None], c, self.lt_origin)
+        here = (self.lt_head - 1) % self.lt_memory             # this sample's slot
+        if np.ndim(here) == 0:
+            self.lt_cen[here] = c
+        else:
+            self.lt_cen[np.arange(np.size(here)), here] = c
+        a = self._a[..., None, :]
+        held = np.nanmax(np.sum(((self.lt_cen - c[..., None, :]) / a) ** 2, axis=-1), axis=-1)
         d = (c - self.lt_origin) / self._a
-        travel = np.sqrt(np.sum(d * d, axis=-1))
+        travel = np.sqrt(np.minimum(np.sum(d * d, axis=-1), held))
         since = self.lt_still - self.lt_rest
         due = (since >= 0) & (since % self.lt_period == 0) & (travel >= LAG_TEST_TRAVEL)
         return due, self.lt_still >= self.lt_rest + self.lt_window
@@ -292,15 +307,17 @@ class LagTest:
             coef = np.linalg.lstsq(V, yc, rcond=None)[0]
             scores[j] = np.mean((yc - V @ coef) ** 2)
         best = int(np.argmin(scores))
-        dof = max(len(y) - LAG_TEST_DEGREE - 1, 1)
+        dof = max(len(y) - len(self.lt_powers), 1)            # n - q
         floor = max(scores[best], RESOLUTION * np.mean(yc * yc))
         if (scores[own] - scores[best]) * len(y) / (floor * len(y) / dof) <= LAG_TEST_Z ** 2:
             best = own
         return best, scores, dof
 
     def _lag_span(self, scores, dof, chosen, own):
-        """Return chosen if the grid's near-best lags are one narrow run, else own."""
+        """Return chosen if the grid's best is inner and its near-best lags one narrow run."""
         s = scores[:self.lt_grid]
+        if np.argmin(s) in (0, s.size - 1):             # a minimum at the grid's end: not
+            return own                                  # located, the lag is not told
         inside = np.flatnonzero(s <= s.min() * (1.0 + LAG_TEST_Z ** 2 / dof))
         run = inside[-1] - inside[0] + 1
         if run != inside.size or LAG_TEST_SPAN < run:                 # two basins, too wide
