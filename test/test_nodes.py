@@ -234,8 +234,10 @@ def test_start_gate_holds_the_first_step_until_the_gated_readers_match(nodes, pr
     sections = quadratic_scenario(duration=0.5, plant={'start_gate': ['plant_state:1']})
     path = write_scenario(tmp_path / 'gated.yaml', sections)
     start_loop(nodes, probe, path)
+    # (the loop's own readers, y's estimator, may match after theta_0 is held: wait for them)
     held = probe.wait_diag('plant', lambda d: 'inputs held' in d.get('start_gate', '') and
-                           not d['start_gate'].endswith('(0 inputs held)'), 'theta_0 held')
+                           not d['start_gate'].endswith('(0 inputs held)') and
+                           '/y ' not in d['start_gate'], 'theta_0 held, y matched')
     assert held['start_gate'] == 'waiting: /plant_state 0/1 (1 inputs held)', held
     assert held['step'] == 'None' and 'steps' not in held, held     # nothing emitted
     state = probe.listen('plant_state')
