@@ -85,7 +85,7 @@ from .errors import DimensionError, ParameterRangeError
 from .filters import check_nonnegative, check_positive
 from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls_quadratic import HESSIANS, quadratic_layout
-from .rls_tracking_lag import LAG_GRID, LagTest
+from .rls_tracking_lag import advance_lag_filters, LAG_GRID, LagTest
 from .rls_tracking_level import LevelTrend
 from .rls_tracking_model import LocalQuadraticModel
 from .rls_tracking_noise import chi2_quantile, NoiseEstimate
@@ -386,13 +386,8 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self._lag_advance(theta, s, y)
         if self.first:
             self.lag_state[..., 0, :, :] = (theta - s)[..., None, :]  # lag filters at rest
-        lagged, alpha = self._lagged_m, self._alpha_m
-        lx, ls = self.lag_state[..., 0, :, :], self.lag_state[..., 1, :, :]
-        th, s_m = theta[..., None, :], s[..., None, :]
-        xnow = np.where(lagged, lx, th)                               # lag[theta]_k
-        snow = np.where(lagged, ls, s_m)                              # lag[S]_k
-        lx += alpha * (th - lx)                                       # (views of lag_state)
-        ls += alpha * (s_m - ls)
+        xnow, snow = advance_lag_filters(self.lag_state, self._lagged_m, self._alpha_m,
+                                         theta, s)                    # lag[theta]_k, lag[S]_k
         centre = xnow - snow                                          # lag[theta_hat]_k
         a_m = a[..., None, :]
         moved = np.zeros(self.score.shape)

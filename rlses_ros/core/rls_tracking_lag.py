@@ -62,7 +62,7 @@ import numpy as np
 from .errors import ParameterRangeError
 from .filters import check_positive
 
-__all__ = ['LagTest', 'LAG_GRID', 'MAX_LAG_TEST_DIMENSION']
+__all__ = ['LagTest', 'LAG_GRID', 'MAX_LAG_TEST_DIMENSION', 'advance_lag_filters']
 
 #: default candidates: 0 and a geometric grid (ratio 1.25: neighbours' phase lags at the
 #: dither differ less than the noise tells apart) from 0.01 to 1.7 s
@@ -88,6 +88,30 @@ LAG_TEST_SPAN = 7
 LOCAL_WIDTH = 1.5
 #: scores below this share of y's variance are the fit's resolution (noise-free data)
 RESOLUTION = 1e-20
+
+
+def advance_lag_filters(state, lagged, alpha, theta, s):
+    """
+    Return (lag[theta]_k, lag[S]_k) (.., F, N) of F filter pairs, then advance them by theta_k.
+
+    ``state`` (.., 2, F, N): each pair's lagged theta and lagged dither before theta_k acts,
+    advanced in place; ``lagged``, ``alpha`` (.., F, 1): a pair not lagged passes theta_k and
+    S_k.  The lag models' filters (``lag_state``) and the lag test's candidates run on it.
+    """
+    lx, ls = state[..., 0, :, :], state[..., 1, :, :]
+    th, s_f = theta[..., None, :], s[..., None, :]
+    xnow, snow = np.where(lagged, lx, th), np.where(lagged, ls, s_f)
+    lx += alpha * (th - lx)                                           # (views of state)
+    ls += alpha * (s_f - ls)
+    return xnow, snow
+
+
+def _ring_put(ring, slot, value):
+    """Write value into ring (.., K, ...) at slot (..) int: one slot per run of a batch."""
+    if np.ndim(slot) == 0:
+        ring[slot] = value
+    else:
+        ring[np.arange(np.size(slot)), slot] = value
 
 
 def _powers(n, degree):
@@ -211,19 +235,12 @@ class LagTest:
             fresh = np.asarray(self.lt_fresh)[..., None, None, None]
             self.cand_state = np.where(fresh, init, self.cand_state)
             self.lt_fresh = np.zeros_like(self.lt_fresh) if np.ndim(self.lt_fresh) else False
-        lagged, alpha = self.cand_lagged[..., :, None], self.cand_alpha[..., :, None]
-        lx, ls = self.cand_state[..., 0, :, :], self.cand_state[..., 1, :, :]
-        th, s_c = theta[..., None, :], s[..., None, :]
-        xnow = np.where(lagged, lx, th)                               # lag[theta]_k
-        self.lt_centre = xnow - np.where(lagged, ls, s_c)             # lag[theta_hat]_k
-        lx += alpha * (th - lx)                                       # (views of cand_state)
-        ls += alpha * (s_c - ls)
+        xnow, snow = advance_lag_filters(self.cand_state, self.cand_lagged[..., :, None],
+                                         self.cand_alpha[..., :, None], theta, s)
+        self.lt_centre = xnow - snow                                  # lag[theta_hat]_k
         head = self.lt_head
-        if np.ndim(head) == 0:
-            self.lt_pos[head], self.lt_y[head] = xnow, y
-        else:
-            rows = np.arange(np.size(head))
-            self.lt_pos[rows, head], self.lt_y[rows, head] = xnow, y
+        _ring_put(self.lt_pos, head, xnow)
+        _ring_put(self.lt_y, head, y)
         self.lt_head = (head + 1) % self.lt_memory
         self.lt_count = np.minimum(self.lt_count + 1, self.lt_memory)
 
@@ -242,17 +259,15 @@ class LagTest:
         still = np.where(self._pick(moved) <= self.rest_motion, self.lt_still + 1, 0)
         self.lt_still = np.where(start, self.lt_still, still)
         self.lt_origin = np.where(start[..., None], c, self.lt_origin)
-        here = (self.lt_head - 1) % self.lt_memory             # this sample's slot
-        if np.ndim(here) == 0:
-            self.lt_cen[here] = c
-        else:
-            self.lt_cen[np.arange(np.size(here)), here] = c
-        a = self._a[..., None, :]
-        held = np.nanmax(np.sum(((self.lt_cen - c[..., None, :]) / a) ** 2, axis=-1), axis=-1)
-        d = (c - self.lt_origin) / self._a
-        travel = np.sqrt(np.minimum(np.sum(d * d, axis=-1), held))
+        _ring_put(self.lt_cen, (self.lt_head - 1) % self.lt_memory, c)   # this sample's slot
         since = self.lt_still - self.lt_rest
-        due = (since >= 0) & (since % self.lt_period == 0) & (travel >= LAG_TEST_TRAVEL)
+        due = (since >= 0) & (since % self.lt_period == 0)
+        if np.any(due):                                # the travel only where a test may be
+            a = self._a[..., None, :]
+            held = np.nanmax(np.sum(((self.lt_cen - c[..., None, :]) / a) ** 2, axis=-1),
+                             axis=-1)
+            d = (c - self.lt_origin) / self._a
+            due = due & (np.sqrt(np.minimum(np.sum(d * d, axis=-1), held)) >= LAG_TEST_TRAVEL)
         return due, self.lt_still >= self.lt_rest + self.lt_window
 
     # -- the tests (row by row where one is due) --------------------------------------------
