@@ -357,9 +357,13 @@ class RecorderNode(Node):
                         for name, value in zip(fetch.names, response.values)}
         fetch.state = 'done'
 
+    def _fetches_ended(self) -> bool:
+        """Return whether every parameter fetch has ended (done or failed)."""
+        return all(f.state in ('done', 'failed') for f in self.fetches)
+
     def _fetch_status(self) -> str:
         """Return 'fetched' (every fetch ended), 'given up' (param_timeout) or 'pending'."""
-        if all(f.state in ('done', 'failed') for f in self.fetches):
+        if self._fetches_ended():
             return 'fetched'
         return 'given up' if time.monotonic() >= self.deadline else 'pending'
 
@@ -384,7 +388,7 @@ class RecorderNode(Node):
         for fetch in self.fetches:
             self._advance_fetch(fetch)
         self._resolve_from_graph()
-        fetched = all(f.state in ('done', 'failed') for f in self.fetches)
+        fetched = self._fetches_ended()
         info_ready = self.plant_info is not None or not any(
             key.endswith('plant_info') for key in self.topics)
         if self.writer.metadata_written is None and (
