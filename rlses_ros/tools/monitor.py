@@ -150,6 +150,11 @@ class RunMonitor:
                     self.final_stamp = ns
         return keep
 
+    def diagnostic(self, node, key):
+        """Return the latest /diagnostics value ``key`` of ``node`` (None if not seen)."""
+        with self.lock:
+            return self.diagnostics.get(node, {}).get(key)
+
     def system_topic(self, topic):
         """Return the name of an absolute topic (/clock, /diagnostics) in the run."""
         return topic if self.namespace == '/' else self.namespace + topic

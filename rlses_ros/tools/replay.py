@@ -235,9 +235,8 @@ def _replay_estimator(args: argparse.Namespace, group: NodeGroup, steps: int,
             else:
                 rate = gradients / max(time.monotonic() - started, 1e-9)
                 line.show(f'step {gradients}/{steps} have a gradient  ({rate:.0f} steps/s)')
-            with monitor.lock:                          # (the estimator's parameters:
-                fetched = monitor.diagnostics.get('recorder', {}).get(   # fetched before
-                    'parameters') in ('fetched', 'given up')             # it is stopped)
+            fetched = monitor.diagnostic('recorder', 'parameters') in (   # (the estimator's
+                'fetched', 'given up')                   # parameters: before it is stopped)
             if (gradients >= steps and fetched) or recorder.poll() is not None \
                     or _failures(group):
                 break

@@ -231,7 +231,7 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
                     last_print = now
                     line.show(_progress(monitor, total, dt, now - t_start, procs))
                 if final_seen is None and (monitor.final_stamp is not None or (
-                        realtime and _diag(monitor, step_node, 'finished') == 'true')):
+                        realtime and monitor.diagnostic(step_node, 'finished') == 'true')):
                     final_seen = now                   # (real time, volatile: may be missed)
                 with monitor.lock:      # (the steps' topics: /diagnostics always grows)
                     counts = {t: n for t, n in monitor.recorded.items() if t in _STEP_TOPICS}
@@ -268,12 +268,6 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
                       'foreign': monitor.foreign_report()})
 
 
-def _diag(monitor, node, key):
-    """Return the latest /diagnostics value ``key`` of ``node`` (None if not seen)."""
-    with monitor.lock:
-        return monitor.diagnostics.get(node, {}).get(key)
-
-
 def _complete(monitor, realtime, recorded, since, own=False, stale=None):
     """
     Return True once a run whose plant reported its last step ``since`` s ago is complete.
@@ -290,8 +284,8 @@ def _complete(monitor, realtime, recorded, since, own=False, stale=None):
     """
     steps = len(monitor.state)
     if realtime:
-        if 'theta_hat' not in monitor.finals and _diag(
-                monitor, 'controller', 'finished') != 'true' and since < _GRACE:
+        if 'theta_hat' not in monitor.finals and monitor.diagnostic(
+                'controller', 'finished') != 'true' and since < _GRACE:
             return False
         wanted = {'y': steps, 'plant_state': steps, 'theta_hat': len(monitor.theta_hat)}
         if own:
