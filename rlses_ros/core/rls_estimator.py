@@ -97,6 +97,11 @@ PARAMS = [
               max_items=64),
     ParamSpec('lag_test_memory', 4.0, "model 'tracking': the lag test's buffer (s): the "
               'last approach and its rest', low=0.0, low_open=True, high=30.0),
+    ParamSpec('rest_refit', False, "model 'tracking': once theta_hat rests after an approach "
+              '(>= 2 dither amplitudes), restart every model from a fit of the last 4 s '
+              'weighted by the distance of each sample from the current centre (quadratic with '
+              'cubic terms, kernel width 1.5 dither amplitudes): the gradient and curvature of '
+              'the landing local in position, not those of the path', 'bool'),
 ]
 
 
@@ -129,7 +134,8 @@ def build(p):
             identify_periods=p['identify_periods'], input_lags=p['input_lags'],
             lag_selection_memory=p['lag_selection_memory'], noise_memory=p['noise_memory'],
             jump_restart=p['jump_restart'], lag_test=p['lag_test'],
-            lag_candidates=p['lag_candidates'], lag_test_memory=p['lag_test_memory'])
+            lag_candidates=p['lag_candidates'], lag_test_memory=p['lag_test_memory'],
+            rest_refit=p['rest_refit'])
     return QuadraticRLSEstimator(
         n, T, forgetting=p['forgetting'], initial_covariance=p['initial_covariance'],
         covariance_max=p['covariance_max'] or None,

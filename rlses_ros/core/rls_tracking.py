@@ -85,10 +85,12 @@ from .errors import DimensionError, ParameterRangeError
 from .filters import check_nonnegative, check_positive
 from .limits import MAX_FULL_QUADRATIC_DIMENSION
 from .rls_quadratic import HESSIANS, quadratic_layout
+from .rls_tracking_change import _int, ChangeTest
 from .rls_tracking_lag import advance_lag_filters, LAG_GRID, LagTest
 from .rls_tracking_level import LevelTrend
 from .rls_tracking_model import LocalQuadraticModel
 from .rls_tracking_noise import chi2_quantile, NoiseEstimate
+from .rls_tracking_rest import RestRefit
 from .rls_tracking_step import StepRule
 from .stacking import matvec, stack_like, vecdot
 
@@ -108,7 +110,8 @@ NOISE_LAG = 0.01
 START_SAMPLES, START_TIME = 2, 0.01
 
 
-class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticModel, LagTest):
+class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticModel, LagTest,
+                           ChangeTest, RestRefit):
     """
     Local quadratic RLS models with a level of their own, change detection and lag models.
 
@@ -148,6 +151,9 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
     lag_test, lag_candidates, lag_test_memory : bool, list, float
         The lag test (:mod:`~rlses_ros.core.rls_tracking_lag`), its candidate lags (s) and
         its buffer (s).
+    rest_refit : bool
+        After each approach, restart the models from a fit local in position
+        (:mod:`~rlses_ros.core.rls_tracking_rest`).
 
     Stacked (:meth:`stack`, :mod:`rlses_ros.core.stacking`), every array below and every
     parameter gains a leading batch axis, and ``selected``, ``restarts``, ``level_jumps``
@@ -160,8 +166,8 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         Coefficients and covariances: [long, short] twin x lag model.
     selected : int
         The lag model that publishes.
-    restarts : int
-        Changes detected.
+    restarts, refits : int
+        Changes detected; refits at rest.
 
     """
 
@@ -177,7 +183,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
                  change_threshold=5.0, step_significance=0.0, start_significance=3.5,
                  identify_periods=0, input_lags=(0.0,), lag_selection_memory=2.0,
                  noise_memory=5.0, jump_restart=False, lag_test=False,
-                 lag_candidates=LAG_GRID, lag_test_memory=4.0):
+                 lag_candidates=LAG_GRID, lag_test_memory=4.0, rest_refit=False):
         self.n = n = int(dimension)
         if self.n < 1:
             raise DimensionError('theta0: is empty: must have at least 1 entry')
@@ -236,6 +242,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self.jump_hold = 0.5 / T          # samples after a level jump before the next one
         self.noise_lag = max(1, int(round(NOISE_LAG / T)))   # m: e_k - e_{k-m}
         self._lag_setup(lag_test, lag_candidates, lag_test_memory)
+        self._rest_setup(rest_refit)
         self._derive()
         self.reset()
 
@@ -289,6 +296,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self._a = np.ones(n)
         self.first = True
         self._lag_reset()
+        self._rest_reset()
 
     _STATE = ('x', 'P', 'lag_state', 'centre', 'count', 'noise_sums', 'e_prev', 'score',
               'half_periods', 'last_sign', 'since_jump', 'step', 'phi', 'prior_share', 'early',
@@ -298,7 +306,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         """Return every evolving array (copies), for a parameter change."""
         out = {k: getattr(self, k).copy() for k in self._STATE}
         out.update(selected=self.selected, restarts=self.restarts, first=self.first)
-        return dict(out, **self._lag_state())
+        return dict(out, **self._lag_state(), **self._rest_state())
 
     def set_state(self, state, covariance=True):
         """Continue from :meth:`state` of an estimator with the same layout."""
@@ -310,22 +318,24 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self.selected, self.restarts = state['selected'], state['restarts']
         self.first = state['first']
         self._lag_set_state(state)
+        self._rest_set_state(state)
         if not covariance:
             self.P = P
 
     def batch_key(self):
         """Return the layout of this estimator (estimators of equal layout stack)."""
         return ('TrackingRLSEstimator', self.n, self.sample_time, self.hessian, self.m,
-                self.first) + self._lag_key()
+                self.first) + self._lag_key() + self._rest_key()
 
     @classmethod
     def stack(cls, estimators):
         """Return one estimator of B runs (equal :meth:`batch_key`): every row its own."""
-        lag = estimators[0]._lag_arrays()
+        lag = estimators[0]._lag_arrays() + estimators[0]._rest_arrays()
         out = stack_like(estimators, arrays=cls._PARAMS + cls._STATE + ('_a',) + lag,
                          shared=('n', 'sample_time', 'hessian', 'm', 'first'))
         out.lagged = out.lagged.astype(bool)
         out._lag_stacked()
+        out._rest_stacked()
         for name in ('selected', 'restarts', 'level_jumps'):
             out.__dict__[name] = np.array([getattr(e, name) for e in estimators], dtype=int)
         out._derive()
@@ -442,54 +452,10 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self._detect(y_bm, sig2, moved, jump & self._jump_restart_m)
         self.selected = _int(np.argmin(self.score, axis=-1))
         self._lag_test(y_bm, moved)
+        self._rest_refit(y, y_bm, moved)
         self.step = self._step(sig2, 1e-12 * floor, y) * a             # theta units
         return self.step.copy()
-
-    def _detect(self, y_bm, sig2, moved, jumped):
-        """
-        Wald test of the twins' gradients while theta_hat rests; restart on a change.
-
-        ``jumped`` (.., M): level jumps taken for a change of the whole map (``jump_restart``).
-        """
-        n = self.n
-        test = np.isfinite(sig2) & (moved <= self.rest_motion) & (self.count > self.min_count)
-        if not test.any():
-            self._restart(y_bm, jumped)
-            return
-        delta = self.x[..., 1, :, 1:1 + n] - self.x[..., 0, :, 1:1 + n]
-        C = (sig2 * self._w_m)[..., None, None] * self.P[..., 1, :, 1:1 + n, 1:1 + n]
-        C = np.where(test[..., None, None], C, np.eye(n))             # (models not tested)
-        try:
-            solved = np.linalg.solve(C, delta[..., None])[..., 0]
-        except np.linalg.LinAlgError:                                 # one by one: a singular
-            solved = np.zeros(delta.shape)                            # C is not tested
-            for i in zip(*np.nonzero(test)):
-                try:
-                    solved[i] = np.linalg.solve(C[i], delta[i][:, None])[:, 0]
-                except np.linalg.LinAlgError:
-                    test[i] = False
-        self._restart(y_bm, test & (vecdot(delta, solved) > self._thr_m) | jumped)
-
-    def _restart(self, y_bm, change):
-        """Start the models where ``change`` (.., M) afresh at the current point."""
-        if change.any():
-            self.restarts = _int(self.restarts + np.sum(change, axis=-1))
-            fresh = np.zeros(self.x.shape)                            # a fresh start here:
-            fresh[..., 0] = y_bm                                      # level prior y_k
-            self.x = np.where(change[..., None, :, None], fresh, self.x)
-            self.P = np.where(change[..., None, :, None, None], self._P0_bm, self.P)
-            self.count = np.where(change, 0.0, self.count)
-            self.prior_share = np.where(change[..., None, :], 1.0, self.prior_share)
-            self.early = np.where(change[..., None, :], 0.0, self.early)
-            self.half_periods = np.where(change[..., None], 0.0, self.half_periods)
-            self.origin = np.where(change[..., None], np.nan, self.origin)   # the new start
-            self.vague = np.where(self._pick(change)[..., None], 0.0, self.vague)   # (StepRule)
 
     def __repr__(self):
         return (f'TrackingRLSEstimator(n={self.n}, lags={np.asarray(self.lags).tolist()}, '
                 f'selected={self.selected}, restarts={self.restarts})')
-
-
-def _int(value):
-    """Return a 0-d count or index as int (one run), an array unchanged (a batch)."""
-    return int(value) if np.ndim(value) == 0 else value
