@@ -21,6 +21,16 @@ lag test, :func:`kernel_fit`): its coefficients, its covariance in the RLS's uni
 level's rate at its prior.  So the landing's g and H are those of the map around the landing,
 from the path's samples near it and the rest's dither, whatever the path before.
 
+Only where the path shows a map that is not quadratic (:func:`cubic_evidence`): the cubic
+terms of one unweighted fit over the whole buffer must reduce its residual sum of squares by
+more than sigma^2 times the chi^2 quantile (as many degrees of freedom as cubic terms) of
+z = :data:`REFIT_Z`.  On a quadratic map the path-learnt model is exact and more precise than
+any local fit (a quadratic N = 3, 20 dither amplitudes from the start: the refit's fit has
+20 coefficients from 0.2 s of rest and a straight path, its curvature undetermined, and its
+first step kicked theta_hat 3 dither amplitudes), so it is kept.  A gate on the local misfit
+of the model or on a Wald test of its (g, H) against the fit does not separate the cases: the
+model's error is a bias that its covariance does not carry, and 0.2 s of rest do not show it.
+
 The start-up rule's bookkeeping follows the new covariance: it holds none of the prior's
 information (``prior_share`` 0), so the rule's vague fit is the fit itself.  Left at 1 (the
 share of a fresh start), the rule subtracted a curvature prior the fit never had, and the
@@ -35,6 +45,7 @@ approach, run row by row on the rows where one is due, in the code a single run 
 import numpy as np
 
 from .rls_tracking_lag import _ring_put, LOCAL_WIDTH
+from .rls_tracking_noise import chi2_quantile
 
 __all__ = ['RestRefit', 'kernel_fit', 'REFIT_MEMORY', 'REFIT_REST', 'REFIT_TRAVEL']
 
@@ -46,6 +57,10 @@ REFIT_REST = 0.2
 REFIT_TRAVEL = 2.0
 #: s between two checks of a due refit while theta_hat rests
 REFIT_PERIOD = 0.1
+#: z-score of the refit's gate: the models restart only where the cubic terms of a fit over
+#: the whole buffer reduce its residuals by more than sigma^2 x the chi^2 quantile of this z
+#: (the path shows a map that is not quadratic, so a curvature learnt on it is biased)
+REFIT_Z = 3.0
 
 
 def kernel_fit(model, cubic, pos, y, c, a, w):
@@ -68,6 +83,27 @@ def kernel_fit(model, cubic, pos, y, c, a, w):
     x[0] += level
     Pf = np.linalg.inv(A)[:p, :p] / w
     return x, 0.5 * (Pf + Pf.T)
+
+
+def cubic_evidence(model, cubic, pos, y, c, a):
+    """
+    Return the drop of one buffer fit's residual sum of squares that its cubic terms give.
+
+    One unweighted fit over the whole buffer (pos (K, N), y (K,), around c (N,), a (N,)):
+    on a quadratic map the drop is the noise's, sigma^2 chi^2 with as many degrees of
+    freedom as cubic terms.
+    """
+    d = (pos - c) / a
+    d = d / max(float(np.max(np.abs(d))), 1.0)                     # (conditioning)
+    i, j, k = cubic
+    quad = model.regressor(d)[:, :model.p - 1]                     # (the rate's column: 0)
+    full = np.concatenate([quad, d[:, i] * d[:, j] * d[:, k]], axis=1)
+    out = []
+    for phi in (quad, full):
+        coef = np.linalg.lstsq(phi, y, rcond=None)[0]
+        r = y - phi @ coef
+        out.append(float(r @ r))
+    return out[0] - out[1]
 
 
 def cubic_triples(n):
@@ -142,7 +178,7 @@ class RestRefit:
                 setattr(self, name, getattr(self, name).astype(np.int64))
 
     # -- per sample ----------------------------------------------------------------------------
-    def _rest_refit(self, y, y_bm, moved):
+    def _rest_refit(self, y, y_bm, moved, sig2):
         """Buffer sample k as the publishing model saw it; refit where a refit is due."""
         if not self.rest_refit:
             return
@@ -165,27 +201,38 @@ class RestRefit:
         held = np.nanmax(np.sum(((self.rf_cen - c[..., None, :]) / a) ** 2, axis=-1), axis=-1)
         d = (c - self.rf_origin) / self._a
         due = due & (np.sqrt(np.minimum(np.sum(d * d, axis=-1), held)) >= REFIT_TRAVEL)
+        due = due & np.isfinite(self._pick(sig2))
         if np.any(due):
-            self._rest_restart(y_bm, due, c)
+            self._rest_restart(y_bm, due, c, self._pick(sig2))
 
-    def _rest_restart(self, y_bm, due, c):
+    def _rest_restart(self, y_bm, due, c, sig2):
         """Restart every model of the due rows from the fit of their buffer at centre c."""
         single = np.ndim(due) == 0
-        self._restart(y_bm, due[..., None] & np.ones(self.m, dtype=bool), detected=False)
-        r = self._rate
+        fits = {}
         for i in ([None] if single else np.flatnonzero(due).tolist()):
             row = (lambda v: v) if single else (lambda v, i=i: v[i])
+            self._rest_set(i, 'rf_origin', row(c).copy())
             order = (row(self.rf_head) - row(self.rf_count)
                      + np.arange(row(self.rf_count))) % self.rf_memory   # oldest first
-            x, P = kernel_fit(self, self.rf_cubic, row(self.rf_pos)[order],
-                              row(self.rf_y)[order], row(c), row(self._a), row(self.w))
+            pos, y = row(self.rf_pos)[order], row(self.rf_y)[order]
+            evidence = cubic_evidence(self, self.rf_cubic, pos, y, row(c), row(self._a))
+            if evidence > row(sig2) * chi2_quantile(self.rf_cubic.shape[1], REFIT_Z):
+                fits[i] = kernel_fit(self, self.rf_cubic, pos, y, row(c), row(self._a),
+                                     row(self.w))
+            elif not single:
+                due[i] = False
+        if not fits:
+            return
+        self._restart(y_bm, due[..., None] & np.ones(self.m, dtype=bool), detected=False)
+        r = self._rate
+        for i, (x, P) in fits.items():
+            row = (lambda v: v) if i is None else (lambda v, i=i: v[i])
             x[r] = 0.0                                               # the rate at its prior
             P[r, :], P[:, r] = 0.0, 0.0
             P[r, r] = row(self.P0)[r, r]
             self._rest_set(i, 'x', np.broadcast_to(x, (2, self.m, self.p)).copy())
             self._rest_set(i, 'P', np.broadcast_to(P, (2, self.m, self.p, self.p)).copy())
             self._rest_set(i, 'prior_share', np.zeros((2, self.m)))   # the fit holds no P0
-            self._rest_set(i, 'rf_origin', row(c).copy())
         self.refits = self.refits + (1 if single else due.astype(np.int64))
 
     def _rest_set(self, i, name, value):
