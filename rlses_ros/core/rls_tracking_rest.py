@@ -216,9 +216,15 @@ class RestRefit:
                      + np.arange(row(self.rf_count))) % self.rf_memory   # oldest first
             pos, y = row(self.rf_pos)[order], row(self.rf_y)[order]
             evidence = cubic_evidence(self, self.rf_cubic, pos, y, row(c), row(self._a))
+            fit = None
             if evidence > row(sig2) * chi2_quantile(self.rf_cubic.shape[1], REFIT_Z):
-                fits[i] = kernel_fit(self, self.rf_cubic, pos, y, row(c), row(self._a),
-                                     row(self.w))
+                fit = kernel_fit(self, self.rf_cubic, pos, y, row(c), row(self._a),
+                                 row(self.w))
+                g, H = self.unpack(fit[0])
+                if not np.linalg.eigvalsh(H)[-1] < -np.sqrt(g @ g) / row(self.trust_radius):
+                    fit = None                     # no maximum within the trust radius
+            if fit is not None:
+                fits[i] = fit
             elif not single:
                 due[i] = False
         if not fits:
