@@ -82,7 +82,8 @@ def test_off_by_default_and_off_leaves_no_state():
     assert est.refits == 0 and not any(k.startswith('rf_') for k in est.state())
 
 
-@pytest.mark.parametrize('theta0, seeds, bound', [(0.088, (2, 3), 1.0), (-0.068, (2, 3), 1.6)])
+@pytest.mark.parametrize('theta0, seeds, bound', [(0.0884, (2, 10), 1.0),
+                                                   (-0.0684, (3, 5), 1.6)])
 def test_other_starts_on_the_paper_scalar_map_refit_and_settle(theta0, seeds, bound):
     """Half and 1.5 x the study's distance (start_distance.py s 0.5, 1.5): seeded runs."""
     for seed in seeds:
@@ -104,7 +105,7 @@ def test_a_quadratic_map_is_not_refit_and_the_run_is_unchanged():
 
 def test_the_state_round_trips_mid_run_and_the_run_continues_identically():
     """A copy made from state() after the refit continues bit for bit."""
-    sc = load_scenario(SCALAR).with_overrides([('/**', 'theta0', [-0.068]),
+    sc = load_scenario(SCALAR).with_overrides([('/**', 'theta0', [-0.0684]),
                                                ('estimator', 'rest_refit', True)])
     _, params = build_run(sc, 2, 4.0)
     plant = build('static_map_plant', params['plant'])
@@ -139,7 +140,7 @@ def test_a_stacked_batch_with_refits_equals_its_single_runs():
     vec = load_scenario(VECTOR).with_overrides([('estimator', 'rest_refit', True),
                                                 ('/**', 'theta0', [0.3, 0.5])])
     items = [(sc.with_overrides([('/**', 'theta0', [th])]), seed, 3.0)
-             for th, seed in ((-0.068, 2), (0.088, 3), (0.01, 1), (-0.068, 4))]
+             for th, seed in ((-0.0684, 2), (0.0884, 3), (0.01, 1), (-0.0684, 4))]
     items += [(vec, 1, 3.0), (vec, 2, 3.0)]
     batch = simulate_batch(items, strict=True)
     for item, b in zip(items, batch):
