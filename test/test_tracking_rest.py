@@ -82,8 +82,8 @@ def test_off_by_default_and_off_leaves_no_state():
     assert est.refits == 0 and not any(k.startswith('rf_') for k in est.state())
 
 
-@pytest.mark.parametrize('theta0, seeds, bound', [(0.0884, (2, 10), 1.0),
-                                                   (-0.0684, (3, 5), 1.6)])
+@pytest.mark.parametrize('theta0, seeds, bound',
+                         [(0.0884, (2, 10), 1.0), (-0.0684, (3, 5), 1.6)])
 def test_other_starts_on_the_paper_scalar_map_refit_and_settle(theta0, seeds, bound):
     """Half and 1.5 x the study's distance (start_distance.py s 0.5, 1.5): seeded runs."""
     for seed in seeds:
