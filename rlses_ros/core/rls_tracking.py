@@ -46,6 +46,9 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    exponentially weighted squared prediction error (memory ``lag_selection_memory``)
    publishes.  One lag, the designer's, is the shipped setting (the prediction error does
    not single out the plant's lag at a slow dither: measured in the docs).
+6. Opt-in (``rest_refit``, off: measured in the docs, stop 25): after each approach on a map
+   the path shows not to be quadratic, a restart from a fit local in position
+   (:mod:`~rlses_ros.core.rls_tracking_rest`).
 
 The noise level is a difference-based estimate over a fixed time
 (:mod:`~rlses_ros.core.rls_tracking_noise`).
