@@ -9,7 +9,8 @@ then killed; the run's logs (``$ROS_LOG_DIR/rlses_run_*``) hold the watchdog's s
 Not a test: it looks for a rare hang (one recorder in stop 19's CI; 0 in 380 runs here
 since).  Run it in its own network namespace:
 
-    ROS_LOG_DIR=/tmp/roslog_kill /work/wt/isolated .venv/bin/python benchmarks/kill_stress.py 100
+    ROS_LOG_DIR=/tmp/roslog_kill benchmarks/isolated.sh \
+        .venv/bin/python benchmarks/kill_stress.py 100
 """
 
 import os

@@ -302,3 +302,35 @@ def test_monitor_close_is_bounded_when_a_callback_never_returns(probe):
         release.set()
     probe.thread.join(TIMEOUT)
     assert not probe.thread.is_alive()
+
+
+class _Seen:
+    """What ``rlses run``'s monitor has seen of a finished lockstep run of ``steps`` steps."""
+
+    def __init__(self, steps, parameters):
+        self.state, self.live, self.finals = [0] * steps, {}, set()
+        from rlses_ros.tools.run import _STEP_TOPICS
+        self.recorded = dict.fromkeys(_STEP_TOPICS, steps)
+        self.parameters = parameters
+
+    def diagnostic(self, node, key):
+        return self.parameters if (node, key) == ('recorder', 'parameters') else None
+
+
+@pytest.mark.parametrize('status, since, complete', [
+    ('pending', 0.0, False),         # every step recorded, the nodes' parameters not yet
+    ('pending', 19.9, False),
+    ('pending', 20.1, True),         # fetch_wait over: the run stops, the record keeps what it has
+    ('fetched', 0.0, True),
+    ('given up', 0.0, True),
+    (None, 0.0, False),              # no report from the recorder yet
+])
+def test_a_run_waits_for_the_recorders_parameter_fetch_before_stopping_the_nodes(
+        status, since, complete):
+    from rlses_ros.tools.run import _complete, _STEP_TOPICS
+    seen = _Seen(5, status)
+    recorded = set(_STEP_TOPICS)
+    assert _complete(seen, False, recorded, since, stale=0.0, fetch_wait=20.0) is complete
+    assert _complete(seen, False, recorded, since, stale=0.0) is True      # no recorder wait
+    seen.recorded['y'] = 4                                                 # a step missing
+    assert _complete(seen, False, recorded, since, stale=0.0, fetch_wait=20.0) is False

@@ -5,8 +5,9 @@ The orchestrator starts the plant, the estimator, the controller and (by default
 recorder, each with the scenario as ``--params-file`` plus a file of overrides, watches the
 run through ``plant_state`` / ``theta_hat`` / ``/diagnostics`` (printing a progress line),
 stops every node when the plant reports the last step and the recorder has written every
-step, and prints a metrics summary.  Lockstep mode (default) steps on simulation time as
-fast as the machine allows; ``--realtime`` runs wall-clock timers at the configured rates.
+step (and fetched the nodes' parameters), and prints a metrics summary.  Lockstep mode
+(default) steps on simulation time as fast as the machine allows; ``--realtime`` runs
+wall-clock timers at the configured rates.
 A scenario with ``rlses_run: plant: none`` runs against your own system instead of a plant
 (:mod:`rlses_ros.tools.own_system`): always in real time, in your ROS domain (default 0, not
 a random one) with your discovery range, until ``y_from_topic.duration`` or Ctrl-C.
@@ -58,12 +59,8 @@ class RunResult:
     """What a run produced: the record path, per-step arrays seen live, exit codes."""
 
     def __init__(self, record, arrays, exit_codes, steps, wall_time, info):
-        self.record = record
-        self.arrays = arrays
-        self.exit_codes = exit_codes
-        self.steps = steps
-        self.wall_time = wall_time
-        self.info = info
+        self.record, self.arrays, self.exit_codes = record, arrays, exit_codes
+        self.steps, self.wall_time, self.info = steps, wall_time, info
 
 
 def _default_output(scenario):
@@ -169,13 +166,14 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
         if progress:
             sys.stderr.write(f'rlses run: domain {domain}, namespace {namespace}, '
                              f'logs {folders.logs}\n')
-        recorded = set()                      # topics the recorder records (relative)
+        recorded, fetch_wait = set(), 0.0     # topics the recorder records (relative)
         if record:
-            recorded = {t.lstrip('/') for t in executable('mcap_recorder').resolve(
-                scenario.params('recorder'), 'recorder')['topics']}
+            given = executable('mcap_recorder').resolve(scenario.params('recorder'), 'recorder')
+            recorded = {t.lstrip('/') for t in given['topics']}
+            fetch_wait = given['param_timeout'] + _GRACE
         result = _run(cmds, params, mode, env, folders.logs, [lock.fd for lock in locks],
                       watch, namespace, progress, timeout, recorded,
-                      (foxglove, foxglove_host), own, prefixes or {})
+                      (foxglove, foxglove_host), own, prefixes or {}, fetch_wait)
     finally:
         for lock in reversed(locks):
             lock.release()
@@ -187,7 +185,7 @@ def run_scenario(scenario, output=None, seed=None, duration=None, realtime=False
 
 
 def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout, recorded,
-         foxglove, own=False, prefixes=None):
+         foxglove, own=False, prefixes=None, fetch_wait=0.0):
     """Start the nodes, follow the run until it is complete, stop every node."""
     realtime = mode == 'realtime'
     step_node = STEP_NODE if own else 'plant'
@@ -239,7 +237,7 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
                     recorder_counts, recorder_moved = counts, now
                 if final_seen is not None and _complete(
                         monitor, realtime, recorded, now - final_seen, own,
-                        now - max(final_seen, recorder_moved)):
+                        now - max(final_seen, recorder_moved), fetch_wait):
                     break
                 if now - t_start > limit:
                     raise RunFailure(f'run did not finish within {limit:.0f} s '
@@ -248,7 +246,7 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
             group.stop(nodes)                                 # the recorder finishes last
             codes = group.stop([procs['recorder']] if 'recorder' in procs else [])
     finally:
-        monitor.close()
+        closed = monitor.close()
         if bridge is not None:
             bridge.close()
         for s, h in old_handlers.items():
@@ -260,15 +258,17 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
                 os.environ[k] = v
     if progress:
         line.show(_progress(monitor, total, dt, time.monotonic() - t_start, {}), final=True)
+    if not closed:            # the record is complete; only the in-process monitor is stuck
+        print(f'rlses run: warning: {one_line(monitor.errors[-1])}', file=sys.stderr)
     wall = time.monotonic() - t_start
     arrays = _live_arrays(monitor, realtime)
     return RunResult(None, arrays, codes, len(monitor.state), wall,
                      {'interrupted': interrupted[0] if interrupted else None,
                       'diagnostics': dict(monitor.diagnostics),
-                      'foreign': monitor.foreign_report()})
+                      'foreign': monitor.foreign_report(), 'monitor_closed': closed})
 
 
-def _complete(monitor, realtime, recorded, since, own=False, stale=None):
+def _complete(monitor, realtime, recorded, since, own=False, stale=None, fetch_wait=0.0):
     """
     Return True once a run whose plant reported its last step ``since`` s ago is complete.
 
@@ -280,7 +280,8 @@ def _complete(monitor, realtime, recorded, since, own=False, stale=None):
     late DDS match is given :data:`_GRACE` s.  The recorder may lag behind the loop (a
     flood it reads and drops, a loaded machine): the run waits as long as its counts grow
     (``stale``: s since they last changed) and fails (:class:`RunFailure`, exit 1, the
-    record holds what it got) once they stood still for twice :data:`_GRACE` s.
+    record holds what it got) once they stood still for twice :data:`_GRACE` s; and, at most
+    ``fetch_wait`` s, until its fetch of the nodes' parameters has ended (key ``parameters``).
     """
     steps = len(monitor.state)
     if realtime:
@@ -300,6 +301,9 @@ def _complete(monitor, realtime, recorded, since, own=False, stale=None):
                           if t in recorded and monitor.recorded.get(t, 0) < n)
         raise RunFailure(f'the record is incomplete: the recorder stood still for '
                          f'{2 * _GRACE:.0f} s with {short} (it keeps what it got)')
+    if done and since < fetch_wait and monitor.diagnostic('recorder', 'parameters') not in (
+            'fetched', 'given up'):
+        return False
     return done
 
 
