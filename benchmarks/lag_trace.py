@@ -18,6 +18,9 @@ not told, and records through ``simulate(..., before_update=hook)`` (the hook on
 - ``retell``: each restart-and-retell (time, lag);
 - ``band``: the first entry into the +-2 % band, and ``settle`` (the metric).
 
+``--no-predictor``: the step from the lagged centre after a retell too (the estimator's
+``_lag_predict`` replaced by the identity: the lag test as it was before the predictor).
+
 Cases: ``--case`` a tracking case's overrides (benchmarks/tracking_cases.py) or the paper
 map behind ``--taus``; ``--set`` adds overrides (another map, noise, theta0).
 """
@@ -42,7 +45,8 @@ SCENARIO = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
 class Tracer:
     """A before_update hook that wraps the estimator's lag-test methods to log events."""
 
-    def __init__(self):
+    def __init__(self, predictor=True):
+        self.predictor = predictor
         self.t = 0.0
         self.est = None
         self.events = []           # (t, kind, info)
@@ -65,8 +69,8 @@ class Tracer:
             g = int(np.argmin(scores[:est.lt_grid]))
             floor = max(scores.min(), 1e-300)
             z2 = (scores[own] - scores[g]) * dof / floor
-            tracer.events.append((tracer.t, 'test', (float(est.cand_lags[g]), float(z2),
-                                                      float(est.cand_lags[own]))))
+            info = (float(est.cand_lags[g]), float(z2), float(est.cand_lags[own]))
+            tracer.events.append((tracer.t, 'test', info))
             return best, scores, dof
 
         def _retell(y_bm, act, fits):
@@ -74,11 +78,13 @@ class Tracer:
             tracer.events.append((tracer.t, 'retell', float(np.atleast_1d(est.lags)[0])))
 
         est._lag_choose, est._lag_retell = _choose, _retell
+        if not self.predictor:                     # the step from the lagged centre only
+            est._lag_predict = lambda step, theta_hat: step
 
 
-def trace(overrides, seed):
+def trace(overrides, seed, predictor=True):
     """Return a dict of one run's events."""
-    tr = Tracer()
+    tr = Tracer(predictor)
     with np.errstate(all='ignore'):
         r = simulate(SCENARIO, seed=seed, overrides=overrides, before_update=tr)
     star = optimum_track(r)
@@ -113,6 +119,8 @@ def main():
     ap.add_argument('--taus', type=float, nargs='*', default=[])
     ap.add_argument('--set', action='append', default=[])
     ap.add_argument('--quiet', action='store_true', help='medians only')
+    ap.add_argument('--no-predictor', action='store_true',
+                    help='the step from the lagged centre after a retell too (as before)')
     args = ap.parse_args()
     runs = []
     if args.case:
@@ -124,7 +132,7 @@ def main():
         print(f'== {name}: {ov}')
         settles, cycles = [], []
         for seed in range(args.first, args.first + args.seeds):
-            d = trace(ov, seed)
+            d = trace(ov, seed, not args.no_predictor)
             settles.append(np.inf if d['settle'] is None else d['settle'])
             cycles.append(d['cycle'])
             t0 = d['tests'][0] if d['tests'] else None
@@ -133,8 +141,8 @@ def main():
                     f" rest {fmt(rest and rest[0]):>5} err {fmt(rest and rest[1], '+.1f'):>5} a"
                     f" | test1 {fmt(t0 and t0[0]):>5} best {t0[2][0] if t0 else '-'}"
                     f" z2 {fmt(t0 and t0[2][1], '.0f')} #{d['n_before']}"
-                    f" cyc {d['cycle']:.2f} | retell " + ', '.join(f'{t:.2f}:{lag:.4g}' for t, _, lag in
-                                               d['retells'][:6]))
+                    f" cyc {d['cycle']:.2f} | retell "
+                    + ', '.join(f'{t:.2f}:{lag:.4g}' for t, _, lag in d['retells'][:6]))
             if not args.quiet:
                 print(line, flush=True)
         print(f'   {name}: settle median {np.median(settles):.2f}, worst {np.max(settles):.2f};'

@@ -71,6 +71,43 @@ def test_an_untold_lag_is_retold_and_settles_where_the_told_model_does_not(tau, 
             -np.expm1(-0.01 / est.lag))
 
 
+def test_after_a_retell_the_step_is_taken_from_theta_hat_not_the_lagged_centre():
+    """
+    Retold, the output is the Newton step from c plus (c - theta_hat); before, the step.
+
+    theta_hat' then goes to the model's optimum c + Delta (a Smith predictor with the
+    retold lag), exactly: the term's sign and factor 1 pinned on every retold sample.
+    """
+    rec, seen = [], {}
+
+    def hook(plant, est, t, y, theta, dither):
+        if 'est' not in seen:
+            seen['est'] = est
+            newton = est._step
+
+            def step(*args):
+                out = newton(*args)
+                rec.append((np.array(out) * est._a, np.array(est._pick(est.centre)),
+                            bool(est.lt_retold), seen['theta_hat']))
+                return out
+            est._step = step
+        seen['theta_hat'] = np.asarray(theta, dtype=float) - dither.value   # of this update
+
+    r = simulate(DYNAMIC, seed=1, duration=4.0, overrides=['plant.tau=0.3'] + ON,
+                 before_update=hook)
+    newton = np.array([e[0] for e in rec])
+    c = np.array([e[1] for e in rec])
+    retold = np.array([e[2] for e in rec])
+    th = np.array([e[3] for e in rec])
+    out = r.gradient
+    assert len(rec) == len(out)
+    assert retold.any() and not retold.all()
+    np.testing.assert_array_equal(out[~retold], newton[~retold])
+    np.testing.assert_allclose(out[retold], (newton + c - th)[retold], rtol=0, atol=1e-15)
+    moving = retold & (np.abs(c - th)[:, 0] > 0.5 * 0.02)     # half a dither amplitude
+    assert moving.sum() > 20                                  # (the term is not negligible)
+
+
 def test_the_told_lag_is_kept_where_it_is_the_plant_s():
     """The study's own plant (tau 0.1, told 0.1): no restart, the same run as without."""
     off, _ = run(0.1, 2, 6.0)

@@ -442,7 +442,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self._detect(y_bm, sig2, moved, jump & self._jump_restart_m)
         self.selected = _int(np.argmin(self.score, axis=-1))
         self._lag_test(y_bm, moved)
-        self.step = self._step(sig2, 1e-12 * floor, y) * a             # theta units
+        self.step = self._lag_predict(self._step(sig2, 1e-12 * floor, y) * a, theta - s)
         return self.step.copy()
 
     def _detect(self, y_bm, sig2, moved, jumped):

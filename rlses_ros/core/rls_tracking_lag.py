@@ -384,6 +384,24 @@ class LagTest:
             self._lag_set(i, 'lt_retold', True)
         self._derive()
 
+    def _lag_predict(self, step, theta_hat):
+        """
+        Return the step (theta units) from a lag-compensated centre where a lag was retold.
+
+        The Newton step ``step`` is taken from the model's centre c = lag[theta_hat] (the
+        point of its data), so theta_hat' = k step keeps moving until c, tau later, reaches
+        the model's optimum c + step: with the lag in the loop the error decays at most at
+        1 / (2 tau) and rings.  Where the data have told the lag (``lt_retold``), the step
+        is taken from theta_hat instead, c + step - theta_hat (a Smith predictor with the
+        retold lag): theta_hat goes to the model's optimum at the controller's rate.  Not
+        before a retell: the told lag's model carries the approach's path bias, which the
+        lagged law smooths (docs/paper_reproduction.md, "Tracking": the predictor step).
+        """
+        if not self.lag_test or not np.any(self.lt_retold):
+            return step
+        ahead = step + self._pick(self.centre) - theta_hat
+        return np.where(np.asarray(self.lt_retold)[..., None], ahead, step)
+
     def _lag_set(self, i, name, value):
         """Set attribute name of run i (None: the single run) to value."""
         if i is None:
