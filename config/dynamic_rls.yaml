@@ -31,12 +31,19 @@
 #   the near-best lags are one narrow run, every model restarts from a local fit through
 #   that lag, retold it (rlses_ros/core/rls_tracking_lag.py; the prototype
 #   benchmarks/lag_gate.py --design3). Inactive for N > 2 (the told lag only).
+#   Once a lag is retold, the step is taken from theta_hat, not from the lagged centre
+#   (c + Delta - theta_hat, a Smith predictor with the retold lag): the lag leaves the loop.
 #   Measured (tracking.py --set tuning --seeds 20 --cases lag_tau_*, untold tau, without ->
-#   with): tau 0.02 16.21 / never -> 2.46 / 14.52 s, tau 0.1 (this study) 1.06 / 2.66 s
-#   unchanged seed for seed, tau 0.3 17.48 / never -> 5.03 / 14.23 s, tau 1 never -> 28.60 /
-#   never. Not met with it: settle <= 5 s at tau 0.3 (median 5.03 s, worst cases 13-15 s at
-#   every tau but the told one) and tau >= 0.65 s (the bound above); a lag within a factor
-#   of about 1.5 of the told one is not told apart (the test keeps the told lag). Held out
+#   with the test, then with the predictor): tau 0.02 16.21 / never -> 2.46 / 14.52 -> 2.49 /
+#   14.53 s, tau 0.1 (this study, never retold) 1.06 / 2.66 s unchanged seed for seed,
+#   tau 0.3 17.48 / never -> 5.03 / 14.23 -> 3.81 / 13.04 s, tau 1 never -> 28.60 / never ->
+#   20.83 / never. Not met with it: settle <= 5 s at tau >= 0.45 (paper map 0.45: 7.66 s,
+#   the first local fit's curvature at the overshoot), the worst seeds (13-19 s at every
+#   tau but the told one: a rest 0.2-0.4 a off with no later test due) and tau >= 0.65 s
+#   (the bound above binds until the lag is retold); a lag within a factor of about 1.5 of
+#   the told one is not told apart (the test keeps the told lag); a plant that never rests
+#   is never tested (docs/paper_reproduction.md, "where the time goes after the lag is
+#   told"). Held out
 #   (10 seeds): no limit cycle above 0.44 a; the paper vector map behind tau 0.15 had one of
 #   5.8 a on one seed before the test's dof (n - q) and grid-end checks, 0.11 a with them
 #   (docs/paper_reproduction.md, "the two held-out limit cycles traced").

@@ -88,8 +88,8 @@ PARAMS = [
     ParamSpec('lag_test', False, "model 'tracking': test the input lag on the last "
               'lag_test_memory s at each rest after an approach, and where another of '
               'lag_candidates fits y significantly better, restart every lag model from a '
-              'local fit through that lag, retold it (a dynamic plant whose lag is not told; '
-              'inactive for N > 2)', 'bool'),
+              'local fit through that lag, retold it, and step from theta_hat from then on '
+              '(a dynamic plant whose lag is not told; inactive for N > 2)', 'bool'),
     ParamSpec('lag_candidates', list(LAG_GRID), "model 'tracking': the lag test's candidate "
               'lags (s), at least three, strictly increasing (neighbours form the span the '
               'test asks for; the two ends are guards, never retold; the told input_lags are '
