@@ -456,7 +456,7 @@ class TrackingRLSEstimator(StepRule, NoiseEstimate, LevelTrend, LocalQuadraticMo
         self.selected = _int(np.argmin(self.score, axis=-1))
         self._lag_test(y_bm, moved)
         self._rest_refit(y, y_bm, moved, sig2)
-        self.step = self._step(sig2, 1e-12 * floor, y) * a             # theta units
+        self.step = self._lag_predict(self._step(sig2, 1e-12 * floor, y) * a, theta - s)
         return self.step.copy()
 
     def __repr__(self):
