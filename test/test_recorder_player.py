@@ -11,13 +11,14 @@ from types import SimpleNamespace
 import zlib
 
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rlses_ros.analysis.export import export_main
+from rlses_ros.core.timebase import FINAL_FRAME
 from rlses_ros.nodes.qos import es_qos, latched_qos
 from rlses_ros.records.reader import read_run
 from rlses_ros.records.writer import RunWriter
@@ -222,6 +223,27 @@ def test_recorder_records_every_message_with_its_stamp(ros):
             reader.deserialize(raw, connection.msgtype)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
     assert counts[f'{ros.ns}/y'] == counts[f'{ros.ns}/theta'] == STEPS
+
+
+def test_recorder_ends_by_itself_after_the_final_step_while_diagnostics_go_on(ros):
+    """exit_when_done: /diagnostics (its own, a node that outlives the run) is not run data."""
+    output = ros.tmp / 'done.mcap'
+    feed = ros.node.create_publisher(JointState, 'y', es_qos('lockstep'))
+    for k in range(STEPS):                       # transient local: the recorder gets them all
+        msg = sample('y', k)
+        msg.header.frame_id = FINAL_FRAME if k == STEPS - 1 else ''
+        feed.publish(msg)
+    neighbour = ros.node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+    ros.node.create_timer(0.1, lambda: neighbour.publish(      # 10 Hz, never quiet for 0.5 s
+        DiagnosticArray(status=[DiagnosticStatus(name='neighbour')])))
+    recorder = start_recorder(ros, output, topics='["y", "/diagnostics"]',
+                              exit_when_done='true')
+    spin_until(ros, lambda: recorder.poll() is not None, 'the recorder ends by itself')
+    assert recorder.returncode == 0, logs(ros)
+    run = read_run(str(output))
+    assert not run.truncated, run.message
+    assert run.count('y') == STEPS
+    assert run.count('/diagnostics') > 0                         # still recorded
 
 
 def test_sigkilled_recorder_leaves_a_readable_file(ros):

@@ -40,7 +40,8 @@ time (ISO 8601, UTC: the stamp itself in real time, its reception in lockstep). 
 SIGTERM finish the file cleanly and exit 0.  With ``exit_when_done`` (lockstep) the recorder
 also ends by itself once the step marked ``final`` has arrived on every recorded topic that
 carries the mark (``y``, ``plant_state``, ``gradient``) and :data:`QUIET_PERIOD` s passed
-without a message: what a hand-started or launched run needs to end on its own.
+without a message (``/diagnostics`` aside: the recorder's own, every 0.5 s, and those of
+nodes that outlive the run): what a hand-started or launched run needs to end on its own.
 
 The recorder of a run (it has the run's key, :mod:`rlses_ros.nodes.seal`) records only the
 run's JointState samples: a foreign one is counted (``dropped/<topic>/foreign`` in its
@@ -247,7 +248,8 @@ class RecorderNode(Node):
         """Write one received message (raw CDR) of a configured topic."""
         topic = self.topics[key]
         receive_ns = time.time_ns()
-        self.last_receive = time.monotonic()
+        if topic.type_name != 'diagnostic_msgs/msg/DiagnosticArray':   # (its own, 2 Hz, too)
+            self.last_receive = time.monotonic()                  # the quiet of the run's data
         if self.seal.enabled and topic.type_name == 'sensor_msgs/msg/JointState' and \
                 self._run_topic(topic) and not self._genuine(key, data):
             return
