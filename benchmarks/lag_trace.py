@@ -21,10 +21,10 @@ not told, and records through ``simulate(..., before_update=hook)`` (the hook on
 ``--no-predictor``: the step from the lagged centre after a retell too (the estimator's
 ``_lag_predict`` replaced by the identity: the lag test as it was before the predictor).
 
-``--reversal`` (a prototype, measured and not shipped): a test is also due on the first
-sample where theta_hat reverses after a move (the centre's move over the last 0.2 s against
-its move over the 0.2 s before, that move >= 1 dither amplitude and the return >= a quarter
-of it) at the test's travel, so that a loop that never rests is tested.
+``--reversal MOVE`` / ``--guard K``: the core's LAG_TEST_REVERSAL (a test also due where
+theta_hat reverses after a move of MOVE dither amplitudes; 0 off) and LAG_TEST_GUARD (a
+retell refused where the near-best run reaches the K candidates at either grid end; 0: only
+an argmin at an end refused, as before), set for the run.
 
 Cases: ``--case`` a tracking case's overrides (benchmarks/tracking_cases.py) or the paper
 map behind ``--taus``; ``--set`` adds overrides (another map, noise, theta0).
@@ -41,21 +41,42 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from rlses_ros.analysis.metrics import optimum_track, settle_time  # noqa: E402,I100
-from rlses_ros.core.rls_tracking_lag import LAG_TEST_TRAVEL  # noqa: E402
+import rlses_ros.core.rls_tracking_lag as lagmod  # noqa: E402
 from rlses_ros.core.simulator import simulate  # noqa: E402
 from tracking import CASE_BY_NAME, overrides as case_overrides  # noqa: E402,I100
 
 SCENARIO = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
-#: --reversal: dither amplitudes of the move a reversal ends (an overshoot's return)
-REVERSAL_MOVE = 1.0
+
+
+def _quad(u_star, c, y_star, theta0, tau):
+    return [f'plant.tau={tau}', 'plant.map=quadratic', f'plant.u_star=[{u_star}]',
+            f'plant.curvature=[{c}]', f'plant.y_star={y_star}', f'/**.theta0=[{theta0}]']
+
+
+#: ``--own``: tuning cases of the reversal test and the guard (not held out; chosen before
+#: measuring: both sides of approach, curvature 40-150, the paper map, tau 0.2-1 s untold)
+OWN_CASES = {
+    'paper tau 0.2': ['plant.tau=0.2'],
+    'paper tau 0.45': ['plant.tau=0.45'],
+    'paper tau 0.6': ['plant.tau=0.6'],
+    'paper tau 0.8': ['plant.tau=0.8', 'plant.duration=30.0'],
+    'quad c40 above tau 0.2': _quad(0.3, 40.0, 2.0, 0.5, 0.2),
+    'quad c40 above tau 0.5': _quad(0.3, 40.0, 2.0, 0.5, 0.5),
+    'quad c40 above tau 0.8': _quad(0.3, 40.0, 2.0, 0.5, 0.8) + ['plant.duration=30.0'],
+    'quad c40 below tau 0.5': _quad(0.3, 40.0, 2.0, 0.1, 0.5),
+    'quad c150 tau 0.25': _quad(0.55, 150.0, -1.0, 0.15, 0.25),
+    'quad c150 tau 0.45': _quad(0.55, 150.0, -1.0, 0.15, 0.45),
+    'quad c80 below tau 0.3': _quad(0.7, 80.0, 0.5, 0.4, 0.3),
+    'quad c80 below tau 0.6': _quad(0.7, 80.0, 0.5, 0.4, 0.6),
+    'quad c20 above tau 1': _quad(0.4, 20.0, 1.0, 0.8, 1.0) + ['plant.duration=30.0'],
+}
 
 
 class Tracer:
     """A before_update hook that wraps the estimator's lag-test methods to log events."""
 
-    def __init__(self, predictor=True, reversal=False):
-        self.predictor, self.reversal = predictor, reversal
-        self.rev = False
+    def __init__(self, predictor=True):
+        self.predictor = predictor
         self.t = 0.0
         self.est = None
         self.events = []           # (t, kind, info)
@@ -89,44 +110,11 @@ class Tracer:
         est._lag_choose, est._lag_retell = _choose, _retell
         if not self.predictor:                     # the step from the lagged centre only
             est._lag_predict = lambda step, theta_hat: step
-        if self.reversal:
-            due = est._lag_due
-
-            def _due(moved):
-                on, over = due(moved)
-                return on | (tracer._reversed(est) and np.all(np.isfinite(est.lt_origin))
-                             and tracer._travelled(est)), over
-            est._lag_due = _due
-
-    def _reversed(self, est):
-        """
-        Return True on the first sample where theta_hat reverses after a move (--reversal).
-
-        The centre's move over the last LAG_TEST_REST s points against its move over the
-        LAG_TEST_REST s before, that move >= REVERSAL_MOVE dither amplitudes, the return
-        >= a quarter of it.
-        """
-        m, K, a = est.lt_rest, est.lt_memory, est._a
-        head = est.lt_head - 1
-        c, c1, c2 = (est.lt_cen[(head - j) % K] for j in (0, m, 2 * m))
-        d1, d0 = (c - c1) / a, (c1 - c2) / a
-        n0, n1 = np.sqrt(np.sum(d0 * d0)), np.sqrt(np.sum(d1 * d1))
-        now = bool(np.sum(d0 * d1) < 0 and n0 >= REVERSAL_MOVE and n1 >= 0.25 * n0)
-        fire, self.rev = now and not self.rev, now
-        return fire
-
-    @staticmethod
-    def _travelled(est):
-        """Return the lag test's travel condition (LAG_TEST_TRAVEL from the origin, held)."""
-        c, a = est._pick(est.centre), est._a
-        held = np.nanmax(np.sum(((est.lt_cen - c) / a) ** 2, axis=-1))
-        d = (c - est.lt_origin) / a
-        return bool(np.sqrt(min(np.sum(d * d), held)) >= LAG_TEST_TRAVEL)
 
 
-def trace(overrides, seed, predictor=True, reversal=False):
+def trace(overrides, seed, predictor=True):
     """Return a dict of one run's events."""
-    tr = Tracer(predictor, reversal)
+    tr = Tracer(predictor)
     with np.errstate(all='ignore'):
         r = simulate(SCENARIO, seed=seed, overrides=overrides, before_update=tr)
     star = optimum_track(r)
@@ -161,22 +149,29 @@ def main():
     ap.add_argument('--taus', type=float, nargs='*', default=[])
     ap.add_argument('--set', action='append', default=[])
     ap.add_argument('--quiet', action='store_true', help='medians only')
-    ap.add_argument('--reversal', action='store_true',
-                    help='prototype: a lag test due also where theta_hat reverses after a move')
+    ap.add_argument('--own', nargs='*', default=None,
+                    help='the OWN_CASES tuning cases (all, or those named)')
+    ap.add_argument('--reversal', type=float, default=lagmod.LAG_TEST_REVERSAL,
+                    help='LAG_TEST_REVERSAL (0: no test due at a reversal)')
+    ap.add_argument('--guard', type=int, default=lagmod.LAG_TEST_GUARD,
+                    help='LAG_TEST_GUARD (0: only an argmin at the grid end refused)')
     ap.add_argument('--no-predictor', action='store_true',
                     help='the step from the lagged centre after a retell too (as before)')
     args = ap.parse_args()
+    lagmod.LAG_TEST_REVERSAL, lagmod.LAG_TEST_GUARD = args.reversal, args.guard
     runs = []
     if args.case:
         c = CASE_BY_NAME[args.case]
         runs.append((args.case, case_overrides(c, 'rls') + args.set))
     for tau in args.taus:
         runs.append((f'tau {tau}', [f'plant.tau={tau}'] + args.set))
+    if args.own is not None:
+        runs += [(k, v + args.set) for k, v in OWN_CASES.items() if not args.own or k in args.own]
     for name, ov in runs:
         print(f'== {name}: {ov}')
         settles, cycles = [], []
         for seed in range(args.first, args.first + args.seeds):
-            d = trace(ov, seed, not args.no_predictor, args.reversal)
+            d = trace(ov, seed, not args.no_predictor)
             settles.append(np.inf if d['settle'] is None else d['settle'])
             cycles.append(d['cycle'])
             t0 = d['tests'][0] if d['tests'] else None

@@ -215,3 +215,35 @@ def test_the_checks_of_a_lag_test_its_dof_the_grid_s_ends_and_the_travel_held():
     est.lt_still = est.lt_rest - 1                         # (this sample: rested enough)
     est.lt_head = (1000 + 1) % K
     assert est._lag_due(np.zeros(est.m))[0]
+
+
+def test_a_loop_that_swings_is_tested_once_at_its_turn_and_a_run_on_is_not():
+    """At rest 0.4 s, a move of 3 a in 0.2 s, then back at 5 a/s: one test due; on: none."""
+    for back in (True, False):
+        est = TrackingRLSEstimator(1, 0.01, lag_test=True)
+        est.reset()
+        est._a = np.ones(1)
+        K, due_at = est.lt_memory, []
+        for k in range(160):
+            x = 0.15 * min(max(k - 40, 0), 20) + (-0.05 if back else 0.15) * max(k - 60, 0)
+            est.centre = np.full((est.m, 1), x)
+            est.lt_head = (k + 1) % K
+            if est._lag_due(np.full(est.m, 1e3))[0]:                  # moving: no rest
+                due_at.append(k)
+        # j samples after the turn (k 60 + j): the last 20 samples' move 3 - 0.2 j points
+        # back, the 20 before moved 0.15 j >= 1 a, the return 0.2 j - 3 >= a quarter of it
+        # first at j 19 (a return of 0.8 a), where theta_hat is 2.05 a from the origin
+        assert due_at == ([79] if back else []), due_at
+
+
+def test_a_retell_is_refused_where_the_near_best_lags_reach_a_grid_guard():
+    """Best next to an end, the end within the margin: own kept; the end clearly worse: told."""
+    est = TrackingRLSEstimator(1, 0.01, lag_test=True)
+    L, dof = est.lt_grid, 300
+    for best, guard in ((L - 2, L - 1), (1, 0)):
+        scores = np.full(est.cand_lags.size, 10.0)
+        scores[best] = 1.0
+        scores[guard] = 1.0 + 0.5 * 16.0 / dof                       # inside the margin
+        assert est._lag_span(scores, dof, best, L) == L
+        scores[guard] = 1.0 + 2.0 * 16.0 / dof                       # outside it
+        assert est._lag_span(scores, dof, best, L) == best

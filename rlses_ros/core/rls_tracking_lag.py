@@ -20,6 +20,9 @@ memory keeps the bias (docs/paper_reproduction.md, "Tracking", untold lag).  Wit
    the buffer does not span is not an approach, and a buffer of rest samples has no path to
    fit a curvature from (a retold model then restarted from a fit of undetermined curvature:
    the limit cycle of tau 0.5, docs/paper_reproduction.md, "the two held-out cycles").
+   A test is also due, at the same travel, on the first sample where theta_hat reverses
+   after a move (:meth:`_lag_reversed`): a loop that swings and never rests (a weak
+   quadratic behind tau 0.5, a 20 a limit cycle) is tested at its turns.
 3. *The lag test* (:meth:`_lag_choose`): through a wrong lag y stops being a function of the
    position, so each candidate's score is the mean squared residual of one polynomial of
    total degree :data:`LAG_TEST_DEGREE` in its positions over the buffer; the best
@@ -31,7 +34,9 @@ memory keeps the bias (docs/paper_reproduction.md, "Tracking", untold lag).  Wit
    seen to rise on both sides; the ends are guards, so the lags that can be retold are the
    inner ones, 0.01-1.355 s by default) and the candidates within that margin of the best
    are one run of at most :data:`LAG_TEST_SPAN` neighbouring candidates (a flat or
-   two-basin profile does not tell the lag).
+   two-basin profile does not tell the lag) that does not reach the ends either
+   (:data:`LAG_TEST_GUARD`: a best next to a guard whose guard is as good is not located;
+   a 1.355 s retold for 0.5 s drove the predictor into a 5.4 a cycle).
 5. *The local fit* (:meth:`_local_fit`): the quadratic model with the cubic terms, fitted to
    the buffer through the chosen lag by weighted least squares, the weights
    exp(-|delta|^2 / (2 :data:`LOCAL_WIDTH`\ ^2)) following each sample's distance delta
@@ -88,6 +93,11 @@ LAG_TEST_SPAN = 7
 LOCAL_WIDTH = 1.5
 #: scores below this share of y's variance are the fit's resolution (noise-free data)
 RESOLUTION = 1e-20
+#: dither amplitudes of the move a reversal ends (a test also due there; 0: off)
+LAG_TEST_REVERSAL = 1.0
+#: grid candidates at each end whose score must lie outside the near-best margin (the
+#: profile seen to rise on both sides); 0: only the argmin at an end is refused
+LAG_TEST_GUARD = 1
 
 
 def advance_lag_filters(state, lagged, alpha, theta, s):
@@ -131,9 +141,9 @@ class LagTest:
 
     _LAG_PARAMS = ('cand_lags', 'cand_alpha', 'cand_lagged', 'told_lags')
     _LAG_STATE = ('cand_state', 'lt_pos', 'lt_y', 'lt_cen', 'lt_head', 'lt_count',
-                  'lt_still', 'lt_origin', 'lt_own', 'lt_retold', 'lt_fresh')
+                  'lt_still', 'lt_origin', 'lt_own', 'lt_retold', 'lt_fresh', 'lt_rev')
     _LAG_INT = ('lt_head', 'lt_count', 'lt_still', 'lt_own')
-    _LAG_BOOL = ('cand_lagged', 'lt_retold', 'lt_fresh')
+    _LAG_BOOL = ('cand_lagged', 'lt_retold', 'lt_fresh', 'lt_rev')
 
     def _lag_setup(self, lag_test, candidates, memory):
         """Set the lag test's parameters (the told lags ``lags`` are set)."""
@@ -184,7 +194,7 @@ class LagTest:
         self.lt_head, self.lt_count, self.lt_still = 0, 0, 0
         self.lt_origin = np.full(n, np.nan)
         self.lt_own = -1                        # the model's own lag (-1: the selected told)
-        self.lt_retold, self.lt_fresh = False, True
+        self.lt_retold, self.lt_fresh, self.lt_rev = False, True, False
 
     def _lag_state(self):
         """Return the lag test's state (copies; {} when off), the retold lags with it."""
@@ -261,7 +271,7 @@ class LagTest:
         self.lt_origin = np.where(start[..., None], c, self.lt_origin)
         _ring_put(self.lt_cen, (self.lt_head - 1) % self.lt_memory, c)   # this sample's slot
         since = self.lt_still - self.lt_rest
-        due = (since >= 0) & (since % self.lt_period == 0)
+        due = (since >= 0) & (since % self.lt_period == 0) | self._lag_reversed(c)
         if np.any(due):                                # the travel only where a test may be
             a = self._a[..., None, :]
             held = np.nanmax(np.sum(((self.lt_cen - c[..., None, :]) / a) ** 2, axis=-1),
@@ -269,6 +279,32 @@ class LagTest:
             d = (c - self.lt_origin) / self._a
             due = due & (np.sqrt(np.minimum(np.sum(d * d, axis=-1), held)) >= LAG_TEST_TRAVEL)
         return due, self.lt_still >= self.lt_rest + self.lt_window
+
+    def _lag_reversed(self, c):
+        """
+        Return (..) bool: True on the first sample where theta_hat reverses after a move.
+
+        The centre's move over the last :data:`LAG_TEST_REST` s points against its move over
+        the :data:`LAG_TEST_REST` s before, that move >= :data:`LAG_TEST_REVERSAL` dither
+        amplitudes and the return >= a quarter of it: a loop that swings and never rests
+        is tested at its turns.  (This sample's centre c is in the ring already.)
+        """
+        if not LAG_TEST_REVERSAL:
+            return np.zeros(np.shape(self.lt_still), dtype=bool)
+        m, K = self.lt_rest, self.lt_memory
+        head = (np.asarray(self.lt_head) - 1) % K
+        if np.ndim(head) == 0:
+            c1, c2 = self.lt_cen[(head - m) % K], self.lt_cen[(head - 2 * m) % K]
+        else:
+            rows = np.arange(np.size(head))
+            c1, c2 = self.lt_cen[rows, (head - m) % K], self.lt_cen[rows, (head - 2 * m) % K]
+        d1, d0 = (c - c1) / self._a, (c1 - c2) / self._a
+        n0, n1 = np.sqrt(np.sum(d0 * d0, axis=-1)), np.sqrt(np.sum(d1 * d1, axis=-1))
+        with np.errstate(invalid='ignore'):
+            now = (np.sum(d0 * d1, axis=-1) < 0) & (n0 >= LAG_TEST_REVERSAL) & (n1 >= 0.25 * n0)
+        fire = now & ~np.asarray(self.lt_rev, dtype=bool)
+        self.lt_rev = now
+        return fire
 
     # -- the tests (row by row where one is due) --------------------------------------------
     def _lag_test(self, y_bm, moved):
@@ -334,6 +370,9 @@ class LagTest:
         if np.argmin(s) in (0, s.size - 1):             # a minimum at the grid's end: not
             return own                                  # located, the lag is not told
         inside = np.flatnonzero(s <= s.min() * (1.0 + LAG_TEST_Z ** 2 / dof))
+        if LAG_TEST_GUARD and (inside[0] < LAG_TEST_GUARD
+                               or inside[-1] >= s.size - LAG_TEST_GUARD):
+            return own                                  # near-best at a guard: not located
         run = inside[-1] - inside[0] + 1
         if run != inside.size or LAG_TEST_SPAN < run:                 # two basins, too wide
             return own
