@@ -157,8 +157,11 @@ def main():
                     help='LAG_TEST_GUARD (0: only an argmin at the grid end refused)')
     ap.add_argument('--no-predictor', action='store_true',
                     help='the step from the lagged centre after a retell too (as before)')
+    ap.add_argument('--guard-rest', action='store_true',
+                    help='LAG_TEST_GUARD_REST True: the guard for the tests at a rest too')
     args = ap.parse_args()
     lagmod.LAG_TEST_REVERSAL, lagmod.LAG_TEST_GUARD = args.reversal, args.guard
+    lagmod.LAG_TEST_GUARD_REST = args.guard_rest
     runs = []
     if args.case:
         c = CASE_BY_NAME[args.case]

@@ -41,9 +41,12 @@
 #   the first local fit's curvature at the overshoot), the worst seeds (13-19 s at every
 #   tau but the told one: a rest 0.2-0.4 a off with no later test due) and tau >= 0.65 s
 #   (the bound above binds until the lag is retold); a lag within a factor of about 1.5 of
-#   the told one is not told apart (the test keeps the told lag); a plant that never rests
-#   is never tested (docs/paper_reproduction.md, "where the time goes after the lag is
-#   told"). Held out
+#   the told one is not told apart (the test keeps the told lag) (docs/paper_reproduction.md,
+#   "where the time goes after the lag is told"). A test is also due where theta_hat
+#   reverses after a move of >= 1 a, so a loop that swings and never rests is tested (a
+#   retell there refused where the near-best lags reach a grid end): own weak quadratics
+#   behind tau 0.5-1 s untold lost their 20-39 a limit cycles (docs/paper_reproduction.md,
+#   "a loop that never rests"). Held out
 #   (10 seeds): no limit cycle above 0.44 a; the paper vector map behind tau 0.15 had one of
 #   5.8 a on one seed before the test's dof (n - q) and grid-end checks, 0.11 a with them
 #   (docs/paper_reproduction.md, "the two held-out limit cycles traced").

@@ -245,5 +245,6 @@ def test_a_retell_is_refused_where_the_near_best_lags_reach_a_grid_guard():
         scores[best] = 1.0
         scores[guard] = 1.0 + 0.5 * 16.0 / dof                       # inside the margin
         assert est._lag_span(scores, dof, best, L) == L
+        assert est._lag_span(scores, dof, best, L, guard=False) == best  # not asked for
         scores[guard] = 1.0 + 2.0 * 16.0 / dof                       # outside it
         assert est._lag_span(scores, dof, best, L) == best

@@ -34,9 +34,11 @@ memory keeps the bias (docs/paper_reproduction.md, "Tracking", untold lag).  Wit
    seen to rise on both sides; the ends are guards, so the lags that can be retold are the
    inner ones, 0.01-1.355 s by default) and the candidates within that margin of the best
    are one run of at most :data:`LAG_TEST_SPAN` neighbouring candidates (a flat or
-   two-basin profile does not tell the lag) that does not reach the ends either
-   (:data:`LAG_TEST_GUARD`: a best next to a guard whose guard is as good is not located;
-   a 1.355 s retold for 0.5 s drove the predictor into a 5.4 a cycle).
+   two-basin profile does not tell the lag); for a test due at a reversal, a run that does
+   not reach the ends either (:data:`LAG_TEST_GUARD`: a best next to a guard as good as
+   it is not located; a 1.355 s retold for 0.5 s drove the predictor into a 5.4 a cycle.
+   Not at a rest, :data:`LAG_TEST_GUARD_REST`: there it slowed tau 1, whose lag lies
+   next to the guard).
 5. *The local fit* (:meth:`_local_fit`): the quadratic model with the cubic terms, fitted to
    the buffer through the chosen lag by weighted least squares, the weights
    exp(-|delta|^2 / (2 :data:`LOCAL_WIDTH`\ ^2)) following each sample's distance delta
@@ -95,9 +97,12 @@ LOCAL_WIDTH = 1.5
 RESOLUTION = 1e-20
 #: dither amplitudes of the move a reversal ends (a test also due there; 0: off)
 LAG_TEST_REVERSAL = 1.0
-#: grid candidates at each end whose score must lie outside the near-best margin (the
-#: profile seen to rise on both sides); 0: only the argmin at an end is refused
+#: grid candidates at each end whose score must lie outside the near-best margin for a
+#: retell at a reversal (the profile seen to rise on both sides); 0: only the argmin at an
+#: end is refused
 LAG_TEST_GUARD = 1
+#: whether LAG_TEST_GUARD applies to the tests due at a rest too (False: at a reversal only)
+LAG_TEST_GUARD_REST = False
 
 
 def advance_lag_filters(state, lagged, alpha, theta, s):
@@ -271,7 +276,8 @@ class LagTest:
         self.lt_origin = np.where(start[..., None], c, self.lt_origin)
         _ring_put(self.lt_cen, (self.lt_head - 1) % self.lt_memory, c)   # this sample's slot
         since = self.lt_still - self.lt_rest
-        due = (since >= 0) & (since % self.lt_period == 0) | self._lag_reversed(c)
+        self.lt_turn = self._lag_reversed(c)              # (this sample's: the guard's mode)
+        due = (since >= 0) & (since % self.lt_period == 0) | self.lt_turn
         if np.any(due):                                # the travel only where a test may be
             a = self._a[..., None, :]
             held = np.nanmax(np.sum(((self.lt_cen - c[..., None, :]) / a) ** 2, axis=-1),
@@ -329,7 +335,8 @@ class LagTest:
             lags = row(self.cand_lags)
             j, scores, dof = self._lag_choose(pos, y, a, own)
             if lags[j] != lags[own]:
-                j = self._lag_span(scores, dof, j, own)
+                j = self._lag_span(scores, dof, j, own,
+                                   LAG_TEST_GUARD_REST or bool(row(self.lt_turn)))
             if lags[j] != lags[own] or row(self.lt_retold):           # a new lag, or retold
                 j = int(np.flatnonzero(lags == lags[j])[0])
                 fits[i] = (j, self._local_fit(pos[:, j, :], y, row(self.lt_centre)[j], a,
@@ -364,14 +371,14 @@ class LagTest:
             best = own
         return best, scores, dof
 
-    def _lag_span(self, scores, dof, chosen, own):
+    def _lag_span(self, scores, dof, chosen, own, guard=True):
         """Return chosen if the grid's best is inner and its near-best lags one narrow run."""
         s = scores[:self.lt_grid]
         if np.argmin(s) in (0, s.size - 1):             # a minimum at the grid's end: not
             return own                                  # located, the lag is not told
         inside = np.flatnonzero(s <= s.min() * (1.0 + LAG_TEST_Z ** 2 / dof))
-        if LAG_TEST_GUARD and (inside[0] < LAG_TEST_GUARD
-                               or inside[-1] >= s.size - LAG_TEST_GUARD):
+        near_end = inside[0] < LAG_TEST_GUARD or inside[-1] >= s.size - LAG_TEST_GUARD
+        if guard and LAG_TEST_GUARD and near_end:
             return own                                  # near-best at a guard: not located
         run = inside[-1] - inside[0] + 1
         if run != inside.size or LAG_TEST_SPAN < run:                 # two basins, too wide
