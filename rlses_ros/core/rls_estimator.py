@@ -101,7 +101,9 @@ PARAMS = [
               '(>= 2 dither amplitudes), restart every model from a fit of the last 4 s '
               'weighted by the distance of each sample from the current centre (quadratic with '
               'cubic terms, kernel width 1.5 dither amplitudes): the gradient and curvature of '
-              'the landing local in position, not those of the path', 'bool'),
+              'the landing local in position, not those of the path; only where the buffer is '
+              'not quadratic and the fit has a maximum within trust_radius (opt-in: it costs '
+              'the re-settle ratio after an optimum step, docs)', 'bool'),
 ]
 
 
