@@ -69,7 +69,8 @@ import numpy as np
 from .errors import ParameterRangeError
 from .filters import check_positive
 
-__all__ = ['LagTest', 'LAG_GRID', 'MAX_LAG_TEST_DIMENSION', 'advance_lag_filters']
+__all__ = ['LagTest', 'LAG_GRID', 'MAX_LAG_TEST_DIMENSION', 'advance_lag_filters',
+           'kernel_fit']
 
 #: default candidates: 0 and a geometric grid (ratio 1.25: neighbours' phase lags at the
 #: dither differ less than the noise tells apart) from 0.01 to 1.7 s
@@ -119,6 +120,28 @@ def advance_lag_filters(state, lagged, alpha, theta, s):
     lx += alpha * (th - lx)                                           # (views of state)
     ls += alpha * (s_f - ls)
     return xnow, snow
+
+
+def kernel_fit(model, cubic, pos, y, c, a, w):
+    """
+    Return (x (p,), P (p, p)) of the kernel-weighted local fit of one run's samples.
+
+    ``model``: the estimator (its regressor and p), ``cubic`` (3, q): the index triples of
+    the cubic terms, pos (K, N): the samples' positions, y (K,), c (N,): the centre, a (N,),
+    w: the RLS's sample weight.  P is the fit's covariance in the RLS's units (x the noise
+    variance is the coefficients' covariance).
+    """
+    p = model.p
+    d = (pos - c) / a
+    kernel = np.exp(-0.5 * np.sum(d * d, axis=1) / LOCAL_WIDTH ** 2)
+    i, j, k = cubic
+    phi = np.concatenate([model.regressor(d), d[:, i] * d[:, j] * d[:, k]], axis=1)
+    A = phi.T @ (kernel[:, None] * phi) + 1e-9 * np.eye(phi.shape[1])
+    level = np.mean(y)
+    x = np.linalg.solve(A, phi.T @ (kernel * (y - level)))[:p]
+    x[0] += level
+    Pf = np.linalg.inv(A)[:p, :p] / w
+    return x, 0.5 * (Pf + Pf.T)
 
 
 def _ring_put(ring, slot, value):
@@ -386,24 +409,8 @@ class LagTest:
         return chosen
 
     def _local_fit(self, pos, y, c, a, w):
-        """
-        Return (x (p,), P (p, p)) of the local fit of one run through a candidate.
-
-        pos (K, N): the buffer's positions through the candidate, y (K,), c (N,): the
-        candidate's centre, a (N,), w: the RLS's sample weight.  P is the fit's covariance
-        in the RLS's units (x the noise variance is the coefficients' covariance).
-        """
-        p = self.p
-        d = (pos - c) / a
-        kernel = np.exp(-0.5 * np.sum(d * d, axis=1) / LOCAL_WIDTH ** 2)
-        i, j, k = self.lt_cubic
-        phi = np.concatenate([self.regressor(d), d[:, i] * d[:, j] * d[:, k]], axis=1)
-        A = phi.T @ (kernel[:, None] * phi) + 1e-9 * np.eye(phi.shape[1])
-        level = np.mean(y)
-        x = np.linalg.solve(A, phi.T @ (kernel * (y - level)))[:p]
-        x[0] += level
-        Pf = np.linalg.inv(A)[:p, :p] / w
-        return x, 0.5 * (Pf + Pf.T)
+        """Return (x (p,), P (p, p)) of the local fit through a candidate (:func:`kernel_fit`)."""
+        return kernel_fit(self, self.lt_cubic, pos, y, c, a, w)
 
     def _lag_retell(self, y_bm, act, fits):
         """Restart every model of the acting rows from its local fit, retold its lag."""

@@ -44,7 +44,7 @@ approach, run row by row on the rows where one is due, in the code a single run 
 
 import numpy as np
 
-from .rls_tracking_lag import _ring_put, LOCAL_WIDTH
+from .rls_tracking_lag import _ring_put, kernel_fit
 from .rls_tracking_noise import chi2_quantile
 
 __all__ = ['RestRefit', 'kernel_fit', 'REFIT_MEMORY', 'REFIT_REST', 'REFIT_TRAVEL']
@@ -61,28 +61,6 @@ REFIT_PERIOD = 0.1
 #: the whole buffer reduce its residuals by more than sigma^2 x the chi^2 quantile of this z
 #: (the path shows a map that is not quadratic, so a curvature learnt on it is biased)
 REFIT_Z = 3.0
-
-
-def kernel_fit(model, cubic, pos, y, c, a, w):
-    """
-    Return (x (p,), P (p, p)) of the kernel-weighted local fit of one run's samples.
-
-    ``model``: the estimator (its regressor and p), ``cubic`` (3, q): the index triples of
-    the cubic terms, pos (K, N): the samples' positions, y (K,), c (N,): the centre, a (N,),
-    w: the RLS's sample weight.  P is the fit's covariance in the RLS's units (x the noise
-    variance is the coefficients' covariance).
-    """
-    p = model.p
-    d = (pos - c) / a
-    kernel = np.exp(-0.5 * np.sum(d * d, axis=1) / LOCAL_WIDTH ** 2)
-    i, j, k = cubic
-    phi = np.concatenate([model.regressor(d), d[:, i] * d[:, j] * d[:, k]], axis=1)
-    A = phi.T @ (kernel[:, None] * phi) + 1e-9 * np.eye(phi.shape[1])
-    level = np.mean(y)
-    x = np.linalg.solve(A, phi.T @ (kernel * (y - level)))[:p]
-    x[0] += level
-    Pf = np.linalg.inv(A)[:p, :p] / w
-    return x, 0.5 * (Pf + Pf.T)
 
 
 def cubic_evidence(model, cubic, pos, y, c, a):
