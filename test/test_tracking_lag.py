@@ -17,7 +17,8 @@ from rlses_ros.core.registry import build, executable
 from rlses_ros.core.rls_tracking import TrackingRLSEstimator
 from rlses_ros.core.rls_tracking_lag import LAG_GRID
 from rlses_ros.core.scenario import load_scenario
-from rlses_ros.core.simulator import build_run, simulate
+from rlses_ros.core.simulator import simulate
+from tracking_helpers import copied_mid_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DYNAMIC = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
@@ -120,29 +121,15 @@ def test_the_state_round_trips_mid_run_and_the_run_continues_identically():
     """A copy made from state() after the retell, mid-rest, continues bit for bit."""
     sc = load_scenario(DYNAMIC).with_overrides([('plant', 'tau', 0.3),
                                                 ('estimator', 'lag_test', True)])
-    _, params = build_run(sc, 1, 6.0)
-    plant = build('dynamic_plant', params['plant'])
-    controller = build('es_controller', params['controller'])
-    p = params['estimator']
-    est, copy = build('rls_estimator', p), None
-    outs = []
-    T = 0.01
-    for k in range(600):
-        t = k * T
-        theta, dither = controller.output(t)
-        y, _ = plant.measure(t, theta)
-        plant.advance(t, theta, T)
-        if k == 300:                               # after the first retell (2.4-2.6 s)
-            assert est.lt_retold and est.lag != 0.1
-            copy = build('rls_estimator', p)
-            assert copy.lag == 0.1
-            copy.set_state(est.state())
-            assert copy.lag == est.lag
-        out = est.update(t, y, theta, dither)
-        if copy is not None:
-            np.testing.assert_array_equal(copy.update(t, y, theta, dither), out)
-        outs.append(out)
-        controller.update(out)
+
+    def before(est, copy):                        # after the first retell (2.4-2.6 s)
+        assert est.lt_retold and est.lag != 0.1
+        assert copy.lag == 0.1
+
+    def after(est, copy):
+        assert copy.lag == est.lag
+
+    est, copy, p = copied_mid_run(sc, 1, 6.0, 'dynamic_plant', 600, 300, before, after)
     assert copy.restarts == est.restarts and copy.restarts > 0
     np.testing.assert_array_equal(copy.x, est.x)
     # a state without the lag test (lag_test off) starts the test afresh, the told lag

@@ -17,7 +17,8 @@ from rlses_ros.core.registry import build, executable
 from rlses_ros.core.rls_tracking import TrackingRLSEstimator
 from rlses_ros.core.rls_tracking_rest import cubic_evidence, cubic_triples, kernel_fit
 from rlses_ros.core.scenario import load_scenario
-from rlses_ros.core.simulator import build_run, simulate
+from rlses_ros.core.simulator import simulate
+from tracking_helpers import copied_mid_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCALAR = os.path.join(ROOT, 'config', 'scalar_rls.yaml')
@@ -107,25 +108,11 @@ def test_the_state_round_trips_mid_run_and_the_run_continues_identically():
     """A copy made from state() after the refit continues bit for bit."""
     sc = load_scenario(SCALAR).with_overrides([('/**', 'theta0', [-0.0684]),
                                                ('estimator', 'rest_refit', True)])
-    _, params = build_run(sc, 2, 4.0)
-    plant = build('static_map_plant', params['plant'])
-    controller = build('es_controller', params['controller'])
-    p = params['estimator']
-    est, copy = build('rls_estimator', p), None
-    T = 0.01
-    for k in range(400):
-        t = k * T
-        theta, dither = controller.output(t)
-        y, _ = plant.measure(t, theta)
-        plant.advance(t, theta, T)
-        if k == 250:
-            assert est.refits >= 1
-            copy = build('rls_estimator', p)
-            copy.set_state(est.state())
-        out = est.update(t, y, theta, dither)
-        if copy is not None:
-            np.testing.assert_array_equal(copy.update(t, y, theta, dither), out)
-        controller.update(out)
+
+    def before(est, copy):                        # the state to copy carries a refit
+        assert est.refits >= 1
+
+    est, copy, p = copied_mid_run(sc, 2, 4.0, 'static_map_plant', 400, 250, before)
     assert copy.refits == est.refits
     np.testing.assert_array_equal(copy.x, est.x)
     off = build('rls_estimator', dict(p, rest_refit=False))
