@@ -70,7 +70,7 @@ from .errors import ParameterRangeError
 from .filters import check_positive
 
 __all__ = ['LagTest', 'LAG_GRID', 'MAX_LAG_TEST_DIMENSION', 'advance_lag_filters',
-           'kernel_fit']
+           'held_travel', 'kernel_fit', 'set_row']
 
 #: default candidates: 0 and a geometric grid (ratio 1.25: neighbours' phase lags at the
 #: dither differ less than the noise tells apart) from 0.01 to 1.7 s
@@ -142,6 +142,27 @@ def kernel_fit(model, cubic, pos, y, c, a, w):
     x[0] += level
     Pf = np.linalg.inv(A)[:p, :p] / w
     return x, 0.5 * (Pf + Pf.T)
+
+
+def held_travel(centres, c, origin, a):
+    """
+    Return (..) the travel (dither amplitudes) from ``origin`` to the centre ``c`` (.., N).
+
+    Counted at most as far as the ring buffer's centres ``centres`` (.., K, N; NaN where
+    empty) lie from c: a slow creep that the buffer does not span is not an approach.
+    """
+    held = np.nanmax(np.sum(((centres - c[..., None, :]) / a[..., None, :]) ** 2, axis=-1),
+                     axis=-1)
+    d = (c - origin) / a
+    return np.sqrt(np.minimum(np.sum(d * d, axis=-1), held))
+
+
+def set_row(obj, i, name, value):
+    """Set attribute name of obj's run i (None: the single run) to value."""
+    if i is None:
+        setattr(obj, name, value)
+    else:
+        getattr(obj, name)[i] = value
 
 
 def _ring_put(ring, slot, value):
@@ -302,11 +323,8 @@ class LagTest:
         self.lt_turn = self._lag_reversed(c)              # (this sample's: the guard's mode)
         due = (since >= 0) & (since % self.lt_period == 0) | self.lt_turn
         if np.any(due):                                # the travel only where a test may be
-            a = self._a[..., None, :]
-            held = np.nanmax(np.sum(((self.lt_cen - c[..., None, :]) / a) ** 2, axis=-1),
-                             axis=-1)
-            d = (c - self.lt_origin) / self._a
-            due = due & (np.sqrt(np.minimum(np.sum(d * d, axis=-1), held)) >= LAG_TEST_TRAVEL)
+            due = due & (held_travel(self.lt_cen, c, self.lt_origin, self._a)
+                         >= LAG_TEST_TRAVEL)
         return due, self.lt_still >= self.lt_rest + self.lt_window
 
     def _lag_reversed(self, c):
@@ -365,9 +383,9 @@ class LagTest:
                 fits[i] = (j, self._local_fit(pos[:, j, :], y, row(self.lt_centre)[j], a,
                                               row(self.w)))
                 act[() if single else i] = True
-                self._lag_set(i, 'lt_origin', row(centre).copy())        # the test's centre
+                set_row(self, i, 'lt_origin', row(centre).copy())        # the test's centre
             elif row(over):                                           # the told lag holds:
-                self._lag_set(i, 'lt_origin', row(centre).copy())        # a new origin
+                set_row(self, i, 'lt_origin', row(centre).copy())        # a new origin
         if fits:
             self._lag_retell(y_bm, act, fits)
 
@@ -420,21 +438,21 @@ class LagTest:
             row = (lambda v: v) if i is None else (lambda v, i=i: v[i])
             lag = row(self.cand_lags)[j]
             lagged = row(self.cand_lagged)[j]
-            self._lag_set(i, 'lags', np.full(self.m, lag))
-            self._lag_set(i, 'lagged', np.full(self.m, lagged))
-            self._lag_set(i, 'alpha', np.full(self.m, row(self.cand_alpha)[j]))
+            set_row(self, i, 'lags', np.full(self.m, lag))
+            set_row(self, i, 'lagged', np.full(self.m, lagged))
+            set_row(self, i, 'alpha', np.full(self.m, row(self.cand_alpha)[j]))
             if lagged:
-                self._lag_set(i, 'lag_state', np.broadcast_to(
+                set_row(self, i, 'lag_state', np.broadcast_to(
                     row(self.cand_state)[:, j, None, :], (2, self.m, self.n)).copy())
             x = x.copy()
             x[r] = 0.0                                               # the rate at its prior
             P = P.copy()
             P[r, :], P[:, r] = 0.0, 0.0
             P[r, r] = row(self.P0)[r, r]
-            self._lag_set(i, 'x', np.broadcast_to(x, (2, self.m, self.p)).copy())
-            self._lag_set(i, 'P', np.broadcast_to(P, (2, self.m, self.p, self.p)).copy())
-            self._lag_set(i, 'lt_own', j)
-            self._lag_set(i, 'lt_retold', True)
+            set_row(self, i, 'x', np.broadcast_to(x, (2, self.m, self.p)).copy())
+            set_row(self, i, 'P', np.broadcast_to(P, (2, self.m, self.p, self.p)).copy())
+            set_row(self, i, 'lt_own', j)
+            set_row(self, i, 'lt_retold', True)
         self._derive()
 
     def _lag_predict(self, step, theta_hat):
@@ -454,10 +472,3 @@ class LagTest:
             return step
         ahead = step + self._pick(self.centre) - theta_hat
         return np.where(np.asarray(self.lt_retold)[..., None], ahead, step)
-
-    def _lag_set(self, i, name, value):
-        """Set attribute name of run i (None: the single run) to value."""
-        if i is None:
-            setattr(self, name, value)
-        else:
-            getattr(self, name)[i] = value

@@ -44,7 +44,7 @@ approach, run row by row on the rows where one is due, in the code a single run 
 
 import numpy as np
 
-from .rls_tracking_lag import _ring_put, kernel_fit
+from .rls_tracking_lag import _ring_put, held_travel, kernel_fit, set_row
 from .rls_tracking_noise import chi2_quantile
 
 __all__ = ['RestRefit', 'kernel_fit', 'REFIT_MEMORY', 'REFIT_REST', 'REFIT_TRAVEL']
@@ -175,10 +175,7 @@ class RestRefit:
         due = (since >= 0) & (since % self.rf_period == 0)
         if not np.any(due):
             return
-        a = self._a[..., None, :]
-        held = np.nanmax(np.sum(((self.rf_cen - c[..., None, :]) / a) ** 2, axis=-1), axis=-1)
-        d = (c - self.rf_origin) / self._a
-        due = due & (np.sqrt(np.minimum(np.sum(d * d, axis=-1), held)) >= REFIT_TRAVEL)
+        due = due & (held_travel(self.rf_cen, c, self.rf_origin, self._a) >= REFIT_TRAVEL)
         due = due & np.isfinite(self._pick(sig2))
         if np.any(due):
             self._rest_restart(y_bm, due, c, self._pick(sig2))
@@ -189,7 +186,7 @@ class RestRefit:
         fits = {}
         for i in ([None] if single else np.flatnonzero(due).tolist()):
             row = (lambda v: v) if single else (lambda v, i=i: v[i])
-            self._rest_set(i, 'rf_origin', row(c).copy())
+            set_row(self, i, 'rf_origin', row(c).copy())
             order = (row(self.rf_head) - row(self.rf_count)
                      + np.arange(row(self.rf_count))) % self.rf_memory   # oldest first
             pos, y = row(self.rf_pos)[order], row(self.rf_y)[order]
@@ -214,14 +211,7 @@ class RestRefit:
             x[r] = 0.0                                               # the rate at its prior
             P[r, :], P[:, r] = 0.0, 0.0
             P[r, r] = row(self.P0)[r, r]
-            self._rest_set(i, 'x', np.broadcast_to(x, (2, self.m, self.p)).copy())
-            self._rest_set(i, 'P', np.broadcast_to(P, (2, self.m, self.p, self.p)).copy())
-            self._rest_set(i, 'prior_share', np.zeros((2, self.m)))   # the fit holds no P0
+            set_row(self, i, 'x', np.broadcast_to(x, (2, self.m, self.p)).copy())
+            set_row(self, i, 'P', np.broadcast_to(P, (2, self.m, self.p, self.p)).copy())
+            set_row(self, i, 'prior_share', np.zeros((2, self.m)))   # the fit holds no P0
         self.refits = self.refits + (1 if single else due.astype(np.int64))
-
-    def _rest_set(self, i, name, value):
-        """Set attribute name of run i (None: the single run) to value."""
-        if i is None:
-            setattr(self, name, value)
-        else:
-            getattr(self, name)[i] = value
