@@ -11,14 +11,13 @@ import os
 import numpy as np
 import pytest
 from rlses_ros.analysis.metrics import settle_time
-from rlses_ros.core.batch import simulate_batch
 from rlses_ros.core.errors import ParameterRangeError
 from rlses_ros.core.registry import build, executable
 from rlses_ros.core.rls_tracking import TrackingRLSEstimator
 from rlses_ros.core.rls_tracking_lag import LAG_GRID
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.simulator import simulate
-from tracking_helpers import copied_mid_run
+from tracking_helpers import assert_batch_equals_singles, copied_mid_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DYNAMIC = os.path.join(ROOT, 'config', 'dynamic_rls.yaml')
@@ -149,12 +148,7 @@ def test_a_stacked_batch_with_the_lag_test_equals_its_single_runs():
     items += [(vec, 1, 2.0), (vec, 2, 2.0)]
     bank = dyn.with_overrides([('estimator', 'input_lags', [0.0, 0.1, 0.3])])
     items += [(bank.with_overrides([('plant', 'tau', 0.02)]), 5, 3.0), (bank, 6, 3.0)]
-    batch = simulate_batch(items, strict=True)
-    for item, b in zip(items, batch):
-        assert not isinstance(b, Exception), b
-        s = simulate(*item)
-        for name in ('theta_hat', 'theta', 'gradient', 'y'):
-            np.testing.assert_array_equal(getattr(b, name), getattr(s, name), err_msg=name)
+    batch = assert_batch_equals_singles(items)
     moved = [np.ptp(b.theta_hat[len(b.t) // 2:, 0]) for b in batch[:4]]
     assert len(set(np.round(moved, 12))) == 4                         # the rows differ
 

@@ -12,13 +12,12 @@ import os
 import numpy as np
 import pytest
 from rlses_ros.analysis.metrics import settle_time
-from rlses_ros.core.batch import simulate_batch
 from rlses_ros.core.registry import build, executable
 from rlses_ros.core.rls_tracking import TrackingRLSEstimator
 from rlses_ros.core.rls_tracking_rest import cubic_evidence, cubic_triples, kernel_fit
 from rlses_ros.core.scenario import load_scenario
 from rlses_ros.core.simulator import simulate
-from tracking_helpers import copied_mid_run
+from tracking_helpers import assert_batch_equals_singles, copied_mid_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCALAR = os.path.join(ROOT, 'config', 'scalar_rls.yaml')
@@ -129,9 +128,4 @@ def test_a_stacked_batch_with_refits_equals_its_single_runs():
     items = [(sc.with_overrides([('/**', 'theta0', [th])]), seed, 3.0)
              for th, seed in ((-0.0684, 2), (0.0884, 3), (0.01, 1), (-0.0684, 4))]
     items += [(vec, 1, 3.0), (vec, 2, 3.0)]
-    batch = simulate_batch(items, strict=True)
-    for item, b in zip(items, batch):
-        assert not isinstance(b, Exception), b
-        s = simulate(*item)
-        for name in ('theta_hat', 'theta', 'gradient', 'y'):
-            np.testing.assert_array_equal(getattr(b, name), getattr(s, name), err_msg=name)
+    assert_batch_equals_singles(items)

@@ -1,10 +1,11 @@
-"""Helpers of the tracking estimator's tests: a closed loop whose estimator is copied mid-run."""
+"""Helpers of the tracking estimator's tests: a mid-run copy of the estimator, a strict batch."""
 
 import numpy as np
+from rlses_ros.core.batch import simulate_batch
 from rlses_ros.core.registry import build
-from rlses_ros.core.simulator import build_run
+from rlses_ros.core.simulator import build_run, simulate
 
-__all__ = ['copied_mid_run']
+__all__ = ['assert_batch_equals_singles', 'copied_mid_run']
 
 
 def copied_mid_run(scenario, seed, duration, plant_kind, steps, copy_at, before=None,
@@ -40,3 +41,14 @@ def copied_mid_run(scenario, seed, duration, plant_kind, steps, copy_at, before=
             np.testing.assert_array_equal(copy.update(t, y, theta, dither), out)
         controller.update(out)
     return est, copy, p
+
+
+def assert_batch_equals_singles(items):
+    """Simulate ``items`` as one strict batch; every row equals its single run bit for bit."""
+    batch = simulate_batch(items, strict=True)
+    for item, b in zip(items, batch):
+        assert not isinstance(b, Exception), b
+        s = simulate(*item)
+        for name in ('theta_hat', 'theta', 'gradient', 'y'):
+            np.testing.assert_array_equal(getattr(b, name), getattr(s, name), err_msg=name)
+    return batch
