@@ -2,8 +2,9 @@
 Shared fixtures of the node tests: isolated ROS domains, node processes, a probe node.
 
 Every test that starts node processes gets (fixture ``ros_env``) its own ``ROS_DOMAIN_ID``
-(101..200: the index of the test in this session plus the pid, so that two pytest runs on
-one machine rarely meet), ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_LOG_DIR``
+(101..200, leased: an exclusive lock file per domain, held until the test ends, so that two
+pytest runs on one machine never share a domain, see :func:`lease_domain`),
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_LOG_DIR``
 in its tmp_path; the processes it starts through ``nodes`` (a
 :class:`rlses_ros.tools.procs.NodeGroup`) are always stopped, also when the test fails.  The
 ``probe`` is the run monitor of ``rlses run`` (:class:`rlses_ros.tools.monitor.RunMonitor`)
@@ -12,6 +13,7 @@ latest /diagnostics of every node, and publishes, listens and calls parameter se
 Every wait is a poll of a condition with a bounded deadline.
 """
 
+import fcntl
 import itertools
 import os
 from pathlib import Path
@@ -49,9 +51,43 @@ _TEST_INDEX = itertools.count()
 discovery_env(os.environ, tempfile.mkdtemp(prefix='rlses_test_dds_'))
 
 
-def domain_id():
-    """Return a ROS_DOMAIN_ID in 101..200 that differs for every test of this session."""
-    return 101 + (os.getpid() + next(_TEST_INDEX)) % 100
+#: the lock files of the test domains (one per user, shared by every pytest session)
+DOMAIN_LOCKS = os.path.join(tempfile.gettempdir(), f'rlses_test_domains_{os.getuid()}')
+#: the test domains: ROS_DOMAIN_ID FIRST_DOMAIN .. FIRST_DOMAIN + DOMAINS - 1
+FIRST_DOMAIN, DOMAINS = 101, 100
+
+
+def lease_domain():
+    """
+    Return ``(domain, fd)``: a ROS_DOMAIN_ID in 101..200 that no other test holds.
+
+    The domain is held through an exclusive ``flock`` on its file in DOMAIN_LOCKS until
+    ``fd`` is closed (:func:`release_domain`, or the process's exit): two pytest sessions
+    at once on one machine (two CI runs, a suite beside a benchmark's nodes) never share a
+    domain, where the pid-derived choice alone had them meet now and then (a test then saw
+    the other session's topics).  The search starts at the pid plus this session's test
+    index, so that the sessions rarely even try the same file.  The descriptor is not
+    inherited by the node processes (close-on-exec), which the test stops before it ends.
+    """
+    os.makedirs(DOMAIN_LOCKS, mode=0o700, exist_ok=True)
+    start = os.getpid() + next(_TEST_INDEX)
+    for k in range(DOMAINS):
+        domain = FIRST_DOMAIN + (start + k) % DOMAINS
+        fd = os.open(os.path.join(DOMAIN_LOCKS, f'{domain}.lock'), os.O_RDWR | os.O_CREAT,
+                     0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        return domain, fd
+    raise RuntimeError(f'every test domain {FIRST_DOMAIN}..{FIRST_DOMAIN + DOMAINS - 1} is '
+                       f'held by another test (locks in {DOMAIN_LOCKS})')
+
+
+def release_domain(fd):
+    """Release a domain of :func:`lease_domain` (its file stays, unlocked, for the next)."""
+    os.close(fd)
 
 
 # -- scenarios --------------------------------------------------------------------------
@@ -305,16 +341,18 @@ class Probe(RunMonitor):
 @pytest.fixture
 def ros_env(tmp_path, monkeypatch):
     """
-    Return the environment of this test's ROS processes (own domain, localhost, logs).
+    Yield the environment of this test's ROS processes (own domain, localhost, logs).
 
     The variables are also set in this process (for the probe and for
     :func:`rlses_ros.tools.run.run_scenario`) and restored afterwards.
     """
-    env = make_ros_env(domain_id=domain_id(), log_dir=str(tmp_path / 'ros_log'))
+    domain, fd = lease_domain()
+    env = make_ros_env(domain_id=domain, log_dir=str(tmp_path / 'ros_log'))
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR'):
         monkeypatch.setenv(key, env[key])
-    return env
+    yield env
+    release_domain(fd)
 
 
 def descendants(pid):

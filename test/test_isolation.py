@@ -6,7 +6,7 @@ guard it names: the namespace of a run (two runs in one explicit domain), the se
 scenario in a namespace, the lock of a (domain, namespace), the parent-death signal of the
 nodes, the stop watchdog of a node whose teardown hangs, the exit codes of an interrupted
 run, and the default signal actions of started processes when the suite itself runs with
-SIGINT ignored.
+SIGINT ignored, and the domain leases of the suite itself.
 """
 
 import os
@@ -292,3 +292,44 @@ def test_processes_started_from_a_thread_get_default_signals_too(tmp_path):
                           capture_output=True, text=True, timeout=TIMEOUT)
     assert done.returncode == 0, done.stderr
     assert int(done.stdout) == -signal.SIGINT
+
+
+# -- (7) the suite's own domains --------------------------------------------------------------
+def test_the_suites_domains_are_leased_once_across_processes(tmp_path, monkeypatch):
+    """
+    A domain another process holds is skipped, a held one is never handed out twice.
+
+    Without the lease two pytest sessions at once met in one domain now and then (a test saw
+    the other session's topics).  Three domains in a folder of this test only, so that the
+    suites running beside it keep theirs.
+    """
+    import conftest
+    monkeypatch.setattr(conftest, 'DOMAIN_LOCKS', str(tmp_path))
+    monkeypatch.setattr(conftest, 'DOMAINS', 3)
+    first = conftest.FIRST_DOMAIN
+    holder = subprocess.Popen(       # another session: holds the lock of the first domain
+        [sys.executable, '-c', 'import fcntl, os, sys; '
+         f'fd = os.open({str(tmp_path / f"{first}.lock")!r}, os.O_RDWR | os.O_CREAT); '
+         'fcntl.flock(fd, fcntl.LOCK_EX); print("held", flush=True); sys.stdin.read()'],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    leases = []
+    try:
+        assert holder.stdout.readline() == 'held\n'
+        leases = [conftest.lease_domain() for _ in range(2)]
+        assert sorted(d for d, _ in leases) == [first + 1, first + 2]
+        with pytest.raises(RuntimeError, match=f'{first}..{first + 2}'):
+            conftest.lease_domain()
+        conftest.release_domain(leases.pop(0)[1])        # freed in this process: leased again
+        leases.append(conftest.lease_domain())
+        assert sorted(d for d, _ in leases) == [first + 1, first + 2]
+    finally:
+        holder.communicate('', timeout=TIMEOUT)       # its lock goes with it
+        for _, fd in leases:
+            conftest.release_domain(fd)
+    leases = []
+    try:                                    # a holder's exit frees its domain
+        leases = [conftest.lease_domain() for _ in range(3)]
+        assert sorted(d for d, _ in leases) == [first, first + 1, first + 2]
+    finally:
+        for _, fd in leases:
+            conftest.release_domain(fd)

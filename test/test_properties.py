@@ -12,7 +12,7 @@ drives the cores directly with the helpers the nodes use (:func:`estimate`, :fun
 Derandomized, a bounded number of examples: the same cases on every run.
 """
 
-from conftest import domain_id, STEP_NS, T
+from conftest import lease_domain, release_domain, STEP_NS, T
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
@@ -90,11 +90,12 @@ RATE_LIMIT = 2.0
 @pytest.fixture(scope='module')
 def context():
     """Yield an rclpy context of its own (nodes are created in it but never spun)."""
+    domain, fd = lease_domain()
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain_id(),
-               signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     yield ctx
     rclpy.try_shutdown(context=ctx)
+    release_domain(fd)
 
 
 def make_node(node_class, context, **params):
