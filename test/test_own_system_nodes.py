@@ -217,27 +217,52 @@ def rlses_run(spawn_piped, ros_env, tmp_path, *args):
         '--domain-id', ros_env['ROS_DOMAIN_ID'], *args])
 
 
+#: the run is stopped once theta_hat has stayed this close to kd* for SETTLED s of its stamps
+BAND, SETTLED = 1.0, 10.0
+
+
+def settled_near_optimum(stream):
+    """Return True once theta_hat has stayed within BAND of kd* for SETTLED s (stamps)."""
+    messages = sorted((ns, values[0]) for ns, values in stream.by_stamp.copy().items())
+    if not messages or messages[-1][0] - messages[0][0] < SETTLED * 1e9:
+        return False
+    recent = [kd for ns, kd in messages if ns >= messages[-1][0] - SETTLED * 1e9]
+    return all(abs(kd - KD_STAR) < BAND for kd in recent)
+
+
 @pytest.mark.slow
 def test_rlses_run_tunes_the_examples_gain_to_its_optimum(nodes, probe, spawn_piped,
                                                           ros_env, tmp_path):
-    """From kd = 3 the run ends near kd* = 9.63 (the wrong way ends at the bound 0.5)."""
+    """
+    From kd = 3 the run settles near kd* = 9.63 (the wrong way ends at the bound 0.5).
+
+    The run has no duration: it is stopped (SIGINT) once theta_hat has stayed within BAND
+    of kd* for SETTLED s of its own stamps, so that a loaded machine (fewer steps per second
+    of wall time) makes the test slower, never wrong.  A run that does not get there fails
+    on the wait's bound (300 s, seven times what an idle machine needs).
+    """
     example(nodes, kd=3.0)
     probe.wait_for(lambda: probe.get_parameters('mass_spring_pid', 'kd') == [3.0], 'example')
-    proc = rlses_run(spawn_piped, ros_env, tmp_path, '--duration', '40')
-    out, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err.decode()[-3000:]
+    theta_hat = probe.listen('/tuning/theta_hat', mode='realtime')
+    proc = rlses_run(spawn_piped, ros_env, tmp_path, '--duration', '0', '--namespace', '/tuning')
+    probe.wait_for(lambda: settled_near_optimum(theta_hat),
+                   f'theta_hat within {BAND} of kd* = {KD_STAR:.2f} for {SETTLED} s',
+                   timeout=300.0)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == 128 + signal.SIGINT, err.decode()[-3000:]
     summary = json.loads(out)
     assert set(summary['exit_codes'].values()) == {0}, summary['exit_codes']
     metrics = summary['metrics']
     assert metrics['theta_hat_initial'] == [3.0]
     final = metrics['theta_hat_final'][0]
-    assert abs(final - KD_STAR) < 1.5, metrics                      # 9.63; from 3
+    assert abs(final - KD_STAR) < BAND, metrics                     # 9.63; from 3
     assert metrics['y_improvement'] > 0, metrics                    # the RMS error fell
     assert -metrics['y_final'] < 1.01 * RMS_STAR, metrics           # to 1 % of the best
     assert kd_of(probe) == 3.0                                      # restored at the end
     record = read_run(str(tmp_path / 'tune.mcap'))
-    assert record.count('/tracking_error') > 1000 and record.count('theta_applied') > 1000
-    assert record.count('y') > 1000
+    assert record.count('/tracking_error') > SETTLED * 50 and record.count('y') > SETTLED * 50
+    assert record.count('theta_applied') > SETTLED * 50             # 50 Hz, at least SETTLED s
 
 
 @pytest.mark.slow
