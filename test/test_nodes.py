@@ -334,3 +334,28 @@ def test_a_run_waits_for_the_recorders_parameter_fetch_before_stopping_the_nodes
     assert _complete(seen, False, recorded, since, stale=0.0) is True      # no recorder wait
     seen.recorded['y'] = 4                                                 # a step missing
     assert _complete(seen, False, recorded, since, stale=0.0, fetch_wait=20.0) is False
+
+
+def test_a_recorder_that_drops_a_flood_counts_as_working(probe):
+    """
+    The run's stall check sees the recorder's foreign drops as work, /diagnostics never.
+
+    A recorder draining a flood of foreign y records nothing new for a while; with only its
+    recorded counts as progress the run failed it as stood still (on a loaded machine).
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rlses_ros.tools.run import _STEP_TOPICS
+    pub = probe.node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+
+    def report(recorded, dropped, diagnostics):
+        values = [KeyValue(key='count/y', value=str(recorded)),
+                  KeyValue(key='count/diagnostics', value=str(diagnostics)),
+                  KeyValue(key='dropped/y/foreign', value=str(dropped))]
+        pub.publish(DiagnosticArray(status=[DiagnosticStatus(
+            name='recorder', hardware_id='/recorder', values=values)]))
+
+    for recorded, dropped, diagnostics in [(5, 7, 100), (5, 9, 101), (5, 9, 150)]:
+        probe.wait_for(lambda: report(recorded, dropped, diagnostics) or (
+            probe.diagnostic('recorder', 'count/diagnostics') == str(diagnostics)),
+            f'the report {recorded, dropped, diagnostics}')
+        assert probe.recorder_work(_STEP_TOPICS) == {'y': (recorded, dropped)}

@@ -102,6 +102,7 @@ class RunMonitor:
         self.live = {t: {} for t in dict.fromkeys(topics)}
         self.recorder_output = recorder_output
         self.recorded, self.diagnostics, self.diagnostics_stamps = {}, {}, {}
+        self.recorder_dropped = {}    # topic -> foreign samples the recorder read and dropped
         self.diagnostics_levels = {}
         self.publishers = dict(PUBLISHERS if publishers is None else publishers)
         self.foreign = {}             # topic -> {node full name: description}
@@ -176,6 +177,19 @@ class RunMonitor:
                 for key, value in values.items():
                     if key.startswith('count/'):
                         self.recorded[key[6:]] = int(value)
+                    elif key.startswith('dropped/'):
+                        self.recorder_dropped[key[8:].split('/')[0]] = int(value)
+
+    def recorder_work(self, topics):
+        """
+        Return what the recorder has done on ``topics``: (recorded, dropped) per topic.
+
+        Reading and dropping a foreign sample is work too: a recorder that drains a flood
+        records nothing new for a while but is not standing still.
+        """
+        with self.lock:
+            return {t: (self.recorded.get(t, 0), self.recorder_dropped.get(t, 0))
+                    for t in topics if t in self.recorded or t in self.recorder_dropped}
 
     def check_publishers(self):
         """

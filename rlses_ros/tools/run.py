@@ -231,8 +231,7 @@ def _run(cmds, params, mode, env, logs, fds, watch, namespace, progress, timeout
                 if final_seen is None and (monitor.final_stamp is not None or (
                         realtime and monitor.diagnostic(step_node, 'finished') == 'true')):
                     final_seen = now                   # (real time, volatile: may be missed)
-                with monitor.lock:      # (the steps' topics: /diagnostics always grows)
-                    counts = {t: n for t, n in monitor.recorded.items() if t in _STEP_TOPICS}
+                counts = monitor.recorder_work(_STEP_TOPICS)   # (/diagnostics always grows)
                 if counts != recorder_counts:
                     recorder_counts, recorder_moved = counts, now
                 if final_seen is not None and _complete(
@@ -278,9 +277,10 @@ def _complete(monitor, realtime, recorded, since, own=False, stale=None, fetch_w
     has every plant step and every theta_hat the monitor saw (the other nodes publish at
     their own rates); against your own system (``own``) the steps are those of ``y``.  A
     late DDS match is given :data:`_GRACE` s.  The recorder may lag behind the loop (a
-    flood it reads and drops, a loaded machine): the run waits as long as its counts grow
-    (``stale``: s since they last changed) and fails (:class:`RunFailure`, exit 1, the
-    record holds what it got) once they stood still for twice :data:`_GRACE` s; and, at most
+    flood it reads and drops, a loaded machine): the run waits as long as its counts grow,
+    recorded or dropped as foreign (``stale``: s since they last changed), and fails
+    (:class:`RunFailure`, exit 1, the record holds what it got) once they stood still for
+    twice :data:`_GRACE` s; and, at most
     ``fetch_wait`` s, until its fetch of the nodes' parameters has ended (key ``parameters``).
     """
     steps = len(monitor.state)
