@@ -34,16 +34,17 @@ ROGUE = str(Path(__file__).with_name('rogue_node.py'))
 
 
 def run_with_rogue(nodes, spawn_piped, ros_env, tmp_path, mode, count=0, realtime=False,
-                   duration=20.0):
+                   duration=20.0, stall_timeout=10.0, timeout=TIMEOUT * 5):
     """Run a scalar run in /victim next to a rogue; return (code, summary, stderr, path)."""
     path = write_scenario(tmp_path / 'victim.yaml', quadratic_scenario(
-        noise_sigma=0.01, duration=duration, common={'rate': 100.0}))
+        noise_sigma=0.01, duration=duration,
+        common={'rate': 100.0, 'stall_timeout': stall_timeout}))
     rogue = nodes.start('rogue', [sys.executable, ROGUE, '/victim', mode, str(count)])
     run = spawn_piped('rlses', find_executable('rlses') + [
         'run', path, '--namespace', '/victim', '--quiet', '--json', '-o',
         str(tmp_path / 'victim.mcap'), '--domain-id', ros_env['ROS_DOMAIN_ID']] + (
             ['--realtime'] if realtime else []))
-    out, err = run.communicate(timeout=TIMEOUT * 5)
+    out, err = run.communicate(timeout=timeout)
     assert rogue.poll() is None, (tmp_path / 'logs' / 'rogue.log').read_text()
     summary = json.loads(out) if run.returncode == 0 else {}
     return run.returncode, summary, err.decode(), path
@@ -94,10 +95,14 @@ def test_a_flood_slows_the_loop_but_cannot_freeze_or_bend_it(nodes, spawn_piped,
     Publish NaN and off-grid y as fast as a process can, for many steps.
 
     With readers that keep the last 2000 samples the flood pushes the genuine y of the
-    current step out of the estimator's queue and the loop stops for good.
+    current step out of the estimator's queue and the loop stops for good.  The nodes' stall
+    timeout is 120 s instead of 10: how long the loop waits behind the flood depends on the
+    machine's load (two busy loops beside the test: > 10 s), a loop stopped for good still
+    ends the run (exit 1) well within the run's bound (and this test's: 4 min under load 9).
     """
     code, summary, err, path = run_with_rogue(nodes, spawn_piped, ros_env, tmp_path, 'flood',
-                                              count=150_000)
+                                              count=150_000, stall_timeout=120.0,
+                                              timeout=TIMEOUT * 10)
     assert code == 0, err
     assert_as_offline(tmp_path, path)
     assert 'dropped by estimator' in summary['foreign_publishers']['y']
