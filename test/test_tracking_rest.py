@@ -129,3 +129,41 @@ def test_a_stacked_batch_with_refits_equals_its_single_runs():
              for th, seed in ((-0.0684, 2), (0.0884, 3), (0.01, 1), (-0.0684, 4))]
     items += [(vec, 1, 3.0), (vec, 2, 3.0)]
     assert_batch_equals_singles(items)
+
+
+def test_a_detected_change_empties_the_buffer_and_a_refit_does_not():
+    """After a detected change the buffer holds the new map only; a stacked row its own."""
+    est = TrackingRLSEstimator(1, 0.01, rest_refit=True)
+    est.rf_count, est.rf_cen[:5], est.rf_origin[:] = 5, 0.1, 0.1
+    y_bm = np.ones((2, 1))
+    est._restart(y_bm, np.array([True]), detected=False)          # a refit's restart
+    assert est.rf_count == 5 and np.isfinite(est.rf_origin).all()
+    est._restart(y_bm, np.array([True]))                          # a detected change
+    assert est.rf_count == 0 and np.isnan(est.rf_cen).all() and np.isnan(est.rf_origin).all()
+    rows = [TrackingRLSEstimator(1, 0.01, rest_refit=True) for _ in range(2)]
+    for e in rows:
+        e.rf_count, e.rf_cen[:5], e.rf_origin[:] = 5, 0.1, 0.1
+    batch = TrackingRLSEstimator.stack(rows)
+    batch._restart(np.ones((2, 2, 1)), np.array([[False], [True]]))
+    assert batch.rf_count.tolist() == [5, 0]
+    assert np.isfinite(batch.rf_cen[0, :5]).all() and np.isnan(batch.rf_cen[1]).all()
+    assert np.isfinite(batch.rf_origin[0]).all() and np.isnan(batch.rf_origin[1]).all()
+
+
+def test_after_a_step_of_a_quadratic_map_the_buffer_of_one_map_is_not_refit():
+    """The optimum steps 5 a at 4 s: seed 3's two-map buffer refit; the new map's alone not."""
+    step = QUADRATIC + ['plant.optimum_shift_kind=step', 'plant.optimum_shift=[0.1]',
+                        'plant.optimum_shift_time=4.0']
+    for seed in (1, 3):
+        off, _ = run(0.3, seed, 8.0, 'false', step)
+        on, est = run(0.3, seed, 8.0, 'true', step)
+        assert est.restarts == 1 and est.refits == 0, seed
+        np.testing.assert_array_equal(on.theta_hat, off.theta_hat)
+
+
+def test_a_stacked_batch_with_a_change_and_refits_equals_its_single_runs():
+    """The paper scalar step (theta* + 0.1 at 3 s): a change, then a refit of one map."""
+    sc = load_scenario(SCALAR).with_overrides([
+        ('estimator', 'rest_refit', True), ('plant', 'optimum_shift_kind', 'step'),
+        ('plant', 'optimum_shift', [0.1]), ('plant', 'optimum_shift_time', 3.0)])
+    assert_batch_equals_singles([(sc, seed, 5.0) for seed in (1, 2, 3)])

@@ -51,6 +51,7 @@ class ChangeTest:
         if change.any():
             if detected:
                 self.restarts = _int(self.restarts + np.sum(change, axis=-1))
+                self._rest_clear(self._pick(change))                  # (RestRefit)
             fresh = np.zeros(self.x.shape)                            # a fresh start here:
             fresh[..., 0] = y_bm                                      # level prior y_k
             self.x = np.where(change[..., None, :, None], fresh, self.x)

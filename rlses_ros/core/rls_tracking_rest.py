@@ -31,6 +31,12 @@ first step kicked theta_hat 3 dither amplitudes), so it is kept.  A gate on the 
 of the model or on a Wald test of its (g, H) against the fit does not separate the cases: the
 model's error is a bias that its covariance does not carry, and 0.2 s of rest do not show it.
 
+A detected change (the change test's restart, a jump restart, a lag retell) empties the
+buffer and unsets the origin: its samples are of the map before the change, and a fit of
+two maps misleads the gate (after a step of a quadratic map the buffer of both maps looks
+cubic, so the gate let a refit drop the new map's data) and the fit (the paper scalar step:
+the rest before the step outweighs the new approach).  The next approach is the new map's.
+
 The start-up rule's bookkeeping follows the new covariance: it holds none of the prior's
 information (``prior_share`` 0), so the rule's vague fit is the fit itself.  Left at 1 (the
 share of a fresh start), the rule subtracted a curvature prior the fit never had, and the
@@ -154,6 +160,14 @@ class RestRefit:
         if self.rest_refit:
             for name in self._REST_INT:
                 setattr(self, name, getattr(self, name).astype(np.int64))
+
+    def _rest_clear(self, clear):
+        """Empty the buffer of the runs where ``clear`` (..) holds; their origin comes next."""
+        if not self.rest_refit or not np.any(clear):
+            return
+        self.rf_count = np.where(clear, 0, self.rf_count)
+        self.rf_cen = np.where(np.asarray(clear)[..., None, None], np.nan, self.rf_cen)
+        self.rf_origin = np.where(np.asarray(clear)[..., None], np.nan, self.rf_origin)
 
     # -- per sample ----------------------------------------------------------------------------
     def _rest_refit(self, y, y_bm, moved, sig2):
