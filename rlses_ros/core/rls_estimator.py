@@ -102,8 +102,9 @@ PARAMS = [
               'weighted by the distance of each sample from the current centre (quadratic with '
               'cubic terms, kernel width 1.5 dither amplitudes): the gradient and curvature of '
               'the landing local in position, not those of the path; only where the buffer is '
-              'not quadratic and the fit has a maximum within trust_radius (opt-in: it costs '
-              'the re-settle ratio after an optimum step, docs)', 'bool'),
+              'not quadratic and the fit has a maximum within trust_radius; a detected change '
+              'empties the buffer (opt-in: it costs the re-settle ratio after an optimum step, '
+              'docs)', 'bool'),
 ]
 
 
