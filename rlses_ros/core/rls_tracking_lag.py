@@ -68,6 +68,7 @@ import numpy as np
 
 from .errors import ParameterRangeError
 from .filters import check_positive
+from .rls_tracking_pool import pool_curvature
 
 __all__ = ['LagTest', 'LAG_GRID', 'MAX_LAG_TEST_DIMENSION', 'advance_lag_filters',
            'held_travel', 'kernel_fit', 'set_row']
@@ -381,7 +382,7 @@ class LagTest:
             if lags[j] != lags[own] or row(self.lt_retold):           # a new lag, or retold
                 j = int(np.flatnonzero(lags == lags[j])[0])
                 fits[i] = (j, self._local_fit(pos[:, j, :], y, row(self.lt_centre)[j], a,
-                                              row(self.w)))
+                                              row(self.w), row(self.P0)))
                 act[() if single else i] = True
                 set_row(self, i, 'lt_origin', row(centre).copy())        # the test's centre
             elif row(over):                                           # the told lag holds:
@@ -426,9 +427,10 @@ class LagTest:
             return own
         return chosen
 
-    def _local_fit(self, pos, y, c, a, w):
-        """Return (x (p,), P (p, p)) of the local fit through a candidate (:func:`kernel_fit`)."""
-        return kernel_fit(self, self.lt_cubic, pos, y, c, a, w)
+    def _local_fit(self, pos, y, c, a, w, P0):
+        """Return (x (p,), P (p, p)): the local fit (:func:`kernel_fit`), its curvature pooled."""
+        x, P = kernel_fit(self, self.lt_cubic, pos, y, c, a, w)
+        return pool_curvature(x, P, self._cols, P0)           # (rls_tracking_pool)
 
     def _lag_retell(self, y_bm, act, fits):
         """Restart every model of the acting rows from its local fit, retold its lag."""

@@ -1,0 +1,57 @@
+r"""
+The restart's curvature prior of the lag test (``lag_test``): a retold model steps along g.
+
+Why.  A retell restarts every model from the local fit through the retold lag
+(:meth:`~rlses_ros.core.rls_tracking_lag.LagTest._local_fit`): the quadratic model with the
+cubic terms, weighted by a kernel of 1.5 dither amplitudes around the centre.  Behind a
+long lag (tau >= 0.45 s) the first test comes at the approach's overshoot, 4-6 dither
+amplitudes past theta* on the map's flat side, where the rest's dither carries almost no
+curvature (the paper map: H = -0.009 in dither units there, 0.1 sigma over the dither) and
+the approach's path passed at speed (about 50 kernel-weighted samples).  The fit's curvature
+is then undetermined (paper map tau 0.45 seed 1: H = -0.034 +- 0.93, g = -0.12 +- 0.79 where
+the map's are -0.009 and -0.085: H, g and the cubic terms are confounded over so narrow a
+support), and the restarted RLS, holding almost no information on H, learns from its next
+0.15 s an H 25 times the map's (-0.23): Newton steps of 0.1-0.2 dither amplitudes, a creep
+that lasts until the next test restarts it (docs/paper_reproduction.md, "Tracking", stage b).
+
+What.  The fit is pooled with a prior on its curvature, H ~ N(0, :data:`PRIOR_POOL` x the
+curvature block of the fresh start's P0 (``curvature_prior``)): the update of a Gaussian by
+one observation of H = 0 with that variance,
+
+.. math:: G = P_{\cdot H}(P_{HH} + P_{pool})^{-1}, \quad x \leftarrow x - G\,x_H,
+          \quad P \leftarrow P - G\,P_{H\cdot}.
+
+Where the fit determines the curvature (P_HH << P_pool: a landing near theta*, a fit with
+the path's samples) nothing changes.  Where it does not, H goes to about 0 with the prior's
+variance and g (and the level) move with it by their covariance with H, to the fit's g given
+H = 0, which the dither at rest determines: the restarted model takes the trust radius's
+step along g and learns H from the path it then travels, as a fresh start does (seed 1:
+g -0.097, H -0.002 after pooling; the next fits, 0.6 s and 1.2 s later, -0.004 and -0.048
+where the map's are -0.015 and -0.041).  Why 100 x the fresh start's (10 x its standard
+deviation): 1 x, the fresh start's own prior, pins the curvature of every restart, also of
+the fits near theta* whose H is determined, and theta_hat cycles at +-3 dither amplitudes
+behind tau 0.45 (seed 1 settles in 18.2 s instead of 6.3 s); at 100 x it is pinned only
+where the fit's standard deviation is above the fresh start's by about 10 x.
+"""
+
+import numpy as np
+
+__all__ = ['PRIOR_POOL', 'pool_curvature']
+
+#: the pooled prior's variance on each curvature coefficient, in multiples of the fresh
+#: start's (``curvature_prior``); 0: no pooling (the local fit alone)
+PRIOR_POOL = 100.0
+
+
+def pool_curvature(x, P, cols, P0):
+    """
+    Return (x, P) of a fit (x (p,), P (p, p), the RLS's units) pooled with the curvature prior.
+
+    ``cols``: the curvature coefficients' indices, ``P0`` (p, p): the fresh start's prior
+    covariance (its curvature block, x :data:`PRIOR_POOL`, is the prior's).
+    """
+    if not PRIOR_POOL:
+        return x, P
+    G = P[:, cols] @ np.linalg.inv(P[np.ix_(cols, cols)] + PRIOR_POOL * P0[np.ix_(cols, cols)])
+    x, P = x - G @ x[cols], P - G @ P[cols, :]
+    return x, 0.5 * (P + P.T)
