@@ -45,7 +45,12 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    :math:`1/(\tau_m s + 1)`, exact for a first-order input lag); the one with the smallest
    exponentially weighted squared prediction error (memory ``lag_selection_memory``)
    publishes.  One lag, the designer's, is the shipped setting (the prediction error does
-   not single out the plant's lag at a slow dither: measured in the docs).
+   not single out the plant's lag at a slow dither: measured in the docs).  With
+   ``lag_test`` the lag is also tested on the data and retold
+   (:mod:`~rlses_ros.core.rls_tracking_lag`): every model restarts from a local fit through
+   the retold lag, its curvature pooled with a weak prior (an undetermined H pinned near 0,
+   so the model steps along g: :mod:`~rlses_ros.core.rls_tracking_pool`), is refitted once
+   at the end of each rest after a retell, and steps from theta_hat (a Smith predictor).
 6. Opt-in (``rest_refit``, off: measured in the docs, stop 25): after each approach on a map
    the path shows not to be quadratic, a restart from a fit local in position
    (:mod:`~rlses_ros.core.rls_tracking_rest`).

@@ -43,7 +43,9 @@ memory keeps the bias (docs/paper_reproduction.md, "Tracking", untold lag).  Wit
    the buffer through the chosen lag by weighted least squares, the weights
    exp(-|delta|^2 / (2 :data:`LOCAL_WIDTH`\ ^2)) following each sample's distance delta
    (dither units) from the candidate's centre (a curvature local in position, not along the
-   path's length).
+   path's length), its curvature pooled with a prior N(0, 100 x ``curvature_prior``)
+   (:mod:`~rlses_ros.core.rls_tracking_pool`: a fit that leaves H undetermined, at a long
+   lag's overshoot, restarts a model that steps along g instead of creeping).
 6. *The restart and retell* (:meth:`_lag_retell`): where the chosen lag is not the model's
    own, or once a lag has been retold (from then on every test restarts), every model and
    both twins restart from the local fit (its coefficients, its covariance in the RLS's
@@ -52,6 +54,11 @@ memory keeps the bias (docs/paper_reproduction.md, "Tracking", untold lag).  Wit
    next sample re-centres the fit by the move from there to the retold lag's centre, as
    the prototype measured (the fit kept at the candidate's centre instead: tau 0.02 seed 1
    settles in 4.57 s instead of 2.67 s, ``benchmarks/lag_gate.py --core``).
+7. *The settle refit*: once a lag has been retold, a test is also due, whatever the travel,
+   on the sample a rest reaches the end of its window (:data:`LAG_TEST_REST` +
+   :data:`LAG_TEST_WINDOW` s; once per rest), its fit pooled with the publishing model's
+   curvature instead of the prior's (:mod:`~rlses_ros.core.rls_tracking_pool`): a landing
+   biased by the quadratic model's misfit on a map that is not quadratic is refitted there.
 
 The choices and their measurements are those of ``benchmarks/lag_gate.py --design3``
 (``--design2`` and the three checks above that traced its held-out limit cycles).  One
@@ -68,7 +75,7 @@ import numpy as np
 
 from .errors import ParameterRangeError
 from .filters import check_positive
-from .rls_tracking_pool import pool_curvature
+from .rls_tracking_pool import pool_curvature, PRIOR_POOL, SETTLE_REFIT
 
 __all__ = ['LagTest', 'LAG_GRID', 'MAX_LAG_TEST_DIMENSION', 'advance_lag_filters',
            'held_travel', 'kernel_fit', 'set_row']
@@ -326,7 +333,10 @@ class LagTest:
         if np.any(due):                                # the travel only where a test may be
             due = due & (held_travel(self.lt_cen, c, self.lt_origin, self._a)
                          >= LAG_TEST_TRAVEL)
-        return due, self.lt_still >= self.lt_rest + self.lt_window
+        end = self.lt_rest + int(round(self.lt_window))
+        self.lt_settle = (SETTLE_REFIT & np.asarray(self.lt_retold, dtype=bool)
+                          & (self.lt_still == end) & ~due)
+        return due | self.lt_settle, self.lt_still >= end
 
     def _lag_reversed(self, c):
         """
@@ -381,8 +391,11 @@ class LagTest:
                                    LAG_TEST_GUARD_REST or bool(row(self.lt_turn)))
             if lags[j] != lags[own] or row(self.lt_retold):           # a new lag, or retold
                 j = int(np.flatnonzero(lags == lags[j])[0])
+                sel = int(row(self.selected))
+                model = ((row(self.x)[0, sel], row(self.P)[0, sel])
+                         if row(self.lt_settle) else None)
                 fits[i] = (j, self._local_fit(pos[:, j, :], y, row(self.lt_centre)[j], a,
-                                              row(self.w), row(self.P0)))
+                                              row(self.w), row(self.P0), model))
                 act[() if single else i] = True
                 set_row(self, i, 'lt_origin', row(centre).copy())        # the test's centre
             elif row(over):                                           # the told lag holds:
@@ -427,10 +440,20 @@ class LagTest:
             return own
         return chosen
 
-    def _local_fit(self, pos, y, c, a, w, P0):
-        """Return (x (p,), P (p, p)): the local fit (:func:`kernel_fit`), its curvature pooled."""
+    def _local_fit(self, pos, y, c, a, w, P0, model=None):
+        """
+        Return (x (p,), P (p, p)): the local fit (:func:`kernel_fit`), its curvature pooled.
+
+        With the pooled prior H ~ N(0, PRIOR_POOL x P0's) (:mod:`rls_tracking_pool`), or
+        at a settle refit with the publishing model's H (``model``: its long twin's x, P).
+        """
         x, P = kernel_fit(self, self.lt_cubic, pos, y, c, a, w)
-        return pool_curvature(x, P, self._cols, P0)           # (rls_tracking_pool)
+        h = self._cols
+        if model is not None:
+            return pool_curvature(x, P, h, model[0][h], model[1][np.ix_(h, h)])
+        if not PRIOR_POOL:
+            return x, P
+        return pool_curvature(x, P, h, 0.0, PRIOR_POOL * P0[np.ix_(h, h)])
 
     def _lag_retell(self, y_bm, act, fits):
         """Restart every model of the acting rows from its local fit, retold its lag."""

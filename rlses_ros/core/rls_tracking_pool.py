@@ -32,26 +32,40 @@ deviation): 1 x, the fresh start's own prior, pins the curvature of every restar
 the fits near theta* whose H is determined, and theta_hat cycles at +-3 dither amplitudes
 behind tau 0.45 (seed 1 settles in 18.2 s instead of 6.3 s); at 100 x it is pinned only
 where the fit's standard deviation is above the fresh start's by about 10 x.
+
+The settle refit (:data:`SETTLE_REFIT`).  Once a lag has been retold, a test is also due,
+whatever the travel, on the sample a rest reaches the end of its test window
+(:meth:`~rlses_ros.core.rls_tracking_lag.LagTest._lag_due`; once per rest), and its local
+fit is pooled with the publishing model's own curvature (its long twin's x_H, P_HH) instead
+of the prior: the model's H, learnt from the path, is kept, and g and the level are the
+local fit's given it.  Why: theta_hat then rests 0.2-0.4 dither amplitudes off theta* with
+g ~ 0 (stage c): the quadratic model's fit over the landing's path is biased on a map that
+is not quadratic (the paper map's third derivative: a bias of g of about 0.01 in dither
+units over +-1.5 a), the travel is below the next test's and the 20-s memory leaves the
+bias slowly; the local fit has the cubic terms.  A gate on the refit (its g at z 2 from the
+model's) was measured and not kept: it refused the refit that moved paper tau 0.45 seed 7
+from 18.6 s to 6.1 s (the bias is 2 standard errors of the fit's g there).
 """
 
 import numpy as np
 
-__all__ = ['PRIOR_POOL', 'pool_curvature']
+__all__ = ['PRIOR_POOL', 'SETTLE_REFIT', 'pool_curvature']
 
 #: the pooled prior's variance on each curvature coefficient, in multiples of the fresh
 #: start's (``curvature_prior``); 0: no pooling (the local fit alone)
 PRIOR_POOL = 100.0
+#: whether a retold model is refitted once at the end of a rest's test window (off: measured
+#: in the docs, it cost tau 0.3 seed 1 1.8 s; kept for the record, not the default)
+SETTLE_REFIT = False
 
 
-def pool_curvature(x, P, cols, P0):
+def pool_curvature(x, P, cols, mean, cov):
     """
-    Return (x, P) of a fit (x (p,), P (p, p), the RLS's units) pooled with the curvature prior.
+    Return (x, P) of a fit (x (p,), P (p, p), the RLS's units) given a prior on its curvature.
 
-    ``cols``: the curvature coefficients' indices, ``P0`` (p, p): the fresh start's prior
-    covariance (its curvature block, x :data:`PRIOR_POOL`, is the prior's).
+    ``cols``: the curvature coefficients' indices; the prior H ~ N(mean, cov) (the RLS's
+    units): one observation of H, x -= G (x_H - mean), P -= G P_H., G = P_.H (P_HH + cov)^-1.
     """
-    if not PRIOR_POOL:
-        return x, P
-    G = P[:, cols] @ np.linalg.inv(P[np.ix_(cols, cols)] + PRIOR_POOL * P0[np.ix_(cols, cols)])
-    x, P = x - G @ x[cols], P - G @ P[cols, :]
+    G = P[:, cols] @ np.linalg.inv(P[np.ix_(cols, cols)] + cov)
+    x, P = x - G @ (x[cols] - mean), P - G @ P[cols, :]
     return x, 0.5 * (P + P.T)
