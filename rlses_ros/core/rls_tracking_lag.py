@@ -54,11 +54,11 @@ memory keeps the bias (docs/paper_reproduction.md, "Tracking", untold lag).  Wit
    next sample re-centres the fit by the move from there to the retold lag's centre, as
    the prototype measured (the fit kept at the candidate's centre instead: tau 0.02 seed 1
    settles in 4.57 s instead of 2.67 s, ``benchmarks/lag_gate.py --core``).
-7. *The settle refit*: once a lag has been retold, a test is also due, whatever the travel,
-   on the sample a rest reaches the end of its window (:data:`LAG_TEST_REST` +
-   :data:`LAG_TEST_WINDOW` s; once per rest), its fit pooled with the publishing model's
-   curvature instead of the prior's (:mod:`~rlses_ros.core.rls_tracking_pool`): a landing
-   biased by the quadratic model's misfit on a map that is not quadratic is refitted there.
+7. *The settle refit* (off: ``SETTLE_REFIT``, measured, not kept): once retold, a test also
+   due, whatever the travel, on the sample a rest reaches the end of its window
+   (:data:`LAG_TEST_REST` + :data:`LAG_TEST_WINDOW` s; once per rest), its fit pooled with
+   the publishing model's curvature instead of the prior's (the module rls_tracking_pool):
+   a landing biased by the quadratic model's misfit refitted there.
 
 The choices and their measurements are those of ``benchmarks/lag_gate.py --design3``
 (``--design2`` and the three checks above that traced its held-out limit cycles).  One

@@ -33,7 +33,8 @@ the fits near theta* whose H is determined, and theta_hat cycles at +-3 dither a
 behind tau 0.45 (seed 1 settles in 18.2 s instead of 6.3 s); at 100 x it is pinned only
 where the fit's standard deviation is above the fresh start's by about 10 x.
 
-The settle refit (:data:`SETTLE_REFIT`).  Once a lag has been retold, a test is also due,
+The settle refit (:data:`SETTLE_REFIT`; off: measured and not kept, see below and the docs).
+With it, once a lag has been retold, a test is also due,
 whatever the travel, on the sample a rest reaches the end of its test window
 (:meth:`~rlses_ros.core.rls_tracking_lag.LagTest._lag_due`; once per rest), and its local
 fit is pooled with the publishing model's own curvature (its long twin's x_H, P_HH) instead
@@ -44,7 +45,9 @@ is not quadratic (the paper map's third derivative: a bias of g of about 0.01 in
 units over +-1.5 a), the travel is below the next test's and the 20-s memory leaves the
 bias slowly; the local fit has the cubic terms.  A gate on the refit (its g at z 2 from the
 model's) was measured and not kept: it refused the refit that moved paper tau 0.45 seed 7
-from 18.6 s to 6.1 s (the bias is 2 standard errors of the fit's g there).
+from 18.6 s to 6.1 s (the bias is 2 standard errors of the fit's g there).  Off because
+it costs tau 0.3 (10 seeds 3.38 -> 3.92 s median; seed 1 4.06 -> 5.89 s: a retold 0.355 s
+for 0.3 s biases the refit's g, which replaces a model whose g was converging).
 """
 
 import numpy as np
