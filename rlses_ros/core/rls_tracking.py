@@ -49,8 +49,9 @@ What it adds to the quadratic design, and why (docs/paper_reproduction.md, "Trac
    ``lag_test`` the lag is also tested on the data and retold
    (:mod:`~rlses_ros.core.rls_tracking_lag`): every model restarts from a local fit through
    the retold lag, its curvature pooled with a weak prior (an undetermined H pinned near 0,
-   so the model steps along g: :mod:`~rlses_ros.core.rls_tracking_pool`), is refitted once
-   at the end of each rest after a retell, and steps from theta_hat (a Smith predictor).
+   so the model steps along g: :mod:`~rlses_ros.core.rls_tracking_pool`), and steps from
+   theta_hat (a Smith predictor); a refit at the end of each rest after a retell is built
+   but off (``SETTLE_REFIT``: it cost tau 0.3, measured in the docs).
 6. Opt-in (``rest_refit``, off: measured in the docs, stop 25): after each approach on a map
    the path shows not to be quadratic, a restart from a fit local in position
    (:mod:`~rlses_ros.core.rls_tracking_rest`).
