@@ -40,7 +40,8 @@
 #   20.83 / never. The retell's local fit is pooled with a curvature prior (100 x
 #   curvature_prior, rls_tracking_pool.py): a fit that leaves H undetermined at a long lag's
 #   overshoot restarts a model that steps along g instead of creeping (tau 0.02 1.69 /
-#   14.98 s, 0.3 3.69 / 8.89 s, 1 27.01 / never: a cost; paper map 0.45 7.66 -> 5.78 s).
+#   14.98 s, 0.3 3.69 / 8.89 s, 1 27.01 / never: the median between two clusters of seeds,
+#   the mean unchanged; paper map 0.45 7.66 -> 5.78 s).
 #   Not met with it: settle <= 5 s at tau >= 0.45, the worst seeds (9-19 s at every tau but
 #   the told one: a rest 0.15-0.4 a off with no later test due) and tau >= 0.65 s (the
 #   bound above binds until the lag is retold); a lag within a factor of about 1.5 of the
