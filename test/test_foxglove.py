@@ -9,6 +9,7 @@ layout names only topics the bridge serves.
 
 import json
 from pathlib import Path
+import signal
 import socket
 import struct
 import time
@@ -60,12 +61,22 @@ def advertised(ws, topics, deadline):
 
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
 def test_a_websocket_client_decodes_y_while_the_run_goes_on(mode, ros_env, nodes, tmp_path):
-    path = write_scenario(tmp_path / 'fox.yaml', quadratic_scenario(duration=2.0))
+    """
+    Lockstep: the run waits for the client, which sees every step.
+
+    Real time: nothing waits for the bridge's readers (each DDS match comes when it comes,
+    seconds late on a loaded machine), so the run has no duration and is stopped (SIGINT)
+    once the client has decoded 20 y and a plant_state view; every y it decoded is the
+    record's, but for those after the record's last (the recorder stopped before them).
+    """
+    realtime = mode == 'realtime'
+    path = write_scenario(tmp_path / 'fox.yaml',
+                          quadratic_scenario(duration=0.0 if realtime else 2.0))
     output = tmp_path / 'fox.mcap'
     port = free_port()
     argv = find_executable('rlses') + ['run', path, '-o', str(output), '--foxglove', str(port),
                                        '--domain-id', ros_env['ROS_DOMAIN_ID']]
-    if mode == 'realtime':
+    if realtime:
         argv.append('--realtime')
     run = nodes.start('rlses', argv)
     deadline = time.monotonic() + TIMEOUT
@@ -82,7 +93,7 @@ def test_a_websocket_client_decodes_y_while_the_run_goes_on(mode, ros_env, nodes
             {'id': 1, 'channelId': y['id']},
             {'id': 2, 'channelId': channels['/rlses/plant_state']['id']}]}))
         final = False
-        while not final and run.poll() is None:
+        while not (final or realtime and len(received) >= 20 and views) and run.poll() is None:
             assert time.monotonic() < deadline, f'{len(received)} y messages so far'
             try:
                 message = ws.recv(timeout=1.0)
@@ -99,17 +110,21 @@ def test_a_websocket_client_decodes_y_while_the_run_goes_on(mode, ros_env, nodes
             assert log_time == stamp                          # the record's time line
             received[stamp] = list(msg.position)
             final = frame_of(msg.header.frame_id) == FINAL_FRAME
+    if realtime:
+        run.send_signal(signal.SIGINT)
     run.wait(timeout=TIMEOUT)
-    assert run.returncode == 0, Path(run.log_path).read_text()[-3000:]
+    assert run.returncode == (128 + signal.SIGINT if realtime else 0), \
+        Path(run.log_path).read_text()[-3000:]
     record = read_run(str(output))
     recorded = {m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec: list(m.position)
                 for m in record.messages['/y']}
-    assert received and set(received) <= set(recorded)
-    assert all(received[s] == recorded[s] for s in received)     # decoded = recorded
-    if mode == 'lockstep':
+    assert received and recorded
+    assert all(s > max(recorded) for s in set(received) - set(recorded))
+    assert all(received[s] == recorded[s] for s in set(received) & set(recorded))  # decoded
+    if not realtime:
         assert len(received) == len(recorded) == 200 and final   # the client saw every step
     else:
-        assert len(received) >= 20, len(received)
+        assert len(set(received) & set(recorded)) >= 10, (len(received), len(recorded))
     assert views and {'y_true', 'theta_star_0', 'y_star'} <= set(views[-1])
     assert views[-1]['theta_star_0'] == pytest.approx(0.5)       # u_star of the scenario
 
