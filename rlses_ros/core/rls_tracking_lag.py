@@ -333,7 +333,7 @@ class LagTest:
         if np.any(due):                                # the travel only where a test may be
             due = due & (held_travel(self.lt_cen, c, self.lt_origin, self._a)
                          >= LAG_TEST_TRAVEL)
-        end = self.lt_rest + int(round(self.lt_window))
+        end = self.lt_rest + int(np.ceil(self.lt_window))      # the first sample of `over`
         self.lt_settle = (SETTLE_REFIT & np.asarray(self.lt_retold, dtype=bool)
                           & (self.lt_still == end) & ~due)
         return due | self.lt_settle, self.lt_still >= end
