@@ -350,7 +350,8 @@ def test_a_recorder_that_drops_a_flood_counts_as_working(probe):
     def report(recorded, dropped, diagnostics):
         values = [KeyValue(key='count/y', value=str(recorded)),
                   KeyValue(key='count/diagnostics', value=str(diagnostics)),
-                  KeyValue(key='dropped/y/foreign', value=str(dropped))]
+                  KeyValue(key='dropped/y/foreign', value=str(dropped)),
+                  KeyValue(key='dropped/y/late', value='2')]          # a second reason: summed
         pub.publish(DiagnosticArray(status=[DiagnosticStatus(
             name='recorder', hardware_id='/recorder', values=values)]))
 
@@ -358,4 +359,4 @@ def test_a_recorder_that_drops_a_flood_counts_as_working(probe):
         probe.wait_for(lambda: report(recorded, dropped, diagnostics) or (
             probe.diagnostic('recorder', 'count/diagnostics') == str(diagnostics)),
             f'the report {recorded, dropped, diagnostics}')
-        assert probe.recorder_work(_STEP_TOPICS) == {'y': (recorded, dropped)}
+        assert probe.recorder_work(_STEP_TOPICS) == {'y': (recorded, dropped + 2)}

@@ -102,7 +102,7 @@ class RunMonitor:
         self.live = {t: {} for t in dict.fromkeys(topics)}
         self.recorder_output = recorder_output
         self.recorded, self.diagnostics, self.diagnostics_stamps = {}, {}, {}
-        self.recorder_dropped = {}    # topic -> foreign samples the recorder read and dropped
+        self.recorder_dropped = {}    # '<topic>/<reason>' -> samples the recorder dropped
         self.diagnostics_levels = {}
         self.publishers = dict(PUBLISHERS if publishers is None else publishers)
         self.foreign = {}             # topic -> {node full name: description}
@@ -178,7 +178,7 @@ class RunMonitor:
                     if key.startswith('count/'):
                         self.recorded[key[6:]] = int(value)
                     elif key.startswith('dropped/'):
-                        self.recorder_dropped[key[8:].split('/')[0]] = int(value)
+                        self.recorder_dropped[key[8:]] = int(value)   # <topic>/<reason>
 
     def recorder_work(self, topics):
         """
@@ -188,8 +188,12 @@ class RunMonitor:
         records nothing new for a while but is not standing still.
         """
         with self.lock:
-            return {t: (self.recorded.get(t, 0), self.recorder_dropped.get(t, 0))
-                    for t in topics if t in self.recorded or t in self.recorder_dropped}
+            dropped = {}
+            for key, n in self.recorder_dropped.items():
+                topic = key.rsplit('/', 1)[0]
+                dropped[topic] = dropped.get(topic, 0) + n
+            return {t: (self.recorded.get(t, 0), dropped.get(t, 0))
+                    for t in topics if t in self.recorded or t in dropped}
 
     def check_publishers(self):
         """
